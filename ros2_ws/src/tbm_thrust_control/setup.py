@@ -1,0 +1,21 @@
+from setuptools import find_packages, setup
+
+package_name = 'tbm_thrust_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools', 'numpy'],
+    zip_safe=True,
+    maintainer='TBM thrust suite developers',
+    maintainer_email='tbm-thrust@example.org',
+    description='Thrust-zone controllers (PID, ASMC) and metrics for the TBM thrust suite',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={'console_scripts': []},
+)

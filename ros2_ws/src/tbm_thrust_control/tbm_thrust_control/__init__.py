@@ -1,0 +1,1 @@
+"""TBM thrust-zone controllers: PID baseline, controller registry, metrics."""

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tbm_thrust_sim</name>
+  <version>0.1.0</version>
+  <description>TBM thrust-zone plant (valves, chamber, cylinder, load), scenarios, MCAP bags and the embedded runner</description>
+  <maintainer email="tbm-thrust@example.org">TBM thrust suite developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>tbm_thrust_msgs</exec_depend>
+  <exec_depend>tbm_thrust_control</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'tbm_thrust_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools', 'numpy', 'scipy', 'mcap', 'mcap-ros2-support', 'matplotlib'],
+    zip_safe=True,
+    maintainer='TBM thrust suite developers',
+    maintainer_email='tbm-thrust@example.org',
+    description='TBM thrust-zone plant, scenarios, MCAP recording and embedded runner',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'tbm-sim = tbm_thrust_sim.cli:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""TBM thrust-zone plant, scenarios, MCAP bags and the embedded runner."""
