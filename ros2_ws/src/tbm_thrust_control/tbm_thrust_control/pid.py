@@ -1,0 +1,102 @@
+"""PID baseline: speed loop on the PFCV, pressure loop on the PPRV (seed 000 §4's comparison).
+
+Each loop is a discrete parallel PID, sampled every dt (s):
+
+    u = kp e + I + D,   I[k+1] = I[k] + dt (ki e + kaw (u_sat - u)),
+    D = kd * d/dt(-y) through a first-order filter of time constant tf (derivative on the
+    measurement, so set-point steps give no kick),
+
+with back-calculation anti-windup (gain kaw, 1/s) and the output clipped to the valve range
+[0, 1]. The speed loop measures v (m/s) and drives the PFCV; the pressure loop measures the
+relief setting P1 (Pa, ZoneState.pprv_pressure) and drives the PPRV. The chamber pressure is
+not a free variable at steady state: it follows the load, P = (a v + b)/A (DESIGN §5), so the
+PPRV acts as the pressure limit of the compound control (seed 000 §2.1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+
+import numpy as np
+
+from tbm_thrust_control.base import (ControllerStatus, ZoneCommandData, ZoneMeasurement,
+                                     ZoneSetpointData)
+from tbm_thrust_control.spec import param, validate, with_overrides
+
+U_MIN, U_MAX = 0.0, 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class PidParams:
+    """Gains of both loops (SI). Defaults: docs/CONTROL.md (pole-cancelling PI, ~0.5 s)."""
+
+    speed_kp: float = param(1800.0, '1/(m/s)', 0.0, 1e9, 'speed loop proportional gain')
+    speed_ki: float = param(900.0, '1/m', 0.0, 1e9, 'speed loop integral gain')
+    speed_kd: float = param(0.0, 's/(m/s)', 0.0, 1e9, 'speed loop derivative gain')
+    speed_tf: float = param(0.01, 's', 1e-5, 10.0, 'speed derivative filter time constant')
+    pressure_kp: float = param(1e-8, '1/Pa', 0.0, 1.0, 'pressure loop proportional gain')
+    pressure_ki: float = param(6e-7, '1/(Pa*s)', 0.0, 1.0, 'pressure loop integral gain')
+    pressure_kd: float = param(0.0, 's/Pa', 0.0, 1.0, 'pressure loop derivative gain')
+    pressure_tf: float = param(0.01, 's', 1e-5, 10.0, 'pressure derivative filter time const.')
+    kaw: float = param(10.0, '1/s', 0.0, 1e6, 'back-calculation anti-windup gain')
+
+    def __post_init__(self) -> None:
+        validate(self, 'controller.')
+
+
+class PidLoop:
+    """One discrete PID loop with derivative filter, anti-windup and output limits."""
+
+    def __init__(self, kp: float, ki: float, kd: float, tf: float, kaw: float,
+                 dt: float) -> None:
+        self.kp, self.ki, self.kd, self.tf, self.kaw, self.dt = kp, ki, kd, tf, kaw, dt
+        self.integral = 0.0
+        self.derivative = 0.0
+        self.y_prev: float | None = None
+        self.saturated = False
+
+    def update(self, r: float, y: float) -> float:
+        """Saturated output for reference r and measurement y (same unit)."""
+        e = r - y
+        if self.y_prev is not None and self.kd > 0.0:
+            # backward-Euler filtered derivative of -y: D' = (-kd y' - D) / tf
+            a = self.tf / (self.tf + self.dt)
+            self.derivative = a * self.derivative - (1 - a) * self.kd * (y - self.y_prev) / self.dt
+        self.y_prev = y
+        u = self.kp * e + self.integral + self.derivative
+        u_sat = float(np.clip(u, U_MIN, U_MAX))
+        self.saturated = u_sat != u
+        self.integral += self.dt * (self.ki * e + self.kaw * (u_sat - u))
+        return u_sat
+
+
+class PidController:
+    """Two independent PID loops: v -> PFCV input, P1 -> PPRV input."""
+
+    name = 'pid'
+
+    def __init__(self, params: PidParams, dt: float) -> None:
+        self.params = params
+        p = params
+        self.speed = PidLoop(p.speed_kp, p.speed_ki, p.speed_kd, p.speed_tf, p.kaw, dt)
+        self.pressure = PidLoop(p.pressure_kp, p.pressure_ki, p.pressure_kd, p.pressure_tf,
+                                p.kaw, dt)
+
+    def update(self, t: float, setpoint: ZoneSetpointData,
+               y: ZoneMeasurement) -> ZoneCommandData:
+        """PFCV and PPRV inputs to hold over the next control period."""
+        return ZoneCommandData(pfcv_input=self.speed.update(setpoint.speed, y.speed),
+                               pprv_input=self.pressure.update(setpoint.pressure,
+                                                               y.pprv_pressure))
+
+    def status(self) -> ControllerStatus:
+        """Integrator states (speed, pressure) as estimates; saturated if either loop is."""
+        return ControllerStatus(estimates=(self.speed.integral, self.pressure.integral),
+                                saturated=self.speed.saturated or self.pressure.saturated)
+
+
+def make_pid(overrides: Mapping[str, float], dt: float,
+             plant: Mapping[str, float]) -> PidController:
+    """Registry factory: PID with defaults updated by ``overrides`` (validated)."""
+    return PidController(with_overrides(PidParams(), overrides, 'controller.'), dt)

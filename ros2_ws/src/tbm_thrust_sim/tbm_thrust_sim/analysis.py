@@ -1,0 +1,132 @@
+"""Metrics from a bag (DESIGN §7): any bag with the zone topics of DESIGN §3 can be analysed.
+
+Signals are taken from ``/tbm/zone_<i>/state`` and ``/tbm/zone_<i>/setpoint`` by their header
+stamps (simulation time). Set points are held (zero-order) onto the state samples, so a bag
+recorded by ``ros2 bag record`` with set points at another rate is analysed the same way.
+Segments are split at every change of either set point of the zone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tbm_thrust_control.metrics import segment_metrics
+from tbm_thrust_sim import bag
+
+_ZONE_TOPIC = re.compile(r'/zone_(\d+)/(state|setpoint)$')
+
+
+@dataclasses.dataclass
+class ZoneRecord:
+    """Time series of one zone from a bag, SI; set points held onto the state times."""
+
+    zone_id: int
+    t: np.ndarray
+    speed: np.ndarray
+    pressure: np.ndarray
+    pprv_pressure: np.ndarray
+    speed_sp: np.ndarray
+    pressure_sp: np.ndarray
+
+
+def _stamp(msg: Any) -> float:
+    return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+
+
+def find_bag(path: Path) -> Path:
+    """``path`` itself if it is a file, else the single ``*.mcap`` inside the directory."""
+    if path.is_dir():
+        found = sorted(path.glob('*.mcap'))
+        if len(found) != 1:
+            raise bag.BagError(f'{path}: expected one .mcap file in the directory, '
+                               f'found {len(found)}')
+        return found[0]
+    return path
+
+
+def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, ZoneRecord],
+                                                                         bool]:
+    """Zone records in the bag at ``path`` and whether the bag was truncated."""
+    result = bag.read_messages(find_bag(path), allow_truncated=allow_truncated)
+    states: dict[int, list[tuple[float, float, float, float]]] = {}
+    sps: dict[int, list[tuple[float, float, float]]] = {}
+    for rec in result.messages():
+        match = _ZONE_TOPIC.search(rec.topic)
+        if match is None:
+            continue
+        zid = int(match.group(1))
+        msg = rec.msg
+        if match.group(2) == 'state':
+            states.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure,
+                                               msg.pprv_pressure))
+        else:
+            sps.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
+    zones = {}
+    for zid, rows in sorted(states.items()):
+        if zid not in sps:
+            raise bag.BagError(f'{path}: zone {zid} has state messages but no set points')
+        s = np.array(sorted(rows))
+        r = np.array(sorted(sps[zid]))
+        idx = np.searchsorted(r[:, 0], s[:, 0], side='right') - 1
+        keep = idx >= 0  # state samples before the first set point cannot be scored
+        idx = idx[keep]
+        s = s[keep]
+        if len(s) < 2:
+            raise bag.BagError(f'{path}: zone {zid} has fewer than 2 scorable samples')
+        zones[zid] = ZoneRecord(zone_id=zid, t=s[:, 0], speed=s[:, 1], pressure=s[:, 2],
+                                pprv_pressure=s[:, 3], speed_sp=r[idx, 1],
+                                pressure_sp=r[idx, 2])
+    if not zones:
+        raise bag.BagError(f'{path}: no /tbm/zone_<i>/state messages in the bag')
+    return zones, result.truncated
+
+
+def _changes(t: np.ndarray, r: np.ndarray) -> list[float]:
+    return [float(x) for x in t[1:][np.diff(r) != 0]]
+
+
+def analyze_zone(z: ZoneRecord) -> dict[str, list[dict[str, Any]]]:
+    """Per-segment metrics of speed (vs speed set point) and chamber pressure (vs pressure)."""
+    speed_changes = _changes(z.t, z.speed_sp)
+    pressure_changes = _changes(z.t, z.pressure_sp)
+    speed = segment_metrics(z.t, z.speed, z.speed_sp, extra_boundaries=pressure_changes)
+    pressure = segment_metrics(z.t, z.pressure, z.pressure_sp,
+                               extra_boundaries=speed_changes)
+    return {'speed': [s.to_dict() for s in speed], 'pressure': [s.to_dict() for s in pressure]}
+
+
+def analyze(path: Path, *, allow_truncated: bool = True) -> dict[str, Any]:
+    """Metrics of every zone in the bag, JSON-ready (SI units)."""
+    zones, truncated = load_zones(path, allow_truncated=allow_truncated)
+    return {'bag': str(find_bag(path)), 'truncated': truncated,
+            'zones': {str(zid): analyze_zone(z) for zid, z in zones.items()}}
+
+
+def _fmt(x: float | None, scale: float, spec: str) -> str:
+    return '-' if x is None else format(x * scale, spec)
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """Human-readable table: speed in mm/s, pressure in bar, time in s."""
+    lines = [f'bag: {result["bag"]}' + ('  (TRUNCATED: metrics of the readable part)'
+                                         if result['truncated'] else '')]
+    units = {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')}
+    for zid, zone in result['zones'].items():
+        for signal, rows in zone.items():
+            scale, unit = units[signal]
+            lines.append(f'zone {zid} {signal} ({unit})')
+            lines.append(f'  {"segment s":>13} {"set":>8} {"step":>8} {"overshoot":>9} '
+                         f'{"os %":>6} {"settle s":>8} {"IAE":>10} {"RMS ss":>9}')
+            for r in rows:
+                lines.append(
+                    f'  {r["t_start"]:6.1f}-{r["t_end"]:<6.1f} {_fmt(r["setpoint"], scale, ".3f"):>8}'
+                    f' {_fmt(r["step"], scale, ".3f"):>8} {_fmt(r["overshoot"], scale, ".4f"):>9}'
+                    f' {_fmt(r["overshoot_pct"], 1.0, ".1f"):>6}'
+                    f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'
+                    f' {_fmt(r["iae"], scale, ".4g"):>10} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
+    return '\n'.join(lines)

@@ -1,0 +1,154 @@
+"""Reusable functions behind ``tbm-sim`` (the CLI is thin glue over these, as in ros2cli).
+
+``run_scenario`` validates everything before it touches the output directory, refuses to
+overwrite an earlier run unless asked, writes ``run.json`` first (status ``running``) and
+updates it at the end (``complete``, or ``interrupted`` after Ctrl-C with the bag closed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import platform
+import subprocess
+import time
+from collections.abc import Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from tbm_thrust_control.spec import InputError, parse_number, with_overrides
+from tbm_thrust_sim import analysis, bag, scenarios
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
+from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate
+
+GROUPS = ('plant', 'controller', 'run')
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
+    """``['plant.V0=0.05', ...]`` -> ``{'plant': {'V0': 0.05}, 'controller': {}, 'run': {}}``."""
+    groups: dict[str, dict[str, float]] = {g: {} for g in GROUPS}
+    for item in items:
+        key, sep, value = item.partition('=')
+        group, dot, name = key.strip().partition('.')
+        if not sep or not dot or not name:
+            raise InputError(f'--set {item!r}: expected KEY=VALUE with KEY one of '
+                             + ', '.join(f'{g}.<name>' for g in GROUPS))
+        if group not in groups:
+            raise InputError(f'--set {item!r}: unknown group {group!r}; allowed: '
+                             + ', '.join(GROUPS))
+        groups[group][name] = parse_number(key.strip(), value.strip())
+    return groups
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the packages a result depends on."""
+    out = {'python': platform.python_version()}
+    for dist in ('tbm_thrust_sim', 'tbm_thrust_control', 'numpy', 'scipy', 'mcap',
+                 'mcap-ros2-support'):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = 'not installed'
+    try:
+        out['git'] = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True,
+                                    text=True, check=True,
+                                    cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class RunResult:
+    """Where a run wrote its bag and run.json, and how it ended."""
+
+    bag: Path
+    run_json: Path
+    status: str
+
+
+def prepare_out_dir(out: Path, overwrite: bool) -> None:
+    """Create ``out`` (writable) or raise :class:`InputError`; never clobber a run silently."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f'--out {out}: exists and is not a directory')
+    if out.is_dir() and not overwrite and ((out / 'run.json').exists()
+                                           or any(out.glob('*.mcap'))):
+        raise InputError(f'--out {out}: already holds a run; choose another directory or '
+                         'pass --overwrite')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / '.write-test'
+        probe.write_bytes(b'')
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f'--out {out}: not writable ({exc.strerror or exc})') from None
+
+
+def _write_json(path: Path, data: Mapping[str, Any]) -> None:
+    tmp = path.with_suffix('.json.tmp')
+    tmp.write_text(json.dumps(data, indent=2) + '\n')
+    tmp.replace(path)
+
+
+def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
+                 sets: Sequence[str] = (), overwrite: bool = False,
+                 argv: Sequence[str] = (), progress: bool = True) -> RunResult:
+    """Validate, run one scenario on the embedded runner and record it to ``out``."""
+    scenario = scenarios.get(scenario_name)
+    groups = parse_sets(sets)
+    plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
+    run = with_overrides(RunParams(), groups['run'], 'run.')
+    controller = build_controller(controller_name, groups['controller'], plant, run)
+    prepare_out_dir(out, overwrite)
+    bag_path = out / f'{scenario.name}.mcap'
+    run_json = out / 'run.json'
+    ctrl_params = getattr(controller, 'params', None)
+    info: dict[str, Any] = {
+        'scenario': scenario.name, 'scenario_source': scenario.source,
+        'controller': controller_name, 'bag': bag_path.name, 'status': 'running',
+        'started': datetime.datetime.now(datetime.timezone.utc).isoformat(),
+        'command': list(argv), 'seed': None, 'overrides': groups,
+        'parameters': {
+            'plant': dataclasses.asdict(plant), 'run': dataclasses.asdict(run),
+            'controller': (dataclasses.asdict(ctrl_params)
+                           if dataclasses.is_dataclass(ctrl_params)
+                           and not isinstance(ctrl_params, type) else None)},
+        'versions': versions(),
+    }
+    _write_json(run_json, info)
+    wall0 = time.monotonic()
+    prog = Progress(f'{scenario.name}/{controller_name}',
+                    run.duration or scenario.duration) if progress else None
+    status = 'complete'
+    with bag.BagWriter(bag_path) as writer:
+        try:
+            info['final_state'] = simulate(scenario, controller, plant, run, writer.write, prog)
+        except KeyboardInterrupt:
+            status = 'interrupted'
+    info['status'] = status
+    info['wall_time_s'] = round(time.monotonic() - wall0, 3)
+    _write_json(run_json, info)
+    return RunResult(bag=bag_path, run_json=run_json, status=status)
+
+
+def plot_bag(path: Path, out: Path | None = None) -> list[Path]:
+    """One Fig. 5-style PNG per zone in the bag; returns the paths written."""
+    zones, truncated = analysis.load_zones(path, allow_truncated=True)
+    bag_file = analysis.find_bag(path)
+    written = []
+    for zid, z in zones.items():
+        if out is not None and out.suffix == '.png' and len(zones) == 1:
+            target = out
+        else:
+            folder = bag_file.parent if out is None else (
+                out.parent if out.suffix == '.png' else out)
+            target = folder / f'{bag_file.stem}_zone{zid}.png'
+        title = f'{bag_file.stem} — zone {zid}' + (' (truncated bag)' if truncated else '')
+        series = ZoneSeries(label=f'zone {zid}', t=z.t, speed=z.speed, speed_sp=z.speed_sp,
+                            pressure=z.pressure, pressure_sp=z.pressure_sp,
+                            pprv_pressure=z.pprv_pressure)
+        written.append(plot_zone_response(target, [series], title))
+    return written

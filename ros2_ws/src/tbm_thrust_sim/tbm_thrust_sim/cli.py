@@ -1,0 +1,122 @@
+"""``tbm-sim``: run scenarios on the embedded runner, list them, analyse and plot bags.
+
+    tbm-sim run SCENARIO [--controller NAME] [--out DIR] [--set key=value ...] [--overwrite]
+    tbm-sim scenarios | controllers [--params]
+    tbm-sim analyze BAG [--json]
+    tbm-sim plot BAG [--out PNG]
+
+A user mistake prints one line ``tbm-sim: error: ...`` and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from tbm_thrust_control import registry
+from tbm_thrust_control.spec import InputError, describe
+from tbm_thrust_sim import analysis, api, bag, scenarios
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.runner import RunParams
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    out = Path(args.out) if args.out else Path('runs') / f'{args.scenario}-{args.controller}'
+    result = api.run_scenario(args.scenario, args.controller, out, sets=args.set or [],
+                              overwrite=args.overwrite, argv=sys.argv,
+                              progress=not args.quiet)
+    print(f'bag:      {result.bag}')
+    print(f'run.json: {result.run_json}')
+    return 0 if result.status == 'complete' else 130
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    for s in scenarios.SCENARIOS.values():
+        print(f'{s.name:18} {s.duration:6.0f} s  {s.description}  [{s.source}]')
+    return 0
+
+
+def _cmd_controllers(args: argparse.Namespace) -> int:
+    for name, entry in sorted(registry.ZONE_CONTROLLERS.items()):
+        print(f'{name:12} {entry.summary}')
+        if args.params:
+            for key, default, unit, doc in registry.parameters(name):
+                print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+    if args.params:
+        print('plant parameters (--set plant.<name>=...)')
+        for key, default, unit, doc in describe(ZoneParams, 'plant.'):
+            print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+        print('runner parameters (--set run.<name>=...)')
+        for key, default, unit, doc in describe(RunParams, 'run.'):
+            print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+    return 0
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    result = analysis.analyze(Path(args.bag))
+    if result['truncated']:
+        print(f'tbm-sim: warning: {result["bag"]} is truncated; metrics cover the readable '
+              'part', file=sys.stderr)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(analysis.format_table(result))
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    written = api.plot_bag(Path(args.bag), Path(args.out) if args.out else None)
+    for path in written:
+        print(f'plot: {path}')
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``tbm-sim``."""
+    parser = argparse.ArgumentParser(prog='tbm-sim', description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+    run = sub.add_parser('run', help='run a scenario on the embedded runner, write a bag')
+    run.add_argument('scenario', help='scenario name (see `tbm-sim scenarios`)')
+    run.add_argument('--controller', default='pid', help='zone controller (default: pid)')
+    run.add_argument('--out', help='run directory (default: runs/SCENARIO-CONTROLLER)')
+    run.add_argument('--set', action='append', metavar='KEY=VALUE',
+                     help='override plant.<p>, controller.<p> or run.<p> (repeatable)')
+    run.add_argument('--overwrite', action='store_true',
+                     help='replace a run already in --out')
+    run.add_argument('--quiet', action='store_true', help='no progress line')
+    run.set_defaults(func=_cmd_run)
+    sc = sub.add_parser('scenarios', help='list scenarios')
+    sc.set_defaults(func=_cmd_scenarios)
+    co = sub.add_parser('controllers', help='list zone controllers')
+    co.add_argument('--params', action='store_true', help='also list every parameter')
+    co.set_defaults(func=_cmd_controllers)
+    an = sub.add_parser('analyze', help='DESIGN §7 metrics of a bag (file or run directory)')
+    an.add_argument('bag')
+    an.add_argument('--json', action='store_true', help='print JSON instead of a table')
+    an.set_defaults(func=_cmd_analyze)
+    pl = sub.add_parser('plot', help='PNG like seed 000 Fig. 5 from a bag')
+    pl.add_argument('bag')
+    pl.add_argument('--out', help='PNG path (default: beside the bag)')
+    pl.set_defaults(func=_cmd_plot)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``tbm-sim`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (InputError, bag.BagError) as exc:
+        print(f'tbm-sim: error: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f'{exc.filename}: ' if exc.filename else ''
+        print(f'tbm-sim: error: {where}{exc.strerror or exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

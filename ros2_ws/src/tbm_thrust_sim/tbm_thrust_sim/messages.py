@@ -1,0 +1,62 @@
+"""Topic names (DESIGN §3) and core data -> message dicts (DESIGN §2), shared by the embedded
+runner and the ROS nodes. A dict has the message's field names; the header is a nested dict.
+The bag module encodes these dicts to CDR; the nodes fill message classes from them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tbm_thrust_control.base import ControllerStatus, ZoneCommandData, ZoneSetpointData
+from tbm_thrust_sim.zone import ZoneOutputs
+
+ZONE_STATE = 'tbm_thrust_msgs/msg/ZoneState'
+ZONE_SETPOINT = 'tbm_thrust_msgs/msg/ZoneSetpoint'
+ZONE_COMMAND = 'tbm_thrust_msgs/msg/ZoneCommand'
+CONTROLLER_STATE = 'tbm_thrust_msgs/msg/ControllerState'
+SHIELD_ATTITUDE = 'tbm_thrust_msgs/msg/ShieldAttitude'
+ATTITUDE_SETPOINT = 'tbm_thrust_msgs/msg/AttitudeSetpoint'
+
+ATTITUDE_CONTROLLER_ID = 255
+"""ControllerState.zone_id of the attitude controller."""
+
+
+def zone_topic(zone_id: int, leaf: str, namespace: str = '/tbm') -> str:
+    """``/tbm/zone_<i>/<leaf>``; leaf is state, setpoint, command or controller_state."""
+    return f'{namespace}/zone_{zone_id}/{leaf}'
+
+
+def header(stamp_ns: int, frame_id: str = '') -> dict[str, Any]:
+    """std_msgs/Header with the stamp split into sec and nanosec."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return {'stamp': {'sec': sec, 'nanosec': nanosec}, 'frame_id': frame_id}
+
+
+def zone_state(stamp_ns: int, zone_id: int, y: ZoneOutputs) -> dict[str, Any]:
+    """ZoneState from the plant outputs (SI)."""
+    return {'header': header(stamp_ns), 'zone_id': zone_id,
+            'pressure': float(y.pressure), 'speed': float(y.speed), 'stroke': float(y.stroke),
+            'pfcv_flow': float(y.pfcv_flow), 'pprv_flow': float(y.pprv_flow),
+            'pprv_pressure': float(y.pprv_pressure), 'load_force': float(y.load_force),
+            'pfcv_flow_rate': float(y.pfcv_flow_rate),
+            'pprv_pressure_rate': float(y.pprv_pressure_rate)}
+
+
+def zone_setpoint(stamp_ns: int, zone_id: int, sp: ZoneSetpointData) -> dict[str, Any]:
+    """ZoneSetpoint: desired speed (m/s) and pressure (Pa)."""
+    return {'header': header(stamp_ns), 'zone_id': zone_id, 'speed': float(sp.speed),
+            'pressure': float(sp.pressure)}
+
+
+def zone_command(stamp_ns: int, zone_id: int, cmd: ZoneCommandData) -> dict[str, Any]:
+    """ZoneCommand: valve inputs in [0, 1]."""
+    return {'header': header(stamp_ns), 'zone_id': zone_id,
+            'pfcv_input': float(cmd.pfcv_input), 'pprv_input': float(cmd.pprv_input)}
+
+
+def controller_state(stamp_ns: int, zone_id: int, controller: str,
+                     st: ControllerStatus) -> dict[str, Any]:
+    """ControllerState of a zone controller (or the attitude controller, id 255)."""
+    return {'header': header(stamp_ns), 'zone_id': zone_id, 'controller': controller,
+            'sliding_surface': [float(s) for s in st.sliding_surface],
+            'estimates': [float(e) for e in st.estimates], 'saturated': bool(st.saturated)}

@@ -1,0 +1,70 @@
+"""Parameters of one thrust zone (seed 000 Table 1 plus the values the paper leaves open).
+
+All values SI. Every default that Table 1 does not give is chosen and justified in
+``docs/MODEL.md`` (one line each, with a reference); the effective piston area follows
+DESIGN §5: the set points of Tables 2-4 are consistent with A = pi/4 (0.200 m)^2, not the
+220 mm bore.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from tbm_thrust_control.spec import InputError, param, validate
+
+LPM = 1e-3 / 60.0
+"""One litre per minute in m^3/s."""
+BAR = 1e5
+"""One bar in Pa."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ZoneParams:
+    """One thrust zone: PFCV, PPRV, rodless chamber, cylinder and moving mass.
+
+    Symbols follow seed 000 §2.2: A, Ctp, E (E_K), V0, M, F_f; PFCV K_sv, omega_n, zeta_n
+    (eq. 1); PPRV K_sp, omega_m, zeta_m (eq. 7); relief flow gain K_r (q2 = K_r (P - P1)+).
+    """
+
+    A: float = param(math.pi / 4 * 0.200**2, 'm^2', 1e-4, 1.0,
+                     'effective piston area (DESIGN §5: 200 mm equivalent bore)')
+    Ctp: float = param(0.4 * LPM / 1e6, 'm^3/(s*Pa)', 0.0, 1e-9,
+                       'cylinder leakage coefficient (Table 1: 0.4 L/min/MPa)')
+    E: float = param(1700e6, 'Pa', 1e7, 1e10, 'effective bulk modulus (Table 1: 1700 MPa)')
+    V0: float = param(0.040, 'm^3', 1e-4, 10.0,
+                      'rodless chamber + hose volume at stroke 0')
+    M: float = param(58_750.0, 'kg', 1.0, 1e7,
+                     'moving mass per zone (a quarter of the 235 t shield, seed 001)')
+    F_f: float = param(0.0, 'N', 0.0, 1e7,
+                       'cylinder friction (constant while advancing; lumped into b by default)')
+    K_sv: float = param(20.0 * LPM, 'm^3/s', 1e-6, 1.0,
+                        'PFCV flow at full command (rated flow 20 L/min)')
+    omega_n: float = param(2 * math.pi * 10.0, 'rad/s', 1.0, 1e4,
+                           'PFCV natural frequency (10 Hz)')
+    zeta_n: float = param(0.7, '1', 0.05, 5.0, 'PFCV damping ratio')
+    K_sp: float = param(315 * BAR, 'Pa', 1e5, 1e9,
+                        'PPRV setting at full command (rated 315 bar)')
+    omega_m: float = param(2 * math.pi * 15.0, 'rad/s', 1.0, 1e4,
+                           'PPRV natural frequency (15 Hz)')
+    zeta_m: float = param(0.7, '1', 0.05, 5.0, 'PPRV damping ratio')
+    K_r: float = param(20.0 * LPM / (10 * BAR), 'm^3/(s*Pa)', 1e-14, 1e-6,
+                       'PPRV relief flow gain (rated flow at 10 bar override)')
+    P_init: float = param(0.0, 'Pa', 0.0, 1e9, 'initial chamber pressure (gauge)')
+    stroke_init: float = param(0.0, 'm', 0.0, 10.0, 'initial stroke')
+    substeps: float = param(1, '1', 1, 1000,
+                            'integrator substeps per control period (integer)')
+
+    def __post_init__(self) -> None:
+        validate(self, 'plant.')
+        if self.substeps != int(self.substeps):
+            raise InputError(f'plant.substeps = {self.substeps:g} must be a whole number; '
+                             'allowed: 1 .. 1000')
+
+    def load_pressure(self, v: float, a: float, b: float, delta_f: float = 0.0) -> float:
+        """Steady-state chamber pressure (Pa) at speed v: P = (F_f + a v + b + dF) / A."""
+        return (self.F_f + a * v + b + delta_f) / self.A
+
+    def steady_flow(self, v: float, a: float, b: float) -> float:
+        """Steady PFCV flow (m^3/s) at speed v, relief closed: q1 = A v + Ctp P (eq. 3)."""
+        return self.A * v + self.Ctp * self.load_pressure(v, a, b)

@@ -1,0 +1,122 @@
+"""Zone-response figures in the layout of seed 000, Figs. 5-7.
+
+Four panels: (a) actual speed with the desired speed, (b) speed tracking error, (c) actual
+pressure with the desired pressure (and the PPRV relief setting P1, dashed, when given),
+(d) pressure tracking error. Tracking error is actual minus desired (DESIGN §9: e1 = x1 - x1d).
+
+Inputs are SI (s, m/s, Pa); units are converted only here, for display: speed in mm/s,
+pressure in bar, time in s. Rendering uses ``matplotlib.figure.Figure`` with the Agg canvas
+directly, so pyplot's global state and the process-wide backend are left untouched.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+__all__ = ['ZoneSeries', 'plot_zone_response']
+
+MM_PER_M = 1e3  # display speed in mm/s
+BAR_PER_PA = 1e-5  # display pressure in bar
+FIGSIZE_IN = (11.0, 7.0)
+DPI = 120
+DESIRED_STYLE = {'color': 'black', 'linestyle': '--', 'linewidth': 1.2, 'zorder': 3}
+
+
+@dataclass
+class ZoneSeries:
+    """One zone's run, SI units, all arrays the length of ``t``.
+
+    label: legend label (e.g. the controller's name); t: time (s); speed, speed_sp: actual and
+    desired thrust speed (m/s); pressure, pressure_sp: actual and desired chamber pressure (Pa);
+    pprv_pressure: optional PPRV relief setting P1 (Pa), drawn dashed in panel (c).
+    """
+
+    label: str
+    t: npt.ArrayLike
+    speed: npt.ArrayLike
+    speed_sp: npt.ArrayLike
+    pressure: npt.ArrayLike
+    pressure_sp: npt.ArrayLike
+    pprv_pressure: npt.ArrayLike | None = None
+
+
+def _checked_arrays(series: ZoneSeries) -> dict[str, np.ndarray]:
+    """The series' arrays as 1-D floats; ValueError if empty or not all the length of ``t``."""
+    names = ['t', 'speed', 'speed_sp', 'pressure', 'pressure_sp']
+    if series.pprv_pressure is not None:
+        names.append('pprv_pressure')
+    arrays = {name: np.asarray(getattr(series, name), dtype=float) for name in names}
+    n = arrays['t'].size
+    if arrays['t'].ndim != 1 or n == 0:
+        raise ValueError(f'series {series.label!r}: t must be a non-empty 1-D array')
+    for name, array in arrays.items():
+        if array.shape != (n,):
+            raise ValueError(f'series {series.label!r}: {name} has shape {array.shape}, '
+                             f'expected ({n},) like t')
+    return arrays
+
+
+def _style(ax: Axes, title: str, ylabel: str) -> None:
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel('time (s)')
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.4)
+    ax.legend(fontsize=8, loc='best')
+
+
+def plot_zone_response(path: str | Path, series: Sequence[ZoneSeries], title: str) -> Path:
+    """Write a 2x2 PNG (about 11x7 in at 120 dpi) of one or more overlaid runs; return the path.
+
+    Each label gets one colour in all panels. The desired speed and pressure are taken from
+    the first series and drawn once, black dashed (the runs overlaid are meant to share set
+    points, as the PID and ASMC runs of Figs. 5-7 do). Parent directories are created.
+
+    Raises:
+        ValueError: if ``series`` is empty, or any series has an empty ``t`` or an array whose
+            length differs from its ``t``.
+    """
+    if len(series) == 0:
+        raise ValueError('series must contain at least one ZoneSeries')
+    checked = [_checked_arrays(s) for s in series]
+    colours: dict[str, str] = {}
+    for s in series:
+        colours.setdefault(s.label, f'C{len(colours) % 10}')
+
+    fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
+    FigureCanvasAgg(fig)
+    (ax_v, ax_ev), (ax_p, ax_ep) = fig.subplots(2, 2)
+    ref = checked[0]
+    ax_v.plot(ref['t'], ref['speed_sp'] * MM_PER_M, label='desired', **DESIRED_STYLE)
+    ax_p.plot(ref['t'], ref['pressure_sp'] * BAR_PER_PA, label='desired', **DESIRED_STYLE)
+    for s, a in zip(series, checked):
+        colour = colours[s.label]
+        ax_v.plot(a['t'], a['speed'] * MM_PER_M, color=colour, label=s.label)
+        ax_ev.plot(a['t'], (a['speed'] - a['speed_sp']) * MM_PER_M, color=colour, label=s.label)
+        ax_p.plot(a['t'], a['pressure'] * BAR_PER_PA, color=colour, label=s.label)
+        ax_ep.plot(a['t'], (a['pressure'] - a['pressure_sp']) * BAR_PER_PA, color=colour,
+                   label=s.label)
+        if 'pprv_pressure' in a:
+            ax_p.plot(a['t'], a['pprv_pressure'] * BAR_PER_PA, color=colour, linestyle='--',
+                      linewidth=1.0, label=f'{s.label} P1 (PPRV)')
+    for ax in (ax_ev, ax_ep):
+        ax.axhline(0.0, color='0.5', linewidth=0.8)
+
+    _style(ax_v, '(a) actual speed', 'speed (mm/s)')
+    _style(ax_ev, '(b) speed tracking error', 'speed error (mm/s)')
+    _style(ax_p, '(c) actual pressure', 'pressure (bar)')
+    _style(ax_ep, '(d) pressure tracking error', 'pressure error (bar)')
+    fig.suptitle(title)
+    fig.tight_layout()
+
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format='png', dpi=DPI)
+    return out
