@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
+
 from tbm_thrust_control.metrics import SegmentMetrics, segment_bounds, segment_metrics
 
 DT = 1e-3  # s, sample period of the synthetic signals
@@ -60,12 +61,14 @@ def test_first_order_step_matches_analytic() -> None:
     (seg,) = segment_metrics(t, y, np.full_like(t, r))
 
     assert (seg.t_start, seg.t_end, seg.setpoint, seg.initial, seg.step) == (0.0, t_end, r, 0.0, r)
-    assert seg.overshoot == 0.0 and seg.overshoot_pct == 0.0
+    assert seg.overshoot == 0.0
+    assert seg.overshoot_pct == 0.0
     assert_settling_within_one_sample(seg.settling_time, tau * math.log(1 / BAND))
     assert seg.iae == pytest.approx(r * tau * (1 - math.exp(-t_end / tau)), rel=1e-6)
     assert seg.peak_error == pytest.approx(r)
     a = t_end - 0.2 * t_end  # window [a, T] of the last 20 %
-    mean_square = r**2 * tau / 2 * (math.exp(-2 * a / tau) - math.exp(-2 * t_end / tau)) / (t_end - a)
+    decay = math.exp(-2 * a / tau) - math.exp(-2 * t_end / tau)
+    mean_square = r**2 * tau / 2 * decay / (t_end - a)
     assert seg.rms_ss == pytest.approx(math.sqrt(mean_square), rel=2e-3)
 
 
@@ -102,7 +105,8 @@ def test_underdamped_second_order_step(zeta: float) -> None:
     assert_settling_within_one_sample(seg.settling_time, exact)
     assert seg.settling_time == brute_force_settling(t, np.abs(y - r), BAND * r)
     envelope = math.log(1 / (BAND * math.sqrt(1 - zeta**2))) / (zeta * wn)
-    assert seg.settling_time is not None and seg.settling_time <= envelope + DT
+    assert seg.settling_time is not None
+    assert seg.settling_time <= envelope + DT
     wd, phi = wn * math.sqrt(1 - zeta**2), math.acos(zeta)
     zeros = [(k * math.pi - phi) / wd for k in range(1, 40) if (k * math.pi - phi) / wd < t_end]
     iae, _ = quad(lambda s: abs(float(second_order_error(s, zeta, wn))), 0, t_end, points=zeros,
@@ -118,9 +122,13 @@ def test_down_step_overshoot_is_below_new_setpoint() -> None:
     y = np.where(t < t_step, r_hi, r_lo + (r_lo - r_hi) * second_order_error(tau, zeta, wn))
     hold, down = segment_metrics(t, y, r)
 
-    assert hold.step == 0.0 and hold.overshoot == 0.0 and hold.overshoot_pct is None
-    assert hold.settling_time == 0.0 and hold.iae == 0.0
-    assert down.t_start == pytest.approx(t_step) and down.initial == r_hi
+    assert hold.step == 0.0
+    assert hold.overshoot == 0.0
+    assert hold.overshoot_pct is None
+    assert hold.settling_time == 0.0
+    assert hold.iae == 0.0
+    assert down.t_start == pytest.approx(t_step)
+    assert down.initial == r_hi
     assert down.step == r_lo - r_hi
     overshoot_pct = 100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2))
     assert down.overshoot_pct == pytest.approx(overshoot_pct, rel=1e-5)
@@ -139,8 +147,11 @@ def test_zero_step_disturbance_segment(amplitude: float) -> None:
     y = r0 + amplitude * x * np.exp(1 - x)
     before, after = segment_metrics(t, y, np.full_like(t, r0), extra_boundaries=[t_d])
 
-    assert before.peak_error == 0.0 and before.settling_time == 0.0
-    assert after.t_start == pytest.approx(t_d) and after.initial == r0 and after.step == 0.0
+    assert before.peak_error == 0.0
+    assert before.settling_time == 0.0
+    assert after.t_start == pytest.approx(t_d)
+    assert after.initial == r0
+    assert after.step == 0.0
     assert after.overshoot_pct is None
     assert after.overshoot == pytest.approx(abs(amplitude), rel=1e-6)
     assert after.peak_error == pytest.approx(abs(amplitude), rel=1e-6)
@@ -171,7 +182,8 @@ def test_piecewise_setpoint_with_extra_boundaries() -> None:
     bounds = segment_bounds(t, r, extra)
     starts = [t[i0] for i0, _ in bounds]
     assert starts == pytest.approx([0.0, 10.0, 18.0, 18.001, 25.0])
-    assert bounds[0][0] == 0 and bounds[-1][1] == t.size
+    assert bounds[0][0] == 0
+    assert bounds[-1][1] == t.size
     assert all(i1 == j0 for (_, i1), (j0, _) in itertools.pairwise(bounds))
 
     segs = segment_metrics(t, y, r, extra_boundaries=extra)
@@ -179,7 +191,7 @@ def test_piecewise_setpoint_with_extra_boundaries() -> None:
     assert [s.initial for s in segs] == [0.0, 1.0, 2.0, 2.0, 2.0]
     assert [s.step for s in segs] == [1.0, 1.0, 0.0, 0.0, -1.5]
     assert [s.overshoot_pct is None for s in segs] == [False, False, True, True, False]
-    for seg, (i0, i1) in zip(segs, bounds):
+    for seg, (i0, i1) in zip(segs, bounds, strict=False):
         assert (seg.t_start, seg.t_end) == (t[i0], t[i1 - 1])
         e_start = abs(y[i0] - seg.setpoint)  # first-order decay from the segment's first sample
         iae = e_start * tau * (1 - math.exp(-(seg.t_end - seg.t_start) / tau))

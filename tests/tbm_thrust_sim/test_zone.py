@@ -63,7 +63,8 @@ def test_startup_relief_and_disturbance_match_radau() -> None:
     ref = simulate_reference(p, x0, cmds, g, H)
     ours = run(ZoneModel(p, H), x0, cmds, g)
     assert ref[-1, 4] > ref[-1, 2]  # the relief is open at the end: both regimes are covered
-    assert ref[0, 5] == 0.0 and ref[-1, 5] > 0.0  # starts stuck, breaks away
+    assert ref[0, 5] == 0.0
+    assert ref[-1, 5] > 0.0
     assert np.max(np.abs(ours[:, 4] - ref[:, 4])) < 1e-3 * BAR
     assert np.max(np.abs(ours[:, 5] - ref[:, 5])) < 1e-3 * MM_S
     assert np.abs(ours[-1] - ref[-1])[4] < 1e-4 * BAR
@@ -105,7 +106,8 @@ def test_volume_balance() -> None:
     lhs = np.trapezoid(q_a, t_a)
     V = p.V0 + p.A * s_a
     rhs = p.A * (s_a[-1] - s_a[0]) + np.trapezoid(V / p.E, P_a)
-    assert np.max(q_a) > 0 and lhs > 0
+    assert np.max(q_a) > 0
+    assert lhs > 0
     assert abs(lhs - rhs) < 1e-4 * np.trapezoid(np.abs(q_a), t_a)
 
 
@@ -117,7 +119,8 @@ def test_batch_equals_single_runs() -> None:
     singles = [initial_state(p) for _ in range(3)]
     for n in range(1500):
         xb = model.step(xb, u1, 0.3, g, n * H)
-        singles = [model.step(xs, float(u), 0.3, g, n * H) for xs, u in zip(singles, u1)]
+        singles = [model.step(xs, float(u), 0.3, g, n * H)
+                   for xs, u in zip(singles, u1, strict=True)]
     for i, xs in enumerate(singles):
         assert float(xb.P[i]) == pytest.approx(float(xs.P), rel=1e-12)
         assert float(xb.v[i]) == pytest.approx(float(xs.v), rel=1e-12, abs=1e-18)
@@ -129,7 +132,8 @@ def test_non_finite_command_is_held_and_counted() -> None:
     x = model.step(initial_state(p), 0.3, 0.3, g, 0.0)
     x2 = model.step(x, float('nan'), 0.5, g, H)
     assert int(x2.rejected) == 1
-    assert float(x2.u1) == 0.3 and float(x2.u2) == 0.3
+    assert float(x2.u1) == 0.3
+    assert float(x2.u2) == 0.3
     assert np.all(np.isfinite(state_vector(x2)))
 
 

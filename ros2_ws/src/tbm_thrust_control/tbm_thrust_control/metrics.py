@@ -104,7 +104,7 @@ def segment_bounds(
 
     starts = {0, *(np.flatnonzero(r_arr[1:] != r_arr[:-1]) + 1).tolist()}
     starts.update(int(i) for i in np.searchsorted(t_arr, extra, side='left') if 0 < i < t_arr.size)
-    edges = sorted(starts) + [t_arr.size]
+    edges = [*sorted(starts), t_arr.size]
     return [(i0, i1) for i0, i1 in itertools.pairwise(edges)]
 
 

@@ -20,8 +20,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from tbm_thrust_control.base import (ControllerStatus, ZoneCommandData, ZoneMeasurement,
-                                     ZoneSetpointData)
+from tbm_thrust_control.base import (
+    ControllerStatus,
+    ZoneCommandData,
+    ZoneMeasurement,
+    ZoneSetpointData,
+)
 from tbm_thrust_control.spec import param, validate, with_overrides
 
 U_MIN, U_MAX = 0.0, 1.0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from tbm_thrust_control.base import ZoneController
 from tbm_thrust_control.pid import PidParams, make_pid
@@ -55,6 +56,6 @@ def make(name: str, overrides: Mapping[str, float], dt: float,
     return get(name).factory(overrides, dt, plant)
 
 
-def parameters(name: str) -> list[tuple[str, float, str, str]]:
+def parameters(name: str) -> list[tuple[str, Any, str, str]]:
     """(name, default, unit [range], doc) of controller ``name``'s parameters."""
     return describe(get(name).params, 'controller.')

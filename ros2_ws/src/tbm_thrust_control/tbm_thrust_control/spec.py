@@ -42,7 +42,7 @@ def info(cls: type, name: str) -> ParamInfo:
     """The :class:`ParamInfo` of field ``name`` of parameter class ``cls``."""
     for f in dataclasses.fields(cls):
         if f.name == name:
-            return f.metadata['info']  # type: ignore[no-any-return]
+            return f.metadata['info']
     raise InputError(f'unknown parameter {name!r}; allowed: {", ".join(names(cls))}')
 
 
@@ -88,14 +88,14 @@ def with_overrides(obj: T, overrides: Mapping[str, float], prefix: str = '') -> 
     allowed = names(type(obj))
     for key in overrides:
         if key not in allowed:
-            raise InputError(f'unknown parameter {prefix}{key!r}; allowed: '
+            raise InputError(f'unknown parameter {prefix + key!r}; allowed: '
                              + ', '.join(prefix + n for n in allowed))
     new = dataclasses.replace(obj, **dict(overrides))  # type: ignore[type-var]
     validate(new, prefix)
     return new
 
 
-def describe(cls: type, prefix: str = '') -> list[tuple[str, float, str, str]]:
+def describe(cls: type, prefix: str = '') -> list[tuple[str, Any, str, str]]:
     """(name, default, unit and range, doc) of each ranged field, for help texts and docs."""
     rows = []
     for f in dataclasses.fields(cls):

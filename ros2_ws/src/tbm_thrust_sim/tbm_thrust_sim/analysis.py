@@ -38,34 +38,24 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
-def find_bag(path: Path) -> Path:
-    """``path`` itself if it is a file, else the single ``*.mcap`` inside the directory."""
-    if path.is_dir():
-        found = sorted(path.glob('*.mcap'))
-        if len(found) != 1:
-            raise bag.BagError(f'{path}: expected one .mcap file in the directory, '
-                               f'found {len(found)}')
-        return found[0]
-    return path
-
-
 def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, ZoneRecord],
                                                                          bool]:
     """Zone records in the bag at ``path`` and whether the bag was truncated."""
-    result = bag.read_messages(find_bag(path), allow_truncated=allow_truncated)
     states: dict[int, list[tuple[float, float, float, float]]] = {}
     sps: dict[int, list[tuple[float, float, float]]] = {}
-    for rec in result.messages():
-        match = _ZONE_TOPIC.search(rec.topic)
-        if match is None:
-            continue
-        zid = int(match.group(1))
-        msg = rec.msg
-        if match.group(2) == 'state':
-            states.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure,
-                                               msg.pprv_pressure))
-        else:
-            sps.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
+    with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
+        truncated = reader.truncated
+        wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t)]
+        for rec in reader.messages(wanted):
+            match = _ZONE_TOPIC.search(rec.topic)
+            assert match is not None
+            zid = int(match.group(1))
+            msg = rec.msg
+            if match.group(2) == 'state':
+                states.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure,
+                                                   msg.pprv_pressure))
+            else:
+                sps.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
     zones = {}
     for zid, rows in sorted(states.items()):
         if zid not in sps:
@@ -83,7 +73,7 @@ def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, 
                                 pressure_sp=r[idx, 2])
     if not zones:
         raise bag.BagError(f'{path}: no /tbm/zone_<i>/state messages in the bag')
-    return zones, result.truncated
+    return zones, truncated
 
 
 def _changes(t: np.ndarray, r: np.ndarray) -> list[float]:
@@ -100,10 +90,10 @@ def analyze_zone(z: ZoneRecord) -> dict[str, list[dict[str, Any]]]:
     return {'speed': [s.to_dict() for s in speed], 'pressure': [s.to_dict() for s in pressure]}
 
 
-def analyze(path: Path, *, allow_truncated: bool = True) -> dict[str, Any]:
+def analyze(path: Path, *, allow_truncated: bool = False) -> dict[str, Any]:
     """Metrics of every zone in the bag, JSON-ready (SI units)."""
     zones, truncated = load_zones(path, allow_truncated=allow_truncated)
-    return {'bag': str(find_bag(path)), 'truncated': truncated,
+    return {'bag': str(bag.bag_file(path)), 'truncated': truncated,
             'zones': {str(zid): analyze_zone(z) for zid, z in zones.items()}}
 
 
@@ -124,7 +114,8 @@ def format_table(result: dict[str, Any]) -> str:
                          f'{"os %":>6} {"settle s":>8} {"IAE":>10} {"RMS ss":>9}')
             for r in rows:
                 lines.append(
-                    f'  {r["t_start"]:6.1f}-{r["t_end"]:<6.1f} {_fmt(r["setpoint"], scale, ".3f"):>8}'
+                    f'  {r["t_start"]:6.1f}-{r["t_end"]:<6.1f}'
+                    f' {_fmt(r["setpoint"], scale, ".3f"):>8}'
                     f' {_fmt(r["step"], scale, ".3f"):>8} {_fmt(r["overshoot"], scale, ".4f"):>9}'
                     f' {_fmt(r["overshoot_pct"], 1.0, ".1f"):>6}'
                     f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'

@@ -7,6 +7,7 @@ updates it at the end (``complete``, or ``interrupted`` after Ctrl-C with the ba
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import json
@@ -52,12 +53,10 @@ def versions() -> dict[str, str]:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             out[dist] = 'not installed'
-    try:
+    with contextlib.suppress(OSError, subprocess.CalledProcessError):
         out['git'] = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True,
                                     text=True, check=True,
                                     cwd=Path(__file__).parent).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        pass
     return out
 
 
@@ -109,7 +108,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     info: dict[str, Any] = {
         'scenario': scenario.name, 'scenario_source': scenario.source,
         'controller': controller_name, 'bag': bag_path.name, 'status': 'running',
-        'started': datetime.datetime.now(datetime.timezone.utc).isoformat(),
+        'started': datetime.datetime.now(datetime.UTC).isoformat(),
         'command': list(argv), 'seed': None, 'overrides': groups,
         'parameters': {
             'plant': dataclasses.asdict(plant), 'run': dataclasses.asdict(run),
@@ -134,10 +133,11 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     return RunResult(bag=bag_path, run_json=run_json, status=status)
 
 
-def plot_bag(path: Path, out: Path | None = None) -> list[Path]:
+def plot_bag(path: Path, out: Path | None = None, *,
+             allow_truncated: bool = False) -> list[Path]:
     """One Fig. 5-style PNG per zone in the bag; returns the paths written."""
-    zones, truncated = analysis.load_zones(path, allow_truncated=True)
-    bag_file = analysis.find_bag(path)
+    zones, truncated = analysis.load_zones(path, allow_truncated=allow_truncated)
+    bag_file = bag.bag_file(path)
     written = []
     for zid, z in zones.items():
         if out is not None and out.suffix == '.png' and len(zones) == 1:

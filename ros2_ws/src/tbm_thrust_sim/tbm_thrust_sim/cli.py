@@ -56,7 +56,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    result = analysis.analyze(Path(args.bag))
+    result = analysis.analyze(Path(args.bag), allow_truncated=args.allow_truncated)
     if result['truncated']:
         print(f'tbm-sim: warning: {result["bag"]} is truncated; metrics cover the readable '
               'part', file=sys.stderr)
@@ -68,7 +68,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    written = api.plot_bag(Path(args.bag), Path(args.out) if args.out else None)
+    written = api.plot_bag(Path(args.bag), Path(args.out) if args.out else None,
+                           allow_truncated=args.allow_truncated)
     for path in written:
         print(f'plot: {path}')
     return 0
@@ -96,10 +97,14 @@ def build_parser() -> argparse.ArgumentParser:
     an = sub.add_parser('analyze', help='DESIGN §7 metrics of a bag (file or run directory)')
     an.add_argument('bag')
     an.add_argument('--json', action='store_true', help='print JSON instead of a table')
+    an.add_argument('--allow-truncated', action='store_true',
+                    help='analyse the readable part of a truncated bag (with a warning)')
     an.set_defaults(func=_cmd_analyze)
     pl = sub.add_parser('plot', help='PNG like seed 000 Fig. 5 from a bag')
     pl.add_argument('bag')
     pl.add_argument('--out', help='PNG path (default: beside the bag)')
+    pl.add_argument('--allow-truncated', action='store_true',
+                    help='plot the readable part of a truncated bag')
     pl.set_defaults(func=_cmd_plot)
     return parser
 

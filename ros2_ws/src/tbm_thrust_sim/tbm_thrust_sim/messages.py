@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from tbm_thrust_control.base import ControllerStatus, ZoneCommandData, ZoneSetpointData
+from tbm_thrust_sim.bag import header
 from tbm_thrust_sim.zone import ZoneOutputs
 
 ZONE_STATE = 'tbm_thrust_msgs/msg/ZoneState'
@@ -24,12 +25,6 @@ ATTITUDE_CONTROLLER_ID = 255
 def zone_topic(zone_id: int, leaf: str, namespace: str = '/tbm') -> str:
     """``/tbm/zone_<i>/<leaf>``; leaf is state, setpoint, command or controller_state."""
     return f'{namespace}/zone_{zone_id}/{leaf}'
-
-
-def header(stamp_ns: int, frame_id: str = '') -> dict[str, Any]:
-    """std_msgs/Header with the stamp split into sec and nanosec."""
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    return {'stamp': {'sec': sec, 'nanosec': nanosec}, 'frame_id': frame_id}
 
 
 def zone_state(stamp_ns: int, zone_id: int, y: ZoneOutputs) -> dict[str, Any]:

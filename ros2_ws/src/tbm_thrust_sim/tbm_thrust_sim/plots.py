@@ -96,7 +96,7 @@ def plot_zone_response(path: str | Path, series: Sequence[ZoneSeries], title: st
     ref = checked[0]
     ax_v.plot(ref['t'], ref['speed_sp'] * MM_PER_M, label='desired', **DESIRED_STYLE)
     ax_p.plot(ref['t'], ref['pressure_sp'] * BAR_PER_PA, label='desired', **DESIRED_STYLE)
-    for s, a in zip(series, checked):
+    for s, a in zip(series, checked, strict=False):
         colour = colours[s.label]
         ax_v.plot(a['t'], a['speed'] * MM_PER_M, color=colour, label=s.label)
         ax_ev.plot(a['t'], (a['speed'] - a['speed_sp']) * MM_PER_M, color=colour, label=s.label)

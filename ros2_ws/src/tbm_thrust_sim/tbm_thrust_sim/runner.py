@@ -15,8 +15,13 @@ from collections.abc import Callable, Mapping
 from typing import TextIO
 
 from tbm_thrust_control import registry
-from tbm_thrust_control.base import (ControllerStatus, ZoneCommandData, ZoneController,
-                                     ZoneMeasurement, ZoneSetpointData)
+from tbm_thrust_control.base import (
+    ControllerStatus,
+    ZoneCommandData,
+    ZoneController,
+    ZoneMeasurement,
+    ZoneSetpointData,
+)
 from tbm_thrust_control.spec import InputError, param, validate
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.params import ZoneParams

@@ -49,6 +49,7 @@ class ValveMap:
         g1, g2 = self.gamma
         y = np.asarray(y, dtype=float)
         yd = np.asarray(yd, dtype=float)
+        u = np.asarray(u, dtype=float)
         return p11 * y + p12 * yd + g1 * u, p21 * y + p22 * yd + g2 * u
 
 

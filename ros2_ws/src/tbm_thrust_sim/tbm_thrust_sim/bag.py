@@ -1,0 +1,436 @@
+"""MCAP bags in the rosbag2 layout (DESIGN section 4), written and read without ROS.
+
+Writing: :class:`BagWriter` takes messages as dicts of fields (``header`` a nested dict, see
+:func:`header`) and CDR-encodes them with the schema text from :mod:`tbm_thrust_sim.msgdefs`.
+Files have profile ``ros2``, schema encoding ``ros2msg``, message encoding ``cdr``, a summary with
+Statistics (rosbag2's Jazzy reader needs it) and per-channel ``offered_qos_profiles`` metadata as
+rosbag2 Jazzy writes it, so ``ros2 bag info/play`` and Foxglove open them.
+
+Reading: :class:`BagReader` / :func:`read_messages` decode any ros2msg+cdr MCAP file (ours or one
+from ``ros2 bag record -s mcap``) using only the schemas inside the file. All times are
+nanoseconds (simulation time for simulated runs).
+"""
+
+from __future__ import annotations
+
+import array
+import io
+import os
+import struct
+import warnings
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any, BinaryIO, NamedTuple, Self
+
+from mcap.exceptions import EndOfFile
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
+from mcap.writer import Writer as McapWriter
+
+# mcap-ros2-support has no public encoder that works with a plain mcap.writer.Writer (its own
+# Writer cannot set channel metadata, which rosbag2 needs for QoS), so we use its internal
+# serialize_dynamic, the function that Writer itself uses.
+from mcap_ros2._dynamic import EncoderFunction, serialize_dynamic
+from mcap_ros2.decoder import DecoderFactory
+
+from tbm_thrust_sim import msgdefs
+
+MAGIC = b'\x89MCAP0\r\n'
+_COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                'none': CompressionType.NONE}
+# rmw's RMW_DURATION_INFINITE, (sec, nsec): what rmw reports for an unset deadline/lifespan/lease.
+INFINITE = (9223372036, 854775807)
+
+
+class BagError(Exception):
+    """A bag file is missing, not MCAP, truncated or corrupt (message names the file)."""
+
+
+class BagTruncatedWarning(UserWarning):
+    """A truncated bag was read; only the messages of its complete chunks were returned."""
+
+
+class BagMessage(NamedTuple):
+    """One decoded message. ``msg`` is mcap_ros2's decoded object (attributes = fields)."""
+
+    topic: str
+    msgtype: str      # e.g. 'tbm_thrust_msgs/msg/ZoneState'
+    log_time_ns: int  # ns
+    msg: Any
+
+
+@dataclass(frozen=True)
+class QosProfile:
+    """Offered QoS of a topic, serialised as rosbag2 Jazzy does (rosbag2_storage/qos.cpp,
+    metadata version 9: enums as rmw's string names, durations as {sec, nsec}).
+
+    The default is rclcpp's default publisher QoS: reliable, volatile, keep_last depth 10;
+    durations infinite and liveliness automatic, as rmw reports them for such a publisher.
+    """
+
+    history: str = 'keep_last'        # keep_last | keep_all | system_default
+    depth: int = 10
+    reliability: str = 'reliable'     # reliable | best_effort | system_default
+    durability: str = 'volatile'      # volatile | transient_local | system_default
+    deadline: tuple[int, int] = INFINITE   # (s, ns)
+    lifespan: tuple[int, int] = INFINITE   # (s, ns)
+    liveliness: str = 'automatic'     # automatic | manual_by_topic | system_default
+    liveliness_lease_duration: tuple[int, int] = INFINITE  # (s, ns)
+    avoid_ros_namespace_conventions: bool = False
+
+    def yaml_lines(self) -> list[str]:
+        """This profile as the lines of one YAML mapping, in rosbag2's key order."""
+        def duration(key: str, value: tuple[int, int]) -> list[str]:
+            return [f'{key}:', f'  sec: {value[0]}', f'  nsec: {value[1]}']
+        return [
+            f'history: {self.history}', f'depth: {self.depth}',
+            f'reliability: {self.reliability}', f'durability: {self.durability}',
+            *duration('deadline', self.deadline), *duration('lifespan', self.lifespan),
+            f'liveliness: {self.liveliness}',
+            *duration('liveliness_lease_duration', self.liveliness_lease_duration),
+            'avoid_ros_namespace_conventions: '
+            + ('true' if self.avoid_ros_namespace_conventions else 'false'),
+        ]
+
+
+DEFAULT_QOS = QosProfile()
+
+
+def qos_yaml(profiles: Sequence[QosProfile]) -> str:
+    """The ``offered_qos_profiles`` channel metadata: a YAML list, formatted like yaml-cpp's
+    ``YAML::Dump`` output that rosbag2 writes (block style, no trailing newline)."""
+    lines = []
+    for profile in profiles:
+        body = profile.yaml_lines()
+        lines += ['- ' + body[0]] + ['  ' + line for line in body[1:]]
+    return '\n'.join(lines)
+
+
+def header(stamp_ns: int, frame_id: str = '') -> dict[str, Any]:
+    """A ``std_msgs/Header`` dict for a stamp in ns: {'stamp': {'sec', 'nanosec'}, 'frame_id'}."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return {'stamp': {'sec': sec, 'nanosec': nanosec}, 'frame_id': frame_id}
+
+
+class _WriteThrough:
+    """Unbuffered file for mcap's Writer: every record batch it writes (each finished chunk
+    and its message index) goes straight to the OS, so a crashed process leaves all finished
+    chunks on disk. No fsync: an OS crash or power loss may still lose data."""
+
+    def __init__(self, path: Path) -> None:
+        self._file = open(path, 'wb', buffering=0)  # noqa: SIM115 (closed in close())
+
+    def write(self, data: bytes) -> int:
+        view = memoryview(data)
+        while view:
+            view = view[self._file.write(view) or 0:]
+        return len(data)
+
+    def tell(self) -> int:
+        return self._file.tell()
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self._file.close()
+
+
+class BagWriter:
+    """Writes an MCAP bag; a context manager (``close()`` on exit).
+
+    :param path: output file (``.mcap``); overwritten if it exists.
+    :param compression: chunk compression, ``'zstd'``, ``'lz4'`` or ``'none'``.
+    :param chunk_size: target uncompressed chunk size in bytes; a crash loses at most the
+        chunk being filled.
+    :param qos: per-topic offered QoS overrides; other topics get :data:`DEFAULT_QOS`.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, compression: str = 'zstd',
+                 chunk_size: int = 1024 * 1024,
+                 qos: Mapping[str, QosProfile] | None = None) -> None:
+        if compression not in _COMPRESSION:
+            raise ValueError(
+                f'compression must be one of {sorted(_COMPRESSION)}, not {compression!r}')
+        self.path = Path(path)
+        self._qos = dict(qos or {})
+        self._schemas: dict[str, int] = {}          # type name -> schema id
+        self._encoders: dict[str, EncoderFunction] = {}
+        self._fields: dict[str, frozenset[str]] = {}
+        self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, type name)
+        self._sequence: dict[int, int] = {}
+        try:
+            self._file = _WriteThrough(self.path)
+        except OSError as exc:
+            raise BagError(f'{self.path}: cannot create bag: {exc.strerror}') from exc
+        self._writer = McapWriter(self._file, chunk_size=chunk_size,  # type: ignore[arg-type]
+                                  compression=_COMPRESSION[compression], use_statistics=True,
+                                  use_summary_offsets=True)
+        self._writer.start(profile=Profile.ROS2, library=f'tbm_thrust_sim; {LIBRARY_IDENTIFIER}')
+        self._closed = False
+
+    def write(self, topic: str, msgtype: str, msg: Mapping[str, Any], stamp_ns: int, *,
+              log_time_ns: int | None = None) -> None:
+        """Write one message.
+
+        :param msgtype: type name, e.g. ``'tbm_thrust_msgs/msg/ZoneState'``.
+        :param msg: every field of the type by name (nested dicts for nested messages).
+        :param stamp_ns: header stamp in ns; also the publish time, and the log time unless
+            ``log_time_ns`` (ns, e.g. receive time in a recorder) is given.
+        """
+        if self._closed:
+            raise BagError(f'{self.path}: write() after close()')
+        log_time = stamp_ns if log_time_ns is None else log_time_ns
+        if stamp_ns < 0 or log_time < 0:
+            raise ValueError(
+                f'{topic}: MCAP times must be >= 0 ns (stamp {stamp_ns}, log {log_time})')
+        known = self._channels.get(topic)
+        if known and known[1] != msgtype:
+            raise ValueError(f'{topic}: already written as {known[1]}, not {msgtype}')
+        encoder, fields = self._type(msgtype)
+        if fields.symmetric_difference(msg):
+            missing, unknown = sorted(fields.difference(msg)), sorted(set(msg) - fields)
+            raise ValueError(f'{topic}: {msgtype} message'
+                             + (f' lacks fields {missing}' if missing else '')
+                             + (f' has unknown fields {unknown}' if unknown else ''))
+        try:
+            data = encoder(msg)
+        except (TypeError, ValueError, AttributeError, KeyError, struct.error) as exc:
+            raise ValueError(f'{topic}: cannot encode {msgtype} message: {exc}') from exc
+        channel_id = self._channel(topic, msgtype)
+        self._sequence[channel_id] += 1
+        self._writer.add_message(channel_id=channel_id, log_time=log_time, data=data,
+                                 publish_time=stamp_ns, sequence=self._sequence[channel_id])
+
+    def _type(self, msgtype: str) -> tuple[EncoderFunction, frozenset[str]]:
+        """Encoder and field names of a type; registers its schema the first time."""
+        if msgtype not in self._encoders:
+            text = msgdefs.schema_text(msgtype)
+            self._encoders[msgtype] = serialize_dynamic(msgtype, text)[msgtype]
+            self._fields[msgtype] = frozenset(name for _, name in msgdefs.fields(msgtype))
+            self._schemas[msgtype] = self._writer.register_schema(
+                msgtype, SchemaEncoding.ROS2, text.encode())
+        return self._encoders[msgtype], self._fields[msgtype]
+
+    def _channel(self, topic: str, msgtype: str) -> int:
+        if topic in self._channels:
+            return self._channels[topic][0]
+        qos = qos_yaml([self._qos.get(topic, DEFAULT_QOS)])
+        channel_id = self._writer.register_channel(
+            topic, MessageEncoding.CDR, self._schemas[msgtype], {'offered_qos_profiles': qos})
+        self._channels[topic] = (channel_id, msgtype)
+        self._sequence[channel_id] = 0
+        return channel_id
+
+    def close(self) -> None:
+        """Write the last chunk, the summary (with Statistics) and the footer; close the file."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+class _Prefix(io.RawIOBase):
+    """The first ``size`` bytes of a file, for reading only the complete records."""
+
+    def __init__(self, file: BinaryIO, size: int) -> None:
+        self._file, self._left = file, size
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        n = self._file.readinto(memoryview(buffer)[:self._left])  # type: ignore[attr-defined]
+        self._left -= n
+        return n
+
+
+class BagReader:
+    """Reads an MCAP bag (a ``.mcap`` file, or a rosbag2 directory holding exactly one).
+
+    A complete file is read through its summary and index. A file without footer (recording
+    interrupted) raises :class:`BagError`, unless ``allow_truncated`` is true: then
+    :attr:`truncated` is set and the messages of every complete chunk are read in file order.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, allow_truncated: bool = False) -> None:
+        self.path = bag_file(Path(path))
+        try:
+            self._file: BinaryIO = open(self.path, 'rb')  # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BagError(f'{self.path}: cannot open bag: {exc.strerror}') from exc
+        try:
+            self._size = os.fstat(self._file.fileno()).st_size
+            if self._file.read(8) != MAGIC:
+                what = 'empty file' if self._size == 0 else 'bad magic bytes'
+                raise BagError(f'{self.path}: not an MCAP file ({what})')
+            self._file.seek(-8, os.SEEK_END)
+            self.truncated = self._size < 16 or self._file.read(8) != MAGIC
+            if self.truncated and not allow_truncated:
+                raise BagError(f'{self.path}: truncated MCAP file (no footer; recording'
+                               ' interrupted?); read it with allow_truncated=True')
+            self._end = self._complete_records_end() if self.truncated else self._size
+            self._file.seek(0)
+            self._reader = SeekingReader(self._file, validate_crcs=True)
+            self._summary = None if self.truncated else self._reader.get_summary()
+        except BagError:
+            self._file.close()
+            raise
+        except Exception as exc:  # whatever mcap raises on a broken footer or summary
+            self._file.close()
+            raise _corrupt(self.path, 'footer or summary', exc) from exc
+
+    def topics(self) -> dict[str, str]:
+        """Topic name -> message type name, for every channel in the bag."""
+        schemas, channels = self._schemas_and_channels()
+        return {c.topic: schemas[c.schema_id].name if c.schema_id in schemas else ''
+                for c in channels.values()}
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+        """Decoded messages (all, or those on ``topics``), in log-time order for a complete
+        file, in file order for a truncated one."""
+        wanted = None if topics is None else set(topics)
+        factory = DecoderFactory()
+        decoders: dict[int, Any] = {}
+        try:
+            for schema, channel, message in self._raw(wanted):
+                decoder = decoders.get(channel.id)
+                if decoder is None:
+                    decoder = factory.decoder_for(channel.message_encoding, schema)
+                    if decoder is None:
+                        raise BagError(
+                            f'{self.path}: cannot decode topic {channel.topic}: encoding'
+                            f' {channel.message_encoding!r}, schema'
+                            f' {schema.encoding if schema else None!r} (need cdr + ros2msg)')
+                    decoders[channel.id] = decoder
+                yield BagMessage(channel.topic, schema.name if schema else '', message.log_time,
+                                 decoder(message.data))
+        except BagError:
+            raise
+        except Exception as exc:  # whatever mcap, zstd, lz4 or the CDR decoder raise
+            raise _corrupt(self.path, 'data', exc) from exc
+
+    def _raw(self, topics: set[str] | None) -> Iterator[tuple[Schema | None, Channel, Message]]:
+        if not self.truncated:  # mcap walks the file itself if it has no summary
+            yield from self._reader.iter_messages(topics=topics)
+            return
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        for record in self._records():
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                channel = channels[record.channel_id]
+                if topics is None or channel.topic in topics:
+                    yield schemas.get(channel.schema_id), channel, record
+
+    def _schemas_and_channels(self) -> tuple[dict[int, Schema], dict[int, Channel]]:
+        if self._summary is not None:
+            return self._summary.schemas, self._summary.channels
+        try:
+            records = [r for r in self._records() if isinstance(r, (Schema, Channel))]
+        except Exception as exc:  # whatever mcap, zstd or lz4 raise
+            raise _corrupt(self.path, 'records', exc) from exc
+        return ({r.id: r for r in records if isinstance(r, Schema)},
+                {r.id: r for r in records if isinstance(r, Channel)})
+
+    def _records(self) -> Iterator[Any]:
+        """Every record in the complete part of the file (chunks opened, CRCs checked)."""
+        self._file.seek(0)
+        stream = io.BufferedReader(_Prefix(self._file, self._end))
+        if self.truncated:
+            stream.read(8)  # magic, already checked; StreamReader would want it at the end too
+        try:
+            yield from StreamReader(stream, skip_magic=self.truncated, validate_crcs=True).records
+        except EndOfFile:
+            if not self.truncated:
+                raise
+            # A truncated file ends after its last complete record: done.
+
+    def _complete_records_end(self) -> int:
+        """Offset after the last record that lies wholly inside a truncated file."""
+        end = 8
+        self._file.seek(end)
+        while True:
+            head = self._file.read(9)
+            if len(head) < 9:
+                return end
+            _, length = struct.unpack('<BQ', head)
+            if end + 9 + length > self._size:
+                return end
+            end += 9 + length
+            self._file.seek(end)
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def read_messages(path: str | os.PathLike[str], topics: Iterable[str] | None = None, *,
+                  allow_truncated: bool = False) -> Iterator[BagMessage]:
+    """Decoded messages of a bag (see :class:`BagReader`). Opening errors raise
+    :class:`BagError` at once; a truncated bag read with ``allow_truncated`` emits a
+    :class:`BagTruncatedWarning` (use :class:`BagReader` to test ``.truncated`` instead)."""
+    reader = BagReader(path, allow_truncated=allow_truncated)
+    if reader.truncated:
+        warnings.warn(f'{reader.path}: truncated bag, reading the complete chunks only',
+                      BagTruncatedWarning, stacklevel=2)
+
+    def generate() -> Iterator[BagMessage]:
+        with reader:
+            yield from reader.messages(topics)
+    return generate()
+
+
+def bag_topics(path: str | os.PathLike[str], *, allow_truncated: bool = False) -> dict[str, str]:
+    """Topic name -> message type name (``pkg/msg/Type``) of a bag."""
+    with BagReader(path, allow_truncated=allow_truncated) as reader:
+        return reader.topics()
+
+
+def to_dict(msg: Any) -> Any:
+    """A decoded message as plain dicts/lists (recursively), e.g. to compare or serialise."""
+    if hasattr(msg, '__slots__'):
+        return {name: to_dict(getattr(msg, name)) for name in msg.__slots__}
+    if isinstance(msg, (list, tuple, array.array)):
+        return [to_dict(v) for v in msg]
+    return msg
+
+
+def _corrupt(path: Path, where: str, exc: Exception) -> BagError:
+    return BagError(f'{path}: corrupt MCAP {where}: {type(exc).__name__}: {exc}')
+
+
+def bag_file(path: Path) -> Path:
+    """``path`` if it is a bag file, else the single ``*.mcap`` in the directory ``path``."""
+    if path.is_dir():
+        files = sorted(path.glob('*.mcap'))
+        if len(files) != 1:
+            raise BagError(f'{path}: a bag directory must hold exactly one .mcap file,'
+                           f' found {len(files)}')
+        return files[0]
+    if not path.exists():
+        raise BagError(f'{path}: no such bag file')
+    return path

@@ -1,0 +1,171 @@
+"""Message definitions (.msg text) and MCAP ``ros2msg`` schemas for the suite's types.
+
+The .msg files in ``tbm_thrust_msgs/msg/`` are the single source of truth. They are found in
+this order: the directory named by ``$TBM_THRUST_MSGS_DIR``; ``<prefix>/share/tbm_thrust_msgs/msg``
+for each prefix in ``$AMENT_PREFIX_PATH``; the source tree next to this package
+(``../../tbm_thrust_msgs/msg``, right for an editable install). Other packages' types
+(``std_msgs/Header``, ``builtin_interfaces/Time``, ``rosgraph_msgs/Clock``) come from
+``$AMENT_PREFIX_PATH`` when ROS is installed, else from copies of the Jazzy definitions below.
+
+:func:`schema_text` builds the complete definition the way rosbag2 does
+(``rosbag2_cpp::LocalMessageDefinitionSource::get_full_text``, Jazzy; format described in
+rosbag2's ``docs/message_definition_encoding.md``): the type's own text, then for each
+dependency (sorted, depth first, each once) a newline, a line of 80 ``=``, a line
+``MSG: pkg/Type`` (the name as written in the field) and that type's text.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+PACKAGE = 'tbm_thrust_msgs'
+SEPARATOR = '=' * 80
+
+# Jazzy definitions, copied verbatim from ros2/common_interfaces (std_msgs) and
+# ros2/rcl_interfaces (builtin_interfaces, rosgraph_msgs), branch jazzy.
+EMBEDDED: dict[str, str] = {
+    'std_msgs/Header': (
+        '# Standard metadata for higher-level stamped data types.\n'
+        '# This is generally used to communicate timestamped data\n'
+        '# in a particular coordinate frame.\n'
+        '\n'
+        '# Two-integer timestamp that is expressed as seconds and nanoseconds.\n'
+        'builtin_interfaces/Time stamp\n'
+        '\n'
+        '# Transform frame with which this data is associated.\n'
+        'string frame_id\n'
+    ),
+    'builtin_interfaces/Time': (
+        '# This message communicates ROS Time defined here:\n'
+        '# https://design.ros2.org/articles/clock_and_time.html\n'
+        '\n'
+        '# The seconds component, valid over all int32 values.\n'
+        'int32 sec\n'
+        '\n'
+        '# The nanoseconds component, valid in the range [0, 1e9).\n'
+        'uint32 nanosec\n'
+    ),
+    'rosgraph_msgs/Clock': (
+        '# This message communicates the current time.\n'
+        '#\n'
+        '# For more information, see https://design.ros2.org/articles/clock_and_time.html.\n'
+        'builtin_interfaces/Time clock\n'
+    ),
+}
+
+PRIMITIVES = frozenset({
+    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+    'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring',
+})
+
+_TYPE_NAME = re.compile(r'^([A-Za-z0-9_]+)/(?:msg/)?([A-Za-z0-9_]+)$')
+_BASE_TYPE = re.compile(r'[A-Za-z0-9_/]+')
+
+
+class MsgDefError(ValueError):
+    """A message type is unknown or its definition cannot be found."""
+
+
+def msg_dir() -> Path:
+    """Directory holding the tbm_thrust_msgs .msg files (search order in the module docstring)."""
+    env = os.environ.get('TBM_THRUST_MSGS_DIR')
+    if env:
+        if not Path(env).is_dir():
+            raise MsgDefError(f'TBM_THRUST_MSGS_DIR={env!r} is not a directory')
+        return Path(env)
+    candidates = [Path(p) / 'share' / PACKAGE / 'msg' for p in _ament_prefixes()]
+    candidates.append(Path(__file__).resolve().parent.parent.parent / PACKAGE / 'msg')
+    for candidate in candidates:
+        if candidate.is_dir():
+            return candidate
+    raise MsgDefError(
+        f'cannot find the {PACKAGE} .msg files; looked in: {", ".join(map(str, candidates))}'
+        ' (set TBM_THRUST_MSGS_DIR)')
+
+
+def message_types() -> list[str]:
+    """Our message type names, sorted, e.g. ``['tbm_thrust_msgs/msg/AttitudeSetpoint', ...]``."""
+    return sorted(f'{PACKAGE}/msg/{p.stem}' for p in msg_dir().glob('*.msg'))
+
+
+def msg_text(type_name: str) -> str:
+    """The .msg text of one type; accepts ``pkg/msg/Type`` or ``pkg/Type``."""
+    package, name = _split(type_name)
+    if package == PACKAGE:
+        path = msg_dir() / f'{name}.msg'
+        if path.is_file():
+            return path.read_text(encoding='utf-8')
+    else:
+        for prefix in _ament_prefixes():
+            path = Path(prefix) / 'share' / package / 'msg' / f'{name}.msg'
+            if path.is_file():
+                return path.read_text(encoding='utf-8')
+        if f'{package}/{name}' in EMBEDDED:
+            return EMBEDDED[f'{package}/{name}']
+    raise MsgDefError(f'unknown message type {type_name!r}; known: {", ".join(_known())}')
+
+
+def dependencies(text: str, package: str) -> list[str]:
+    """Non-primitive field types of a .msg text, sorted, as written (``pkg/Type``);
+    unqualified names are resolved in ``package``."""
+    deps = set()
+    for line in text.splitlines():
+        line = line.strip()
+        if not line or line.startswith('#'):
+            continue
+        match = _BASE_TYPE.match(line)
+        base = match.group(0) if match else ''
+        if base and base not in PRIMITIVES:
+            deps.add(base if '/' in base else f'{package}/{base}')
+    return sorted(deps)
+
+
+def fields(type_name: str) -> list[tuple[str, str]]:
+    """(type, name) of each field of a type, in order (constants left out)."""
+    out = []
+    for line in msg_text(type_name).splitlines():
+        line = line.split('#', 1)[0].strip()
+        parts = line.split()
+        if len(parts) >= 2 and '=' not in parts[1] and not (len(parts) > 2 and parts[2] == '='):
+            out.append((parts[0], parts[1]))
+    return out
+
+
+def schema_text(type_name: str) -> str:
+    """Complete ``ros2msg`` definition of a type with all dependencies, in rosbag2's layout."""
+    seen: set[str] = set()
+
+    def append(name: str, depth: int) -> str:
+        if depth <= 0:
+            raise MsgDefError(f'message definitions of {type_name!r} nest too deeply')
+        text = msg_text(name)
+        for dep in dependencies(text, _split(name)[0]):
+            if dep not in seen:
+                seen.add(dep)
+                text += f'\n{SEPARATOR}\nMSG: {dep}\n' + append(dep, depth - 1)
+        return text
+
+    return append(type_name, 50)
+
+
+def _split(type_name: str) -> tuple[str, str]:
+    match = _TYPE_NAME.match(type_name)
+    if not match:
+        raise MsgDefError(
+            f'message type name {type_name!r} is not of the form pkg/msg/Type;'
+            f' known: {", ".join(_known())}')
+    return match.group(1), match.group(2)
+
+
+def _known() -> list[str]:
+    try:
+        ours = message_types()
+    except MsgDefError:
+        ours = []
+    return ours + [name.replace('/', '/msg/') for name in EMBEDDED]
+
+
+def _ament_prefixes() -> list[str]:
+    return [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
