@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from tbm_thrust_control.metrics import trapezoid
 from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.reference import simulate_reference, state_vector
@@ -103,12 +104,12 @@ def test_volume_balance() -> None:
         s.append(float(x.stroke))
         x = model.step(x, 0.4, 0.25 if n < 2000 else 0.15, g, n * H)
     t_a, q_a, P_a, s_a = map(np.array, (t, q_net, P, s))
-    lhs = np.trapezoid(q_a, t_a)
+    lhs = trapezoid(q_a, t_a)
     V = p.V0 + p.A * s_a
-    rhs = p.A * (s_a[-1] - s_a[0]) + np.trapezoid(V / p.E, P_a)
+    rhs = p.A * (s_a[-1] - s_a[0]) + trapezoid(V / p.E, P_a)
     assert np.max(q_a) > 0
     assert lhs > 0
-    assert abs(lhs - rhs) < 1e-4 * np.trapezoid(np.abs(q_a), t_a)
+    assert abs(lhs - rhs) < 1e-4 * trapezoid(np.abs(q_a), t_a)
 
 
 def test_batch_equals_single_runs() -> None:

@@ -108,12 +108,12 @@ def segment_bounds(
     return [(i0, i1) for i0, i1 in itertools.pairwise(edges)]
 
 
+# numpy >= 2 names it trapezoid; the numpy 1.26 of Ubuntu 24.04 (ROS 2 Jazzy) only has trapz
+trapezoid = getattr(np, 'trapezoid', None) or getattr(np, 'trapz')  # noqa: B009
+
+
 def _is_negligible(value: float, scale: float) -> bool:
     return abs(value) <= _REL_TOL * scale
-
-
-def _trapezoid(values: np.ndarray, t: np.ndarray) -> float:
-    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(t)))
 
 
 def _settling_time(t: np.ndarray, abs_error: np.ndarray, band_width: float) -> float | None:
@@ -132,7 +132,7 @@ def _rms_window(t: np.ndarray, error: np.ndarray, ss_fraction: float) -> float:
     t_w, e_w = t[window], error[window]
     if t_w.size < 2:
         return float(abs(e_w[-1]))
-    return float(np.sqrt(_trapezoid(e_w**2, t_w) / (t_w[-1] - t_w[0])))
+    return float(np.sqrt(trapezoid(e_w**2, t_w) / (t_w[-1] - t_w[0])))
 
 
 def _one_segment(
@@ -165,7 +165,7 @@ def _one_segment(
         initial=float(initial), step=float(step), overshoot=overshoot,
         overshoot_pct=overshoot_pct,
         settling_time=_settling_time(t, abs_error, band_width),
-        iae=_trapezoid(abs_error, t),
+        iae=float(trapezoid(abs_error, t)),
         rms_ss=_rms_window(t, error, ss_fraction), peak_error=peak_error,
     )
 
