@@ -29,9 +29,8 @@ def moving_state(p: ZoneParams, g: Ground, v: float, P1: float) -> tuple[ZoneSta
     P = p.load_pressure(v, g.a, g.b)
     q1 = p.steady_flow(v, g.a, g.b)
     u1 = q1 / p.K_sv
-    x = ZoneState(q1=np.array(q1), q1d=np.array(0.0), P1=np.array(P1), P1d=np.array(0.0),
-                  P=np.array(P), v=np.array(v), stroke=np.array(0.0), u1=np.array(u1),
-                  u2=np.array(P1 / p.K_sp), rejected=np.array(0))
+    x = ZoneState.of(q1=q1, q1d=0.0, P1=P1, P1d=0.0, P=P, v=v, stroke=0.0, u1=u1,
+                     u2=P1 / p.K_sp)
     return x, u1
 
 

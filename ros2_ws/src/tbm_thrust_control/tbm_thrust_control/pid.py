@@ -18,8 +18,6 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
-import numpy as np
-
 from tbm_thrust_control.base import (
     ControllerStatus,
     ZoneCommandData,
@@ -69,7 +67,7 @@ class PidLoop:
             self.derivative = a * self.derivative - (1 - a) * self.kd * (y - self.y_prev) / self.dt
         self.y_prev = y
         u = self.kp * e + self.integral + self.derivative
-        u_sat = float(np.clip(u, U_MIN, U_MAX))
+        u_sat = min(max(u, U_MIN), U_MAX)
         self.saturated = u_sat != u
         self.integral += self.dt * (self.ki * e + self.kaw * (u_sat - u))
         return u_sat

@@ -59,10 +59,12 @@ Sink = Callable[[str, str, dict, int], None]
 """(topic, message type, message dict, stamp ns) -> None."""
 
 
+_MEASURED = tuple(f.name for f in dataclasses.fields(ZoneMeasurement))
+
+
 def measurement(y: ZoneOutputs) -> ZoneMeasurement:
     """Plant outputs as the controller's measurement (floats)."""
-    return ZoneMeasurement(**{f.name: float(getattr(y, f.name))
-                              for f in dataclasses.fields(ZoneMeasurement)})
+    return ZoneMeasurement(**{name: float(getattr(y, name)) for name in _MEASURED})
 
 
 def publish_zone(sink: Sink, stamp_ns: int, zone_id: int, y: ZoneOutputs,

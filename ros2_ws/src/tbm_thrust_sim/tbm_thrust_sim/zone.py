@@ -27,18 +27,20 @@ Every function here accepts floats or numpy arrays with a leading batch axis.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from tbm_thrust_sim import zone_kernel as kernel
 from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.valves import ValveMap, saturate
-
-GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
-"""Alexander's SDIRK2 diagonal coefficient (L-stable, stiffly accurate)."""
+from tbm_thrust_sim.valves import U_MAX, U_MIN, ValveMap, saturate
+from tbm_thrust_sim.zone_kernel import GAMMA
 
 Array = np.ndarray
+Num = float | np.ndarray
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,152 +57,169 @@ class Ground:
     df_frequency: float = 0.0
     df_phase: float = 0.0
 
+    @functools.cached_property
+    def vector(self) -> Array:
+        """(a, b, amplitude, frequency, phase), as the compiled kernel takes it."""
+        return np.array([self.a, self.b, self.df_amplitude, self.df_frequency,
+                         self.df_phase])
+
     def delta_f(self, t: ArrayLike) -> Array:
         """External disturbance dF(t), N."""
         return self.df_amplitude * np.sin(2 * np.pi * self.df_frequency * np.asarray(t)
                                           + self.df_phase)
 
 
+def _ground_vector(ground: Ground | Sequence[Ground]) -> Array:
+    if not isinstance(ground, Ground):
+        raise TypeError('a single run takes one Ground')
+    return ground.vector
+
+
 @dataclasses.dataclass(frozen=True)
 class ZoneState:
-    """Integrator state of one zone (or a batch, leading axis).
+    """Integrator state of one zone, or of a batch (leading axis).
 
-    q1, q1d: PFCV flow (m^3/s) and its rate (m^3/s^2); P1, P1d: PPRV setting (Pa), rate (Pa/s);
-    P: chamber pressure (Pa); v: speed (m/s); stroke (m); u1, u2: valve commands held since the
-    last valid command (1); rejected: count of non-finite commands ignored.
+    ``x[..., :]`` = (q1, q1', P1, P1', P, v, stroke): PFCV flow (m^3/s) and its rate
+    (m^3/s^2), PPRV setting (Pa) and its rate (Pa/s), chamber pressure (Pa), speed (m/s),
+    stroke (m). u1, u2: valve commands held since the last valid command (1); rejected: count
+    of non-finite commands ignored.
     """
 
-    q1: Array
-    q1d: Array
-    P1: Array
-    P1d: Array
-    P: Array
-    v: Array
-    stroke: Array
+    x: Array
     u1: Array
     u2: Array
     rejected: Array
 
+    q1 = property(lambda self: self.x[..., 0], doc='PFCV flow q1, m^3/s')
+    q1d = property(lambda self: self.x[..., 1], doc='dq1/dt, m^3/s^2')
+    P1 = property(lambda self: self.x[..., 2], doc='PPRV setting P1, Pa')
+    P1d = property(lambda self: self.x[..., 3], doc='dP1/dt, Pa/s')
+    P = property(lambda self: self.x[..., 4], doc='chamber pressure P, Pa')
+    v = property(lambda self: self.x[..., 5], doc='speed v, m/s')
+    stroke = property(lambda self: self.x[..., 6], doc='stroke, m')
+
+    @classmethod
+    def of(cls, q1: ArrayLike, q1d: ArrayLike, P1: ArrayLike, P1d: ArrayLike, P: ArrayLike,
+           v: ArrayLike, stroke: ArrayLike, u1: ArrayLike = 0.0, u2: ArrayLike = 0.0,
+           rejected: ArrayLike = 0) -> ZoneState:
+        """A state from named components (broadcast to a common shape)."""
+        x = np.stack(np.broadcast_arrays(*(np.asarray(c, dtype=float)
+                                           for c in (q1, q1d, P1, P1d, P, v, stroke))), axis=-1)
+        shape = x.shape[:-1]
+        return cls(x=x, u1=np.broadcast_to(np.asarray(u1, dtype=float), shape).copy(),
+                   u2=np.broadcast_to(np.asarray(u2, dtype=float), shape).copy(),
+                   rejected=np.broadcast_to(np.asarray(rejected, dtype=np.int64), shape).copy())
+
 
 @dataclasses.dataclass(frozen=True)
 class ZoneOutputs:
-    """What the plant measures and publishes (the fields of tbm_thrust_msgs/ZoneState), SI."""
+    """What the plant measures and publishes (the fields of tbm_thrust_msgs/ZoneState), SI.
 
-    pressure: Array
-    speed: Array
-    stroke: Array
-    pfcv_flow: Array
-    pprv_flow: Array
-    pprv_pressure: Array
-    load_force: Array
-    pfcv_flow_rate: Array
-    pprv_pressure_rate: Array
+    Floats for one run, arrays for a batch.
+    """
+
+    pressure: Num
+    speed: Num
+    stroke: Num
+    pfcv_flow: Num
+    pprv_flow: Num
+    pprv_pressure: Num
+    load_force: Num
+    pfcv_flow_rate: Num
+    pprv_pressure_rate: Num
 
 
 def initial_state(params: ZoneParams, batch: int | None = None) -> ZoneState:
     """Zone at rest: valves closed, P = P_init, v = 0, stroke = stroke_init."""
     shape = () if batch is None else (batch,)
+    return ZoneState.of(*(np.zeros(shape),) * 4, np.full(shape, params.P_init), np.zeros(shape),
+                        np.full(shape, params.stroke_init))
 
-    def full(x: float) -> Array:
-        return np.full(shape, x, dtype=float)
 
-    return ZoneState(q1=full(0.0), q1d=full(0.0), P1=full(0.0), P1d=full(0.0),
-                     P=full(params.P_init), v=full(0.0), stroke=full(params.stroke_init),
-                     u1=full(0.0), u2=full(0.0), rejected=np.zeros(shape, dtype=np.int64))
+def _pack(p: ZoneParams, hs: float) -> tuple[Array, Array]:
+    """(pv, maps) of :mod:`tbm_thrust_sim.zone_kernel` for parameters p and substep hs."""
+    pv = np.array([p.A, p.Ctp, p.E, p.V0, p.M, p.F_f, p.K_r])
+    maps = []
+    for K, omega, zeta in ((p.K_sv, p.omega_n, p.zeta_n), (p.K_sp, p.omega_m, p.zeta_m)):
+        for tau in (GAMMA * hs, hs):
+            vm = ValveMap.build(K, omega, zeta, tau)
+            maps.extend([*vm.phi[0], *vm.phi[1], *vm.gamma])
+    return pv, np.array(maps)
 
 
 class ZoneModel:
-    """The step function of one zone for a fixed step ``h`` (s), with precomputed valve maps."""
+    """The step function of one zone for a fixed step ``h`` (s), with precomputed valve maps.
 
-    def __init__(self, params: ZoneParams, h: float) -> None:
+    ``params`` may be a sequence (one per batch member, same ``substeps``) for a batch whose
+    members differ in their parameters (Monte Carlo).
+    """
+
+    def __init__(self, params: ZoneParams | Sequence[ZoneParams], h: float) -> None:
         if not (math.isfinite(h) and 1e-6 <= h <= 1.0):
             raise ValueError(f'control period {h!r} s out of range; allowed: 1e-06 .. 1 s')
-        self.params = params
+        plist = [params] if isinstance(params, ZoneParams) else list(params)
+        if len({p.substeps for p in plist}) != 1:
+            raise ValueError('all batch members must have the same plant.substeps')
+        self.params = plist[0]
+        self.members = plist
         self.h = float(h)
-        self.substeps = int(params.substeps)
-        hs = self.h / self.substeps
-        self.hs = hs
-        p = params
-        self._pfcv = (ValveMap.build(p.K_sv, p.omega_n, p.zeta_n, GAMMA * hs),
-                      ValveMap.build(p.K_sv, p.omega_n, p.zeta_n, hs))
-        self._pprv = (ValveMap.build(p.K_sp, p.omega_m, p.zeta_m, GAMMA * hs),
-                      ValveMap.build(p.K_sp, p.omega_m, p.zeta_m, hs))
+        self.substeps = int(self.params.substeps)
+        self.hs = self.h / self.substeps
+        packed = [_pack(p, self.hs) for p in plist]
+        self._pv = np.stack([pv for pv, _ in packed])
+        self._maps = np.stack([mp for _, mp in packed])
+        self._K_r = self._pv[:, 6] if len(plist) > 1 else self._pv[0, 6]
+        self._F_f = self._pv[:, 5] if len(plist) > 1 else self._pv[0, 5]
 
-    def step(self, x: ZoneState, u1: ArrayLike, u2: ArrayLike, ground: Ground,
-             t: float) -> ZoneState:
+    def step(self, x: ZoneState, u1: ArrayLike, u2: ArrayLike,
+             ground: Ground | Sequence[Ground], t: float) -> ZoneState:
         """Advance from t to t + h with the commands held (non-finite ones rejected)."""
-        u1 = np.asarray(u1, dtype=float)
-        u2 = np.asarray(u2, dtype=float)
-        ok = np.isfinite(u1) & np.isfinite(u2)
-        u1h = np.where(ok, saturate(np.where(ok, u1, 0.0)), x.u1)
-        u2h = np.where(ok, saturate(np.where(ok, u2, 0.0)), x.u2)
-        q1, q1d, P1, P1d, P, v, s = x.q1, x.q1d, x.P1, x.P1d, x.P, x.v, x.stroke
-        for k in range(self.substeps):
-            tk = t + k * self.hs
-            q1, q1d, P1, P1d, P, v, s = self._substep(q1, q1d, P1, P1d, P, v, s,
-                                                      u1h, u2h, ground, tk)
-        return ZoneState(q1=q1, q1d=q1d, P1=P1, P1d=P1d, P=P, v=v, stroke=s, u1=u1h, u2=u2h,
-                         rejected=x.rejected + (~ok).astype(np.int64))
+        if x.x.ndim == 1:
+            return self._step_single(x, float(u1), float(u2),  # type: ignore[arg-type]
+                                     _ground_vector(ground), t)
+        n = x.x.shape[0]
+        if len(self.members) not in (1, n):
+            raise ValueError(f'batch of {n} runs but {len(self.members)} parameter sets')
+        u1a = np.broadcast_to(np.asarray(u1, dtype=float), (n,))
+        u2a = np.broadcast_to(np.asarray(u2, dtype=float), (n,))
+        ok = np.isfinite(u1a) & np.isfinite(u2a)
+        u1h = np.where(ok, saturate(np.where(ok, u1a, 0.0)), x.u1)
+        u2h = np.where(ok, saturate(np.where(ok, u2a, 0.0)), x.u2)
+        X = x.x.copy()
+        gv = (np.broadcast_to(_ground_vector(ground), (n, 5)) if isinstance(ground, Ground)
+              else np.stack([_ground_vector(g) for g in ground]))
+        kernel.advance_batch(X, u1h, u2h, t, self.hs, self.substeps,
+                             np.broadcast_to(self._pv, (n, 7)),
+                             np.broadcast_to(self._maps, (n, 24)), np.ascontiguousarray(gv))
+        return ZoneState(x=X, u1=u1h, u2=u2h, rejected=x.rejected + (~ok).astype(np.int64))
 
-    def _substep(self, q1: Array, q1d: Array, P1: Array, P1d: Array, P: Array, v: Array,
-                 s: Array, u1: Array, u2: Array, ground: Ground,
-                 t: float) -> tuple[Array, ...]:
-        p, h = self.params, self.hs
-        c = GAMMA * h
-        g1 = p.E / (p.V0 + p.A * s)  # frozen over the step (dV/V per step ~ 1e-8)
-        # stage 1 at t + gamma h, stage 2 at t + h; valves exact at both instants
-        q1_a, _ = self._pfcv[0].apply(q1, q1d, u1)
-        P1_a, _ = self._pprv[0].apply(P1, P1d, u2)
-        q1_b, q1d_b = self._pfcv[1].apply(q1, q1d, u1)
-        P1_b, P1d_b = self._pprv[1].apply(P1, P1d, u2)
-        d0_a = p.F_f + ground.b + ground.delta_f(t + c)
-        d0_b = p.F_f + ground.b + ground.delta_f(t + h)
-        Pa, va = self._stage(P, v, c, g1, q1_a, P1_a, d0_a, ground.a)
-        kP = (Pa - P) / c
-        kv = (va - v) / c
-        Pb, vb = self._stage(P + (1 - GAMMA) * h * kP, v + (1 - GAMMA) * h * kv, c, g1,
-                             q1_b, P1_b, d0_b, ground.a)
-        s_new = s + h * ((1 - GAMMA) * va + GAMMA * vb)
-        return q1_b, q1d_b, P1_b, P1d_b, Pb, vb, s_new
-
-    def _stage(self, P_r: Array, v_r: Array, c: float, g1: Array, q1: Array, P1: Array,
-               d0: Array, a: float) -> tuple[Array, Array]:
-        """Solve P = P_r + c g1 (q1+ - q2(P) - A v(P) - Ctp P), v(P) = max(0, ...) exactly.
-
-        v(P) = max(0, (M v_r + c (A P - d0)) / (M + c a)) is implicit Euler of the piston with
-        the v >= 0 reaction; F(P) = P - P_r - c g1 (...) is increasing, convex and piecewise
-        linear, so Newton from P_r ends on the root after at most a few iterations.
-        """
-        p = self.params
-        q1p = np.maximum(q1, 0.0)  # check valve: the PFCV cannot draw oil from the cylinder
-        P1p = np.maximum(P1, 0.0)
-        den = p.M + c * a
-        alpha = c * p.A / den  # dv/dP while moving
-        beta = (p.M * v_r - c * d0) / den
-        cg = c * g1
-        Pk = np.asarray(P_r, dtype=float)
-        for _ in range(8):
-            open_ = Pk > P1p
-            v_unc = alpha * Pk + beta
-            moving = v_unc > 0.0
-            q2 = np.where(open_, p.K_r * (Pk - P1p), 0.0)
-            vk = np.where(moving, v_unc, 0.0)
-            F = Pk - P_r - cg * (q1p - q2 - p.A * vk - p.Ctp * Pk)
-            dF = 1.0 + cg * (np.where(open_, p.K_r, 0.0) + np.where(moving, p.A * alpha, 0.0)
-                             + p.Ctp)
-            step = F / dF
-            Pk = Pk - step
-            if np.all(np.abs(step) <= 1e-12 * (1.0 + np.abs(Pk))):
-                break
-        v_new = np.maximum(alpha * Pk + beta, 0.0)
-        return Pk, v_new
+    def _step_single(self, x: ZoneState, u1: float, u2: float, gv: Array,
+                     t: float) -> ZoneState:
+        ok = math.isfinite(u1) and math.isfinite(u2)
+        if ok:
+            u1 = min(max(u1, U_MIN), U_MAX)
+            u2 = min(max(u2, U_MIN), U_MAX)
+        else:
+            u1, u2 = float(x.u1), float(x.u2)
+        X = x.x.copy()
+        kernel.advance(X, u1, u2, t, self.hs, self.substeps, self._pv[0], self._maps[0], gv)
+        return ZoneState(x=X, u1=np.array(u1), u2=np.array(u2),
+                         rejected=x.rejected + (0 if ok else 1))
 
     def outputs(self, x: ZoneState, ground: Ground, t: float) -> ZoneOutputs:
         """The measured signals at time t (ZoneState message fields)."""
-        p = self.params
+        if x.x.ndim == 1:  # one run: plain floats (the runner's hot path)
+            q1, q1d, P1, P1d, P, v, s = (float(c) for c in x.x)
+            P1f = max(P1, 0.0)
+            return ZoneOutputs(pressure=P, speed=v, stroke=s, pfcv_flow=max(q1, 0.0),
+                               pprv_flow=float(self._K_r) * max(P - P1f, 0.0),
+                               pprv_pressure=P1f,
+                               load_force=float(self._F_f) + ground.a * v + ground.b
+                               + float(ground.delta_f(t)),
+                               pfcv_flow_rate=q1d, pprv_pressure_rate=P1d)
         P1p = np.maximum(x.P1, 0.0)
         return ZoneOutputs(
             pressure=x.P, speed=x.v, stroke=x.stroke, pfcv_flow=np.maximum(x.q1, 0.0),
-            pprv_flow=p.K_r * np.maximum(x.P - P1p, 0.0), pprv_pressure=P1p,
-            load_force=p.F_f + ground.a * x.v + ground.b + ground.delta_f(t),
+            pprv_flow=self._K_r * np.maximum(x.P - P1p, 0.0), pprv_pressure=P1p,
+            load_force=self._F_f + ground.a * x.v + ground.b + ground.delta_f(t),
             pfcv_flow_rate=x.q1d, pprv_pressure_rate=x.P1d)
