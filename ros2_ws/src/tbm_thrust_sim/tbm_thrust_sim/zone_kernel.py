@@ -33,7 +33,11 @@ def _valve(maps: np.ndarray, o: int, y: float, yd: float, u: float) -> tuple[flo
 @njit(cache=True)
 def stage(P_r: float, v_r: float, c: float, g1: float, q1: float, P1: float, d0: float,
           a: float, pv: np.ndarray) -> tuple[float, float]:
-    """Exact solution of one implicit stage for (P, v); see ``ZoneModel._stage`` docs."""
+    """Solve P = P_r + c g1 (q1+ - q2(P) - A v(P) - Ctp P) exactly, with
+    v(P) = max(0, (M v_r + c (A P - d0)) / (M + c a)): implicit Euler of the piston with the
+    v >= 0 reaction. The residual in P is increasing, convex and piecewise linear, so Newton
+    from P_r ends on the root after a few iterations (docs/MODEL.md).
+    """
     A, Ctp, M, K_r = pv[0], pv[1], pv[4], pv[6]
     q1p = max(q1, 0.0)
     P1p = max(P1, 0.0)
