@@ -8,7 +8,10 @@ Each loop is a discrete parallel PID, sampled every dt (s):
 
 with back-calculation anti-windup (gain kaw, 1/s) and the output clipped to the valve range
 [0, 1]. The speed loop measures v (m/s) and drives the PFCV; the pressure loop measures the
-relief setting P1 (Pa, ZoneState.pprv_pressure) and drives the PPRV. The chamber pressure is
+relief setting P1 (Pa, ZoneState.pprv_pressure) and drives the PPRV — or, with
+``pressure_feedback = 1``, the chamber pressure P (the paper's pressure sensor): that loop
+then winds the relief shut whenever the load pressure sits below the set point, and the
+relief acts only when P rises above it. The chamber pressure is
 not a free variable at steady state: it follows the load, P = (a v + b)/A (DESIGN §5), so the
 PPRV acts as the pressure limit of the compound control (seed 000 §2.1).
 """
@@ -16,7 +19,6 @@ PPRV acts as the pressure limit of the compound control (seed 000 §2.1).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 
 from tbm_thrust_control.base import (
     ControllerStatus,
@@ -24,7 +26,7 @@ from tbm_thrust_control.base import (
     ZoneMeasurement,
     ZoneSetpointData,
 )
-from tbm_thrust_control.spec import param, validate, with_overrides
+from tbm_thrust_control.spec import param, validate
 
 U_MIN, U_MAX = 0.0, 1.0
 
@@ -42,6 +44,8 @@ class PidParams:
     pressure_kd: float = param(0.0, 's/Pa', 0.0, 1.0, 'pressure loop derivative gain')
     pressure_tf: float = param(0.01, 's', 1e-5, 10.0, 'pressure derivative filter time const.')
     kaw: float = param(10.0, '1/s', 0.0, 1e6, 'back-calculation anti-windup gain')
+    pressure_feedback: float = param(0, '1', 0, 1,
+                                     '0: relief setting P1 (default), 1: chamber pressure P')
 
     def __post_init__(self) -> None:
         validate(self, 'controller.')
@@ -76,9 +80,8 @@ class PidLoop:
 class PidController:
     """Two independent PID loops: v -> PFCV input, P1 -> PPRV input."""
 
-    name = 'pid'
-
-    def __init__(self, params: PidParams, dt: float) -> None:
+    def __init__(self, params: PidParams, dt: float, name: str = 'pid') -> None:
+        self.name = name
         self.params = params
         p = params
         self.speed = PidLoop(p.speed_kp, p.speed_ki, p.speed_kd, p.speed_tf, p.kaw, dt)
@@ -89,8 +92,10 @@ class PidController:
                y: ZoneMeasurement) -> ZoneCommandData:
         """PFCV and PPRV inputs to hold over the next control period."""
         return ZoneCommandData(pfcv_input=self.speed.update(setpoint.speed, y.speed),
-                               pprv_input=self.pressure.update(setpoint.pressure,
-                                                               y.pprv_pressure))
+                               pprv_input=self.pressure.update(
+                                   setpoint.pressure,
+                                   y.pressure if self.params.pressure_feedback else
+                                   y.pprv_pressure))
 
     def status(self) -> ControllerStatus:
         """Integrator states (speed, pressure) as estimates; saturated if either loop is."""
@@ -98,7 +103,6 @@ class PidController:
                                 saturated=self.speed.saturated or self.pressure.saturated)
 
 
-def make_pid(overrides: Mapping[str, float], dt: float,
-             plant: Mapping[str, float]) -> PidController:
-    """Registry factory: PID with defaults updated by ``overrides`` (validated)."""
-    return PidController(with_overrides(PidParams(), overrides, 'controller.'), dt)
+PAPER_LIKE = PidParams(speed_kp=60.0, speed_ki=60.0, pressure_kp=1e-8, pressure_ki=3e-7,
+                       pressure_feedback=1)
+"""PID gains that reproduce seed 000's PID behaviour (scripts/tune_pid.py --paper-like)."""

@@ -1,8 +1,9 @@
 """Controller registry: name -> factory, so the runner and the nodes never name a class.
 
-A factory takes (overrides, dt, plant) — parameter overrides by field name, the control
-period (s) and the plant's nominal parameters by name (e.g. ZoneParams as a dict, for
-model-based controllers) — and returns a :class:`tbm_thrust_control.base.ZoneController`.
+An entry holds the controller's default parameters (a validated dataclass instance) and a
+factory (params, dt, plant) -> :class:`tbm_thrust_control.base.ZoneController`, where dt is
+the control period (s) and plant the plant's nominal parameters by name (ZoneParams as a
+dict, for model-based controllers). :func:`make` applies and validates user overrides.
 """
 
 from __future__ import annotations
@@ -11,26 +12,35 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from tbm_thrust_control.asmc import AsmcController, AsmcParams, Nominal
 from tbm_thrust_control.base import ZoneController
-from tbm_thrust_control.pid import PidParams, make_pid
-from tbm_thrust_control.spec import InputError, describe
+from tbm_thrust_control.pid import PAPER_LIKE, PidController, PidParams
+from tbm_thrust_control.spec import InputError, describe, with_overrides
 
-Factory = Callable[[Mapping[str, float], float, Mapping[str, float]], ZoneController]
+Factory = Callable[[Any, float, Mapping[str, float]], ZoneController]
 
 
 @dataclass(frozen=True)
 class ControllerEntry:
-    """A registered zone controller: factory, its parameter class and a one-line summary."""
+    """A registered zone controller: factory, default parameters and a one-line summary."""
 
     factory: Factory
-    params: type
+    defaults: Any
     summary: str
 
 
 ZONE_CONTROLLERS: dict[str, ControllerEntry] = {
-    'pid': ControllerEntry(make_pid, PidParams,
-                           'PID baseline: speed PI(D) on the PFCV, relief-setting PI(D) on the '
-                           'PPRV, back-calculation anti-windup'),
+    'pid': ControllerEntry(lambda p, dt, plant: PidController(p, dt, 'pid'), PidParams(),
+                           'PID baseline tuned by ITAE (scripts/tune_pid.py): speed PI on '
+                           'the PFCV, relief-setting PI on the PPRV, anti-windup'),
+    'pid-paper': ControllerEntry(lambda p, dt, plant: PidController(p, dt, 'pid-paper'),
+                                 PAPER_LIKE,
+                                 "PID tuned to behave like seed 000's PID (~15 s settling, "
+                                 '~0.13 mm/s and ~10 bar initial overshoot)'),
+    'asmc': ControllerEntry(lambda p, dt, plant: AsmcController(p, dt,
+                                                                Nominal.from_plant(plant)),
+                            AsmcParams(),
+                            'speed-pressure adaptive sliding mode control (seed 000 §3)'),
 }
 
 
@@ -53,9 +63,10 @@ def get(name: str) -> ControllerEntry:
 def make(name: str, overrides: Mapping[str, float], dt: float,
          plant: Mapping[str, float]) -> ZoneController:
     """Build controller ``name`` with validated parameter overrides."""
-    return get(name).factory(overrides, dt, plant)
+    entry = get(name)
+    return entry.factory(with_overrides(entry.defaults, overrides, 'controller.'), dt, plant)
 
 
 def parameters(name: str) -> list[tuple[str, Any, str, str]]:
     """(name, default, unit [range], doc) of controller ``name``'s parameters."""
-    return describe(get(name).params, 'controller.')
+    return describe(get(name).defaults, 'controller.')

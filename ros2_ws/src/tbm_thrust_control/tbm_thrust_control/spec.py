@@ -95,11 +95,15 @@ def with_overrides(obj: T, overrides: Mapping[str, float], prefix: str = '') -> 
     return new
 
 
-def describe(cls: type, prefix: str = '') -> list[tuple[str, Any, str, str]]:
-    """(name, default, unit and range, doc) of each ranged field, for help texts and docs."""
+def describe(obj: Any, prefix: str = '') -> list[tuple[str, Any, str, str]]:
+    """(name, default, unit and range, doc) of each ranged field, for help texts and docs.
+
+    ``obj`` is a parameter class (its defaults) or an instance (its values).
+    """
     rows = []
-    for f in dataclasses.fields(cls):
+    for f in dataclasses.fields(obj):
         if 'info' in f.metadata:
             i: ParamInfo = f.metadata['info']
-            rows.append((prefix + f.name, f.default, f'{i.unit} [{i.lo:g} .. {i.hi:g}]', i.doc))
+            value = f.default if isinstance(obj, type) else getattr(obj, f.name)
+            rows.append((prefix + f.name, value, f'{i.unit} [{i.lo:g} .. {i.hi:g}]', i.doc))
     return rows

@@ -75,6 +75,14 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 )}
 
 
+def compressed(scenario: Scenario, segment_length: float) -> Scenario:
+    """The same segments, each ``segment_length`` seconds long (for tuning and sweeps)."""
+    segs = tuple(dataclasses.replace(seg, t_start=i * segment_length)
+                 for i, seg in enumerate(scenario.segments))
+    return dataclasses.replace(scenario, name=f'{scenario.name}@{segment_length:g}s',
+                               duration=segment_length * len(segs), segments=segs)
+
+
 def get(name: str) -> Scenario:
     """Scenario ``name``, or :class:`InputError` listing the known names."""
     try:
