@@ -7,15 +7,20 @@
 Both search log10 of (speed_kp, speed_ki, pressure_kp, pressure_ki) with scipy's Nelder-Mead,
 under the same valve limits ([0, 1] commands) and the default plant, at the 1 ms control
 period. ITAE: sum over the three scenarios (segments compressed to 20 s) of
-int (t - t_seg) (|v - v_set| / v_set + |P1 - P_set| / P_set) dt. Paper-like: squared
-relative misfit to seed 000 §4.1's PID description (initial overshoot 0.13 mm/s and 10 bar,
-settling ~15 s; speed-step overshoot 0.08 mm/s and 5 bar, settling ~15 s).
+int (t - t_seg) (|v - v_set| / v_set + |P1 - P_set| / P_set) dt, the worse of the nominal
+plant and a perturbed one (valves 30 % slower, 50 % more oil volume), so that the optimum
+stays stable when the plant is off its nominal values (a nominal-only search ran into
+unstable gain sets next to its path). Paper-like: `pid-paper` measures the chamber pressure
+(pressure_feedback = 1), like the paper's pressure sensor; squared relative misfit to
+seed 000 §4.1's PID description (initial overshoot 0.13 mm/s and 10 bar, settling ~15 s;
+speed-step overshoot 0.08 mm/s and 5 bar, settling ~15 s).
 The result goes to docs/tuning/<mode>.json; copy the gains into tbm_thrust_control/pid.py.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -35,8 +40,14 @@ NAMES = ('speed_kp', 'speed_ki', 'pressure_kp', 'pressure_ki')
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def simulate(name: str, gains: dict[str, float], scenario: scenarios.Scenario) -> Trace:
-    plant, run = ZoneParams(), runner.RunParams()
+PERTURBED = {'omega_n': 0.7, 'omega_m': 0.7, 'V0': 1.5}
+"""Robustness case of the ITAE tuning: valves 30 % slower, 50 % more oil volume."""
+
+
+def simulate(name: str, gains: dict[str, float], scenario: scenarios.Scenario,
+             plant: ZoneParams | None = None) -> Trace:
+    plant = plant or ZoneParams()
+    run = runner.RunParams()
     ctrl = runner.build_controller(name, gains, plant, run)
     trace = Trace()
     runner.simulate(scenario, ctrl, plant, run, trace)
@@ -44,10 +55,18 @@ def simulate(name: str, gains: dict[str, float], scenario: scenarios.Scenario) -
 
 
 def itae(gains: dict[str, float]) -> float:
+    """Worst of the nominal and the perturbed plant (no tuning on the edge of instability)."""
+    nominal = ZoneParams()
+    perturbed = dataclasses.replace(nominal, **{k: getattr(nominal, k) * f
+                                                for k, f in PERTURBED.items()})
+    return max(itae_on(gains, nominal), itae_on(gains, perturbed))
+
+
+def itae_on(gains: dict[str, float], plant: ZoneParams) -> float:
     total = 0.0
     for key in ('speed-regulation', 'load-step', 'load-disturbance'):
         scen = scenarios.compressed(scenarios.get(key), 20.0)
-        z = simulate('pid', gains, scen).record()
+        z = simulate('pid', gains, scen, plant).record()
         starts = np.array([s.t_start for s in scen.segments])
         t_rel = z.t - starts[np.searchsorted(starts, z.t + 1e-9, side='right') - 1]
         err = (np.abs(z.speed - z.speed_sp) / z.speed_sp
@@ -78,8 +97,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('mode', choices=['itae', 'paper-like'])
     parser.add_argument('--maxfev', type=int, default=120)
+    parser.add_argument('--start', type=float, nargs=4, metavar=NAMES,
+                        help='initial gains (default: the current defaults)')
     args = parser.parse_args()
     start = PidParams() if args.mode == 'itae' else PAPER_LIKE
+    if args.start:
+        start = dataclasses.replace(start, **dict(zip(NAMES, args.start, strict=True)))
     cost = itae if args.mode == 'itae' else paper_misfit
     fixed = {} if args.mode == 'itae' else {'pressure_feedback': 1.0}
     x0 = np.log10([getattr(start, n) for n in NAMES])
@@ -108,7 +131,8 @@ def main() -> int:
         'cost': float(res.fun), 'evaluations': len(evals),
         'wall_time_s': round(time.monotonic() - t0, 1), 'message': str(res.message),
         'settings': {'method': 'Nelder-Mead in log10(gain)', 'control_period_s': 1e-3,
-                     'valve_limits': [0.0, 1.0], 'plant': 'ZoneParams() defaults'}}
+                     'valve_limits': [0.0, 1.0], 'plant': 'ZoneParams() defaults',
+                     'robustness_case': PERTURBED if args.mode == 'itae' else None}}
     if args.mode == 'paper-like':
         out['metrics'] = paper_metrics(best)
         out['paper'] = PAPER

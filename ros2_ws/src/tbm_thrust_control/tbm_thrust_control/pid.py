@@ -33,14 +33,15 @@ U_MIN, U_MAX = 0.0, 1.0
 
 @dataclasses.dataclass(frozen=True)
 class PidParams:
-    """Gains of both loops (SI). Defaults: docs/CONTROL.md (pole-cancelling PI, ~0.5 s)."""
+    """Gains of both loops (SI). Defaults: the ITAE tuning of scripts/tune_pid.py
+    (docs/tuning/itae.json, docs/CONTROL.md)."""
 
-    speed_kp: float = param(1800.0, '1/(m/s)', 0.0, 1e9, 'speed loop proportional gain')
-    speed_ki: float = param(900.0, '1/m', 0.0, 1e9, 'speed loop integral gain')
+    speed_kp: float = param(31900.0, '1/(m/s)', 0.0, 1e9, 'speed loop proportional gain')
+    speed_ki: float = param(147000.0, '1/m', 0.0, 1e9, 'speed loop integral gain')
     speed_kd: float = param(0.0, 's/(m/s)', 0.0, 1e9, 'speed loop derivative gain')
     speed_tf: float = param(0.01, 's', 1e-5, 10.0, 'speed derivative filter time constant')
-    pressure_kp: float = param(1e-8, '1/Pa', 0.0, 1.0, 'pressure loop proportional gain')
-    pressure_ki: float = param(6e-7, '1/(Pa*s)', 0.0, 1.0, 'pressure loop integral gain')
+    pressure_kp: float = param(5.79e-07, '1/Pa', 0.0, 1.0, 'pressure loop proportional gain')
+    pressure_ki: float = param(1.88e-05, '1/(Pa*s)', 0.0, 1.0, 'pressure loop integral gain')
     pressure_kd: float = param(0.0, 's/Pa', 0.0, 1.0, 'pressure loop derivative gain')
     pressure_tf: float = param(0.01, 's', 1e-5, 10.0, 'pressure derivative filter time const.')
     kaw: float = param(10.0, '1/s', 0.0, 1e6, 'back-calculation anti-windup gain')
@@ -103,6 +104,8 @@ class PidController:
                                 saturated=self.speed.saturated or self.pressure.saturated)
 
 
-PAPER_LIKE = PidParams(speed_kp=60.0, speed_ki=60.0, pressure_kp=1e-8, pressure_ki=3e-7,
-                       pressure_feedback=1)
-"""PID gains that reproduce seed 000's PID behaviour (scripts/tune_pid.py --paper-like)."""
+PAPER_LIKE = PidParams(speed_kp=14.2, speed_ki=114.0, pressure_kp=2.09e-10,
+                       pressure_ki=7.23e-8, pressure_feedback=1)
+"""Gains that reproduce seed 000's PID behaviour (scripts/tune_pid.py paper-like, result in
+docs/tuning/paper-like.json: initial overshoot 0.15 mm/s and 9.3 bar, settling 17.9 s;
+speed-step overshoot 0.078 mm/s and 4.5 bar, settling 10.8 s)."""

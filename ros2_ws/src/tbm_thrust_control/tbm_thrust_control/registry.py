@@ -13,11 +13,19 @@ from dataclasses import dataclass
 from typing import Any
 
 from tbm_thrust_control.asmc import AsmcController, AsmcParams, Nominal
+from tbm_thrust_control.attitude_smc import (
+    AttitudePid,
+    AttitudePidParams,
+    AttitudeSmc,
+    AttitudeSmcParams,
+    nominal_planes,
+)
 from tbm_thrust_control.base import ZoneController
 from tbm_thrust_control.pid import PAPER_LIKE, PidController, PidParams
 from tbm_thrust_control.spec import InputError, describe, with_overrides
 
-Factory = Callable[[Any, float, Mapping[str, float]], ZoneController]
+Factory = Callable[[Any, float, Mapping[str, float]], Any]
+"""(params, dt, plant) -> a zone controller (ZoneController) or an attitude controller."""
 
 
 @dataclass(frozen=True)
@@ -64,9 +72,32 @@ def make(name: str, overrides: Mapping[str, float], dt: float,
          plant: Mapping[str, float]) -> ZoneController:
     """Build controller ``name`` with validated parameter overrides."""
     entry = get(name)
-    return entry.factory(with_overrides(entry.defaults, overrides, 'controller.'), dt, plant)
+    controller: ZoneController = entry.factory(
+        with_overrides(entry.defaults, overrides, 'controller.'), dt, plant)
+    return controller
 
 
 def parameters(name: str) -> list[tuple[str, Any, str, str]]:
     """(name, default, unit [range], doc) of controller ``name``'s parameters."""
     return describe(get(name).defaults, 'controller.')
+
+
+ATTITUDE_CONTROLLERS: dict[str, ControllerEntry] = {
+    'smc': ControllerEntry(lambda p, dt, plant: AttitudeSmc(p, dt, nominal_planes(plant)),
+                           AttitudeSmcParams(),
+                           'sliding mode rectification, seed 001 eqs. 7 and 10'),
+    'pid': ControllerEntry(lambda p, dt, plant: AttitudePid(p, dt, nominal_planes(plant)),
+                           AttitudePidParams(), 'PID per plane with gravity feed-forward'),
+}
+
+
+def make_attitude(name: str, overrides: Mapping[str, float], dt: float,
+                  plant: Mapping[str, float]) -> Any:
+    """Attitude controller ``name`` (AttitudeSmc or AttitudePid) with validated overrides."""
+    try:
+        entry = ATTITUDE_CONTROLLERS[name]
+    except KeyError:
+        raise InputError(f'unknown attitude controller {name!r}; allowed: '
+                         + ', '.join(sorted(ATTITUDE_CONTROLLERS))) from None
+    return entry.factory(with_overrides(entry.defaults, overrides, 'attitude_controller.'),
+                         dt, plant)

@@ -75,6 +75,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from tbm_thrust_sim import report_paper000
+    path = report_paper000.build(Path(args.out),
+                                 log=lambda line: print(line, file=sys.stderr))
+    print(f'report: {path}')
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``tbm-sim``."""
     parser = argparse.ArgumentParser(prog='tbm-sim', description=__doc__.split('\n')[0])
@@ -106,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument('--allow-truncated', action='store_true',
                     help='plot the readable part of a truncated bag')
     pl.set_defaults(func=_cmd_plot)
+    rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
+    rp.add_argument('paper', choices=['paper-000'])
+    rp.add_argument('--out', required=True, help='report directory (runs are kept inside)')
+    rp.set_defaults(func=_cmd_report)
     return parser
 
 

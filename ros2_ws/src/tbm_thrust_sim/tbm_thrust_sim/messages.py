@@ -55,3 +55,20 @@ def controller_state(stamp_ns: int, zone_id: int, controller: str,
     return {'header': header(stamp_ns), 'zone_id': zone_id, 'controller': controller,
             'sliding_surface': [float(s) for s in st.sliding_surface],
             'estimates': [float(e) for e in st.estimates], 'saturated': bool(st.saturated)}
+
+
+def shield_attitude(stamp_ns: int, pitch: float, yaw: float, pitch_rate: float,
+                    yaw_rate: float) -> dict[str, Any]:
+    """ShieldAttitude: pitch, yaw (rad, REP-103) and rates (rad/s)."""
+    return {'header': header(stamp_ns), 'pitch': float(pitch), 'yaw': float(yaw),
+            'pitch_rate': float(pitch_rate), 'yaw_rate': float(yaw_rate)}
+
+
+def attitude_setpoint(stamp_ns: int, pitch: float, yaw: float) -> dict[str, Any]:
+    """AttitudeSetpoint: desired pitch and yaw (rad)."""
+    return {'header': header(stamp_ns), 'pitch': float(pitch), 'yaw': float(yaw)}
+
+
+ATTITUDE = '/tbm/attitude'
+ATTITUDE_SETPOINT_TOPIC = '/tbm/attitude/setpoint'
+ATTITUDE_CONTROLLER_STATE = '/tbm/attitude/controller_state'

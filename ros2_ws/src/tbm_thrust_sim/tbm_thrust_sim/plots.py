@@ -21,7 +21,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ['ZoneSeries', 'plot_zone_response']
+__all__ = ['TradeoffPoint', 'ZoneSeries', 'plot_tradeoff', 'plot_zone_response']
 
 MM_PER_M = 1e3  # display speed in mm/s
 BAR_PER_PA = 1e-5  # display pressure in bar
@@ -72,10 +72,13 @@ def _style(ax: Axes, title: str, ylabel: str) -> None:
     ax.legend(fontsize=8, loc='best')
 
 
-def plot_zone_response(path: str | Path, series: Sequence[ZoneSeries], title: str) -> Path:
+def plot_zone_response(path: str | Path, series: Sequence[ZoneSeries], title: str, *,
+                       error_limits: tuple[float, float] | None = None) -> Path:
     """Write a 2x2 PNG (about 11x7 in at 120 dpi) of one or more overlaid runs; return the path.
 
-    Each label gets one colour in all panels. The desired speed and pressure are taken from
+    ``error_limits`` = (speed mm/s, pressure bar) sets symmetric y-limits of the error panels
+    (the start-up error would otherwise hide everything else). Each label gets one colour in
+    all panels. The desired speed and pressure are taken from
     the first series and drawn once, black dashed (the runs overlaid are meant to share set
     points, as the PID and ASMC runs of Figs. 5-7 do). Parent directories are created.
 
@@ -108,6 +111,9 @@ def plot_zone_response(path: str | Path, series: Sequence[ZoneSeries], title: st
                       linewidth=1.0, label=f'{s.label} P1 (PPRV)')
     for ax in (ax_ev, ax_ep):
         ax.axhline(0.0, color='0.5', linewidth=0.8)
+    if error_limits is not None:
+        ax_ev.set_ylim(-error_limits[0], error_limits[0])
+        ax_ep.set_ylim(-error_limits[1], error_limits[1])
 
     _style(ax_v, '(a) actual speed', 'speed (mm/s)')
     _style(ax_ev, '(b) speed tracking error', 'speed error (mm/s)')
@@ -116,6 +122,53 @@ def plot_zone_response(path: str | Path, series: Sequence[ZoneSeries], title: st
     fig.suptitle(title)
     fig.tight_layout()
 
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format='png', dpi=DPI)
+    return out
+
+
+@dataclass(frozen=True)
+class TradeoffPoint:
+    """One run of a gain sweep: peak-to-peak speed (m/s) and pressure (Pa) ripple."""
+
+    label: str
+    gain_factor: float
+    speed_pp: float
+    pressure_pp: float
+
+
+def plot_tradeoff(path: str | Path, points: Sequence[TradeoffPoint], title: str,
+                  note: str = '') -> Path:
+    """Speed ripple (mm/s p-p) against pressure ripple (bar p-p), one line per label; the
+    point with gain_factor 1 (the default) is ringed. ``note`` is written in the corner."""
+    if not points:
+        raise ValueError('points must not be empty')
+    fig = Figure(figsize=(7.5, 5.5), dpi=DPI)
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    labels = list(dict.fromkeys(p.label for p in points))
+    for i, label in enumerate(labels):
+        pts = sorted((p for p in points if p.label == label), key=lambda p: p.gain_factor)
+        x = [p.pressure_pp * BAR_PER_PA for p in pts]
+        y = [p.speed_pp * MM_PER_M for p in pts]
+        ax.plot(x, y, marker='o', color=f'C{i}', label=f'{label} (gain x{pts[0].gain_factor:g}'
+                f' .. x{pts[-1].gain_factor:g})')
+        for p in pts:
+            if p.gain_factor == 1.0:
+                ax.plot(p.pressure_pp * BAR_PER_PA, p.speed_pp * MM_PER_M, marker='o',
+                        markersize=14, markerfacecolor='none', color=f'C{i}')
+                ax.annotate(f'{label} default', (p.pressure_pp * BAR_PER_PA,
+                                                 p.speed_pp * MM_PER_M),
+                            textcoords='offset points', xytext=(8, 6), fontsize=8)
+    ax.set_xlabel('pressure ripple (bar, peak to peak)')
+    ax.set_ylabel('speed ripple (mm/s, peak to peak)')
+    ax.grid(True, alpha=0.4)
+    ax.legend(fontsize=8, loc='upper right')
+    if note:
+        ax.text(0.02, 0.02, note, transform=ax.transAxes, fontsize=8, va='bottom')
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, format='png', dpi=DPI)

@@ -1,13 +1,19 @@
-"""Scenarios as data: set points and ground per time segment (seed 000 Tables 2-4).
+"""Scenarios as data: set points and ground per time segment.
 
-Each scenario is a list of segments; a segment holds from its start until the next one (the
-last until the scenario's duration). Values are the tables' own, converted to SI here:
-speed mm/s -> m/s, pressure bar -> Pa, load kN -> N.
+Zone scenarios (seed 000 Tables 2-4): a list of segments; a segment holds from its start
+until the next one (the last until the scenario's duration). Values are the tables' own,
+converted to SI here: speed mm/s -> m/s, pressure bar -> Pa, load kN -> N.
+
+Shield scenarios (seed 001 §4 and our combined case): attitude ramps, an advance speed, the
+four zones' ground per segment and the actuator mode (``ideal-moment``: the attitude
+controller's moments act directly, as in seed 001; ``zones``: they are produced by the four
+hydraulic zones under their zone controllers).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.zone import Ground
@@ -73,6 +79,97 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
              '0.5 mm/s, 64 bar, load 100 kN + 10 sin(2 pi t) kN',
              100.0, (_seg(0, 0.5, 64, 100, df_kn=10.0, df_hz=1.0),)),
 )}
+
+
+ARCMIN = math.pi / (180 * 60)
+"""One arc minute in rad."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ShieldSegment:
+    """From ``t_start`` (s): the ground of zones 0 top, 1 right, 2 bottom, 3 left."""
+
+    t_start: float
+    grounds: tuple[Ground, Ground, Ground, Ground]
+
+
+@dataclasses.dataclass(frozen=True)
+class ShieldScenario:
+    """Attitude rectification: ramps from the initial to the final pitch and yaw (rad) over
+    ``ramp_time`` (s), advance ``speed`` (m/s) and ``pressure`` (Pa) for the zones in the
+    ideal-moment mode, ground segments, actuator mode, parameter variations on or off."""
+
+    name: str
+    source: str
+    description: str
+    duration: float
+    pitch: tuple[float, float]
+    yaw: tuple[float, float]
+    ramp_time: float
+    speed: float
+    pressure: float
+    segments: tuple[ShieldSegment, ...]
+    actuators: str = 'zones'
+    uncertain: bool = True
+
+    def attitude_setpoint(self, t: float) -> tuple[float, float]:
+        """(pitch, yaw) set point at t: linear ramps, then held (rad)."""
+        f = min(max(t / self.ramp_time, 0.0), 1.0)
+        return (self.pitch[0] + f * (self.pitch[1] - self.pitch[0]),
+                self.yaw[0] + f * (self.yaw[1] - self.yaw[0]))
+
+    def segment_at(self, t: float) -> ShieldSegment:
+        """The ground segment in force at t."""
+        current = self.segments[0]
+        for seg in self.segments[1:]:
+            if t >= seg.t_start - 1e-9:
+                current = seg
+            else:
+                break
+        return current
+
+
+def _table_ground(b_kn: float = 100.0, a: float = A_TABLE) -> Ground:
+    return Ground(a=a, b=b_kn * KN)
+
+
+_RECTIFY = {'source': 'seed 001 §4, Figs. 4-9', 'duration': 3600.0,
+            'pitch': (35 * ARCMIN, 30 * ARCMIN), 'yaw': (48 * ARCMIN, 43 * ARCMIN),
+            'ramp_time': 3600.0, 'speed': 0.5 * MM_S, 'pressure': 64 * BAR,
+            'segments': (ShieldSegment(0.0, (_table_ground(),) * 4),)}
+
+SHIELD_SCENARIOS: dict[str, ShieldScenario] = {s.name: s for s in (
+    ShieldScenario('attitude-rectification', description=(
+        "pitch 35' -> 30', yaw 48' -> 43' in 60 min, moments applied directly "
+        '(ideal-moment), uncertainty and disturbance on'), actuators='ideal-moment',
+        **_RECTIFY),  # type: ignore[arg-type]
+    ShieldScenario('attitude-rectification-zones', description=(
+        "pitch 35' -> 30', yaw 48' -> 43' in 60 min, moments from the four hydraulic zones"),
+        actuators='zones', **_RECTIFY),  # type: ignore[arg-type]
+    ShieldScenario(
+        'combined', 'ours: seed 001 steering on seed 000 zones with ground changes',
+        "the zones' rectification while the ground changes: bottom +30 kN at 10 min, top "
+        'a x1.5 at 25 min, left -20 kN at 40 min', 3600.0, (35 * ARCMIN, 30 * ARCMIN),
+        (48 * ARCMIN, 43 * ARCMIN), 3600.0, 0.5 * MM_S, 64 * BAR,
+        (ShieldSegment(0.0, (_table_ground(),) * 4),
+         ShieldSegment(600.0, (_table_ground(), _table_ground(), _table_ground(130),
+                               _table_ground())),
+         ShieldSegment(1500.0, (_table_ground(a=1.5 * A_TABLE), _table_ground(),
+                                _table_ground(130), _table_ground())),
+         ShieldSegment(2400.0, (_table_ground(a=1.5 * A_TABLE), _table_ground(),
+                                _table_ground(130), _table_ground(80)))),
+        actuators='zones'),
+)}
+
+
+def get_any(name: str) -> Scenario | ShieldScenario:
+    """A zone or shield scenario by name, or :class:`InputError` listing all names."""
+    if name in SHIELD_SCENARIOS:
+        return SHIELD_SCENARIOS[name]
+    if name in SCENARIOS:
+        return SCENARIOS[name]
+    raise InputError(f'unknown scenario {name!r}; allowed: '
+                     + ', '.join(sorted([*SCENARIOS, *SHIELD_SCENARIOS])))
 
 
 def compressed(scenario: Scenario, segment_length: float) -> Scenario:

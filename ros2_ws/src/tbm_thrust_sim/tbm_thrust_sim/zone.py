@@ -206,15 +206,17 @@ class ZoneModel:
         return ZoneState(x=X, u1=np.array(u1), u2=np.array(u2),
                          rejected=x.rejected + (0 if ok else 1))
 
-    def outputs(self, x: ZoneState, ground: Ground, t: float) -> ZoneOutputs:
-        """The measured signals at time t (ZoneState message fields)."""
+    def outputs(self, x: ZoneState, ground: Ground, t: float, member: int = 0) -> ZoneOutputs:
+        """The measured signals at time t (ZoneState message fields); ``member``: which
+        parameter set a single state belongs to when the model holds several."""
         if x.x.ndim == 1:  # one run: plain floats (the runner's hot path)
             q1, q1d, P1, P1d, P, v, s = (float(c) for c in x.x)
             P1f = max(P1, 0.0)
+            pv = self._pv[member]
             return ZoneOutputs(pressure=P, speed=v, stroke=s, pfcv_flow=max(q1, 0.0),
-                               pprv_flow=float(self._K_r) * max(P - P1f, 0.0),
+                               pprv_flow=float(pv[6]) * max(P - P1f, 0.0),
                                pprv_pressure=P1f,
-                               load_force=float(self._F_f) + ground.a * v + ground.b
+                               load_force=float(pv[5]) + ground.a * v + ground.b
                                + float(ground.delta_f(t)),
                                pfcv_flow_rate=q1d, pprv_pressure_rate=P1d)
         P1p = np.maximum(x.P1, 0.0)

@@ -1,0 +1,129 @@
+"""Embedded runner of the whole thrust system: four zones, their controllers, the attitude
+controller, the allocation and the shield, in one process at one control period.
+
+Per step n (t = n h), in the order a lockstep ROS run uses: plant outputs at t -> attitude
+controller (moments) -> allocation (zones mode) or the scenario's advance set points
+(ideal-moment) -> four zone controllers -> commands held over [t, t + h) while the plant
+integrates. Every publish tick: the four zones' topics, /tbm/attitude,
+/tbm/attitude/setpoint and /tbm/attitude/controller_state (DESIGN §3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+from tbm_thrust_control import registry
+from tbm_thrust_control.allocation import AllocationParams, ZoneLoad, allocate
+from tbm_thrust_control.base import ControllerStatus, ZoneSetpointData
+from tbm_thrust_control.spec import param, validate
+from tbm_thrust_sim import messages as m
+from tbm_thrust_sim.attitude import AttitudeParams
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.runner import Progress, RunParams, Sink, measurement, publish_zone
+from tbm_thrust_sim.scenarios import ShieldScenario
+from tbm_thrust_sim.shield import N_ZONES, ShieldModel
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadEstimateParams:
+    """The allocation's load model per zone: a known, b estimated from the zone's force."""
+
+    a_nominal: float = param(2.0e8, 'N/(m/s)', 1e3, 1e12,
+                             'stratigraphic coefficient the allocation assumes')
+    b_initial: float = param(100e3, 'N', 0.0, 1e9, 'initial estimate of the constant load b')
+    tau: float = param(5.0, 's', 1e-3, 1e5, 'low-pass time constant of the b estimate')
+
+    def __post_init__(self) -> None:
+        validate(self, 'allocation.')
+
+
+class LoadEstimator:
+    """b_hat' = (P A - a v - b_hat)/tau, while the zone moves with its relief closed."""
+
+    def __init__(self, p: LoadEstimateParams, area: float, dt: float) -> None:
+        self.p, self.area, self.k = p, area, dt / (p.tau + dt)
+        self.b_hat = p.b_initial
+
+    def update(self, pressure: float, speed: float, relief_flow: float) -> ZoneLoad:
+        """The load model after this sample (a nominal, b estimated)."""
+        if speed > 0.0 and relief_flow <= 0.0:
+            b_obs = pressure * self.area - self.p.a_nominal * speed
+            self.b_hat += self.k * (b_obs - self.b_hat)
+        return ZoneLoad(a=self.p.a_nominal, b=self.b_hat)
+
+
+def simulate_shield(scenario: ShieldScenario, zone_controller: str, attitude_controller: str,
+                    groups: Mapping[str, Mapping[str, float]], plant: ZoneParams,
+                    attitude: AttitudeParams, run: RunParams, sink: Sink,
+                    progress: Progress | None = None) -> dict[str, Any]:
+    """Run the closed loop; ``groups`` holds the controller/allocation overrides by group."""
+    h = run.control_period
+    h_ns = round(h * 1e9)
+    model = ShieldModel(plant, attitude, h, scenario.uncertain)
+    plant_dict = dataclasses.asdict(plant)
+    zcs = [registry.make(zone_controller, groups.get('controller', {}), h, plant_dict)
+           for _ in range(N_ZONES)]
+    att_ctrl = registry.make_attitude(attitude_controller,
+                                      groups.get('attitude_controller', {}), h,
+                                      dataclasses.asdict(attitude))
+    alloc_over = dict(groups.get('allocation', {}))
+    est_names = {f.name for f in dataclasses.fields(LoadEstimateParams)}
+    est_p = LoadEstimateParams(**{k: v for k, v in alloc_over.items() if k in est_names})
+    alloc_p = dataclasses.replace(
+        AllocationParams(r_z=attitude.r_z, area=plant.A),
+        **{k: v for k, v in alloc_over.items() if k not in est_names})
+    estimators = [LoadEstimator(est_p, plant.A, h) for _ in range(N_ZONES)]
+    zones_mode = scenario.actuators == 'zones'
+    x = model.initial_state(scenario.pitch[0], scenario.yaw[0])
+    duration = run.duration or scenario.duration
+    n_steps = round(duration / h)
+    dec = run.decimation
+    saturations = 0
+    for n in range(n_steps):
+        t = n * h
+        grounds = scenario.segment_at(t).grounds
+        ys = model.outputs(x, grounds, t)
+        att = x.attitude
+        pitch_d, yaw_d = scenario.attitude_setpoint(t)
+        moments = att_ctrl.update(t, pitch_d, yaw_d, att.pitch, att.yaw, att.pitch_rate,
+                                  att.yaw_rate)
+        saturated = False
+        if zones_mode:
+            loads = [e.update(float(y.pressure), float(y.speed), float(y.pprv_flow))
+                     for e, y in zip(estimators, ys, strict=True)]
+            alloc = allocate(moments[0], moments[1], scenario.speed, loads, alloc_p)
+            sps = [ZoneSetpointData(speed=v, pressure=p)
+                   for v, p in zip(alloc.speeds, alloc.pressures, strict=True)]
+            saturated = any(alloc.saturated)
+            saturations += saturated
+        else:
+            sps = [ZoneSetpointData(speed=scenario.speed, pressure=scenario.pressure)] * N_ZONES
+        cmds = [c.update(t, sp, measurement(y)) for c, sp, y in zip(zcs, sps, ys, strict=True)]
+        if n % dec == 0:
+            stamp = n * h_ns
+            for i in range(N_ZONES):
+                publish_zone(sink, stamp, i, ys[i], sps[i], cmds[i], zcs[i].name,
+                             zcs[i].status())
+            sink(m.ATTITUDE, m.SHIELD_ATTITUDE,
+                 m.shield_attitude(stamp, att.pitch, att.yaw, att.pitch_rate, att.yaw_rate),
+                 stamp)
+            sink(m.ATTITUDE_SETPOINT_TOPIC, m.ATTITUDE_SETPOINT,
+                 m.attitude_setpoint(stamp, pitch_d, yaw_d), stamp)
+            st = att_ctrl.status()
+            sink(m.ATTITUDE_CONTROLLER_STATE, m.CONTROLLER_STATE,
+                 m.controller_state(stamp, m.ATTITUDE_CONTROLLER_ID, att_ctrl.name,
+                                    ControllerStatus(sliding_surface=st.sliding_surface,
+                                                     estimates=(*st.estimates, *moments),
+                                                     saturated=saturated)), stamp)
+            if progress is not None:
+                progress.update(t)
+        x = model.step(x, [c.pfcv_input for c in cmds], [c.pprv_input for c in cmds],
+                       grounds, t, moments=None if zones_mode else moments)
+    if progress is not None:
+        progress.done()
+    a = x.attitude
+    return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw,
+            'allocation_saturated_steps': saturations,
+            'rejected_commands': [int(r) for r in x.zones.rejected]}
