@@ -29,7 +29,8 @@ def error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
 
 @pytest.mark.parametrize(('argv', 'expected'), [
     (['run', 'no-such-scenario'], "unknown scenario 'no-such-scenario'; allowed: load-"),
-    (['run', 'load-step', '--controller', 'lqr'], "unknown controller 'lqr'; allowed: asmc, pid, pid-paper"),
+    (['run', 'load-step', '--controller', 'lqr'],
+     "unknown controller 'lqr'; allowed: asmc, pid, pid-paper"),
     (['run', 'load-step', '--set', 'plant.nope=1'], "unknown parameter 'plant.nope'"),
     (['run', 'load-step', '--set', 'gains.kp=1'], "unknown group 'gains'"),
     (['run', 'load-step', '--set', 'plant.V0'], 'expected KEY=VALUE'),

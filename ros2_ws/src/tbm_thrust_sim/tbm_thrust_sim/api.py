@@ -19,13 +19,17 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, parse_number, with_overrides
 from tbm_thrust_sim import analysis, bag, scenarios
+from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
 from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate
+from tbm_thrust_sim.shield_runner import allocation_params, simulate_shield
 
-GROUPS = ('plant', 'controller', 'run')
+GROUPS = ('plant', 'controller', 'run', 'attitude', 'attitude_controller', 'allocation')
+SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation')
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
@@ -92,19 +96,47 @@ def _write_json(path: Path, data: Mapping[str, Any]) -> None:
     tmp.replace(path)
 
 
+def _params_dict(obj: Any) -> dict[str, Any] | None:
+    return (dataclasses.asdict(obj) if dataclasses.is_dataclass(obj)
+            and not isinstance(obj, type) else None)
+
+
 def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
-                 sets: Sequence[str] = (), overwrite: bool = False,
-                 argv: Sequence[str] = (), progress: bool = True) -> RunResult:
-    """Validate, run one scenario on the embedded runner and record it to ``out``."""
-    scenario = scenarios.get(scenario_name)
+                 attitude_controller: str = 'smc', sets: Sequence[str] = (),
+                 overwrite: bool = False, argv: Sequence[str] = (),
+                 progress: bool = True) -> RunResult:
+    """Validate, run one scenario on the embedded runner and record it to ``out``.
+
+    Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
+    zones with it plus ``attitude_controller``. Everything is validated before ``out`` is
+    touched.
+    """
+    scenario = scenarios.get_any(scenario_name)
     groups = parse_sets(sets)
     plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
-    run = with_overrides(RunParams(), groups['run'], 'run.')
+    run_defaults = RunParams()
+    if isinstance(scenario, scenarios.ShieldScenario):
+        run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
+    run = with_overrides(run_defaults, groups['run'], 'run.')
     controller = build_controller(controller_name, groups['controller'], plant, run)
+    shield = isinstance(scenario, scenarios.ShieldScenario)
+    if not shield:
+        for g in SHIELD_ONLY:
+            if groups[g]:
+                raise InputError(f'--set {g}.*: only for shield scenarios ('
+                                 + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
+    else:
+        attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
+        att_ctrl = registry.make_attitude(attitude_controller, groups['attitude_controller'],
+                                          run.control_period, dataclasses.asdict(attitude))
+        allocation = allocation_params(groups['allocation'], attitude, plant)
+        zone_ctrls = [controller] + [build_controller(controller_name, groups['controller'],
+                                                      plant, run) for _ in range(3)]
     prepare_out_dir(out, overwrite)
     bag_path = out / f'{scenario.name}.mcap'
     run_json = out / 'run.json'
     ctrl_params = getattr(controller, 'params', None)
+    label = f'{scenario.name}/{controller_name}' + (f'+{attitude_controller}' if shield else '')
     info: dict[str, Any] = {
         'scenario': scenario.name, 'scenario_source': scenario.source,
         'controller': controller_name, 'bag': bag_path.name, 'status': 'running',
@@ -112,19 +144,29 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
         'command': list(argv), 'seed': None, 'overrides': groups,
         'parameters': {
             'plant': dataclasses.asdict(plant), 'run': dataclasses.asdict(run),
-            'controller': (dataclasses.asdict(ctrl_params)
-                           if dataclasses.is_dataclass(ctrl_params)
-                           and not isinstance(ctrl_params, type) else None)},
+            'controller': _params_dict(ctrl_params)},
         'versions': versions(),
     }
+    if shield:
+        info['attitude_controller'] = attitude_controller
+        info['parameters'].update({
+            'attitude': dataclasses.asdict(attitude),
+            'attitude_controller': _params_dict(getattr(att_ctrl, 'params', None)),
+            'allocation': {**dataclasses.asdict(allocation[0]),
+                           **dataclasses.asdict(allocation[1])}})
     _write_json(run_json, info)
     wall0 = time.monotonic()
-    prog = Progress(f'{scenario.name}/{controller_name}',
-                    run.duration or scenario.duration) if progress else None
+    prog = Progress(label, run.duration or scenario.duration) if progress else None
     status = 'complete'
     with bag.BagWriter(bag_path) as writer:
         try:
-            info['final_state'] = simulate(scenario, controller, plant, run, writer.write, prog)
+            if isinstance(scenario, scenarios.ShieldScenario):
+                info['final_state'] = simulate_shield(scenario, zone_ctrls, att_ctrl, plant,
+                                                      attitude, allocation, run,
+                                                      writer.write, prog)
+            else:
+                info['final_state'] = simulate(scenario, controller, plant, run,
+                                               writer.write, prog)
         except KeyboardInterrupt:
             status = 'interrupted'
     info['status'] = status

@@ -23,6 +23,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+from numba import njit
+
 from tbm_thrust_control.spec import param, validate
 
 G = 9.80665
@@ -92,6 +95,10 @@ class AttitudeModel:
     def __init__(self, params: AttitudeParams, uncertain: bool = True) -> None:
         self.p = params
         self.uncertain = uncertain
+        p = params
+        self._packed = np.array([p.J, p.l0**2, p.k0, p.zeta0, math.sqrt(p.k_theta * p.J),
+                                 p.dzeta_amp, p.dk_amp, p.uncertainty_omega, p.w_amp,
+                                 p.w_omega, p.m0 * G * p.e_g, 1.0 if uncertain else 0.0])
 
     def coefficients(self, t: float) -> tuple[float, float, float]:
         """(c(t), k(t), w(t)): damping N m s/rad, stiffness N m/rad, disturbance N m."""
@@ -107,27 +114,41 @@ class AttitudeModel:
         """Nose-down weight moment m0 g e_g cos(pitch), N m (positive pitch is nose down)."""
         return self.p.m0 * G * self.p.e_g * math.cos(pitch)
 
-    def _accel(self, t: float, pitch: float, pitch_rate: float, yaw: float, yaw_rate: float,
-               m_pitch: float, m_yaw: float) -> tuple[float, float]:
-        c, k, w = self.coefficients(t)
-        J = self.p.J
-        return ((m_pitch + self.gravity(pitch) + w - c * pitch_rate - k * pitch) / J,
-                (m_yaw + w - c * yaw_rate - k * yaw) / J)
-
     def step(self, x: AttitudeState, m_pitch: float, m_yaw: float, t: float,
              h: float) -> AttitudeState:
-        """Classical RK4 over [t, t + h] with the moments held (poles ~0.7 1/s, w at 10 rad/s:
-        h w <= 0.01 at 1 ms, local error ~1e-12 relative)."""
-        y = (x.pitch, x.pitch_rate, x.yaw, x.yaw_rate)
+        """Classical RK4 over [t, t + h] with the moments held (compiled: ``_rk4``). Poles
+        ~0.7 1/s and w at 10 rad/s give h w <= 0.01 at 1 ms: local error ~1e-12 relative."""
+        y = np.array([x.pitch, x.pitch_rate, x.yaw, x.yaw_rate])
+        _rk4(y, m_pitch, m_yaw, t, h, self._packed)
+        return AttitudeState(pitch=float(y[0]), pitch_rate=float(y[1]), yaw=float(y[2]),
+                             yaw_rate=float(y[3]))
 
-        def f(tt: float, s: tuple[float, ...]) -> tuple[float, ...]:
-            ap, ay = self._accel(tt, s[0], s[1], s[2], s[3], m_pitch, m_yaw)
-            return (s[1], ap, s[3], ay)
 
-        k1 = f(t, y)
-        k2 = f(t + h / 2, tuple(a + h / 2 * b for a, b in zip(y, k1, strict=True)))
-        k3 = f(t + h / 2, tuple(a + h / 2 * b for a, b in zip(y, k2, strict=True)))
-        k4 = f(t + h, tuple(a + h * b for a, b in zip(y, k3, strict=True)))
-        n = tuple(a + h / 6 * (b + 2 * c + 2 * d + e)
-                  for a, b, c, d, e in zip(y, k1, k2, k3, k4, strict=True))
-        return AttitudeState(pitch=n[0], pitch_rate=n[1], yaw=n[2], yaw_rate=n[3])
+@njit(cache=True)
+def _rhs(t: float, y: np.ndarray, m_pitch: float, m_yaw: float, q: np.ndarray) -> np.ndarray:
+    """(pitch', pitch'', yaw', yaw''); q = (J, l0^2, k0, zeta0, sqrt(k_theta J), dzeta,
+    dk, omega_u, w_amp, w_omega, m0 g e_g, uncertain)."""
+    J, l02, k0, zeta0, root, dzeta, dk, om, w_amp, w_om, grav, unc = (
+        q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8], q[9], q[10], q[11])
+    if unc > 0.0:
+        c = 2.0 * (zeta0 + dzeta * math.cos(om * t)) * root
+        k = (k0 + dk * math.sin(om * t)) * l02
+        w = w_amp * math.sin(w_om * t)
+    else:
+        c, k, w = 2.0 * zeta0 * root, k0 * l02, 0.0
+    out = np.empty(4)
+    out[0] = y[1]
+    out[1] = (m_pitch + grav * math.cos(y[0]) + w - c * y[1] - k * y[0]) / J
+    out[2] = y[3]
+    out[3] = (m_yaw + w - c * y[3] - k * y[2]) / J
+    return out
+
+
+@njit(cache=True)
+def _rk4(y: np.ndarray, m_pitch: float, m_yaw: float, t: float, h: float,
+         q: np.ndarray) -> None:
+    k1 = _rhs(t, y, m_pitch, m_yaw, q)
+    k2 = _rhs(t + h / 2, y + h / 2 * k1, m_pitch, m_yaw, q)
+    k3 = _rhs(t + h / 2, y + h / 2 * k2, m_pitch, m_yaw, q)
+    k4 = _rhs(t + h, y + h * k3, m_pitch, m_yaw, q)
+    y += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

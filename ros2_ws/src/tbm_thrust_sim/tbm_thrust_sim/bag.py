@@ -38,7 +38,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_ros2._dynamic import EncoderFunction, serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
-from tbm_thrust_sim import msgdefs
+from tbm_thrust_sim import cdr, msgdefs
 
 MAGIC = b'\x89MCAP0\r\n'
 _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
@@ -211,7 +211,20 @@ class BagWriter:
         """Encoder and field names of a type; registers its schema the first time."""
         if msgtype not in self._encoders:
             text = msgdefs.schema_text(msgtype)
-            self._encoders[msgtype] = serialize_dynamic(msgtype, text)[msgtype]
+            dynamic = serialize_dynamic(msgtype, text)[msgtype]
+            flat = cdr.flat_encoder(msgdefs.fields(msgtype))
+            if flat is None:
+                self._encoders[msgtype] = dynamic
+            else:
+                fast = flat[0]
+
+                def encoder(msg: Any, fast: cdr.Encoder = fast,
+                            dynamic: EncoderFunction = dynamic) -> bytes:
+                    try:
+                        return fast(msg)
+                    except cdr.NotFlatError:
+                        return dynamic(msg)
+                self._encoders[msgtype] = encoder
             self._fields[msgtype] = frozenset(name for _, name in msgdefs.fields(msgtype))
             self._schemas[msgtype] = self._writer.register_schema(
                 msgtype, SchemaEncoding.ROS2, text.encode())

@@ -25,7 +25,8 @@ from tbm_thrust_sim.runner import RunParams
 
 def _cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path('runs') / f'{args.scenario}-{args.controller}'
-    result = api.run_scenario(args.scenario, args.controller, out, sets=args.set or [],
+    result = api.run_scenario(args.scenario, args.controller, out,
+                              attitude_controller=args.attitude_controller, sets=args.set or [],
                               overwrite=args.overwrite, argv=sys.argv,
                               progress=not args.quiet)
     print(f'bag:      {result.bag}')
@@ -34,8 +35,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    for s in scenarios.SCENARIOS.values():
-        print(f'{s.name:18} {s.duration:6.0f} s  {s.description}  [{s.source}]')
+    listing: list[scenarios.Scenario | scenarios.ShieldScenario] = [
+        *scenarios.SCENARIOS.values(), *scenarios.SHIELD_SCENARIOS.values()]
+    for s in listing:
+        print(f'{s.name:30} {s.duration:6.0f} s  {s.description}  [{s.source}]')
     return 0
 
 
@@ -90,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser('run', help='run a scenario on the embedded runner, write a bag')
     run.add_argument('scenario', help='scenario name (see `tbm-sim scenarios`)')
     run.add_argument('--controller', default='pid', help='zone controller (default: pid)')
+    run.add_argument('--attitude-controller', default='smc',
+                     help='attitude controller of shield scenarios (default: smc)')
     run.add_argument('--out', help='run directory (default: runs/SCENARIO-CONTROLLER)')
     run.add_argument('--set', action='append', metavar='KEY=VALUE',
                      help='override plant.<p>, controller.<p> or run.<p> (repeatable)')

@@ -64,7 +64,7 @@ _MEASURED = tuple(f.name for f in dataclasses.fields(ZoneMeasurement))
 
 def measurement(y: ZoneOutputs) -> ZoneMeasurement:
     """Plant outputs as the controller's measurement (floats)."""
-    return ZoneMeasurement(**{name: float(getattr(y, name)) for name in _MEASURED})
+    return ZoneMeasurement(*[float(getattr(y, name)) for name in _MEASURED])
 
 
 def publish_zone(sink: Sink, stamp_ns: int, zone_id: int, y: ZoneOutputs,

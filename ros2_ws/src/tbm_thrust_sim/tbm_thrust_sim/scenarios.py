@@ -111,6 +111,8 @@ class ShieldScenario:
     segments: tuple[ShieldSegment, ...]
     actuators: str = 'zones'
     uncertain: bool = True
+    publish_rate: float = 20.0
+    """Default recording rate (Hz) of these hour-long runs; ``--set run.publish_rate``."""
 
     def attitude_setpoint(self, t: float) -> tuple[float, float]:
         """(pitch, yaw) set point at t: linear ramps, then held (rad)."""

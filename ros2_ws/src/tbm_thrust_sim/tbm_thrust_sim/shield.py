@@ -17,9 +17,28 @@ import numpy as np
 
 from tbm_thrust_sim.attitude import AttitudeModel, AttitudeParams, AttitudeState, zone_moments
 from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.zone import Ground, ZoneModel, ZoneOutputs, ZoneState, initial_state
+from tbm_thrust_sim.zone import (
+    Ground,
+    ZoneModel,
+    ZoneOutputs,
+    ZoneState,
+    initial_state,
+    member_outputs,
+)
 
 N_ZONES = 4
+
+
+class _BatchGround:
+    """Four zones' grounds as arrays, for the batch outputs (load force)."""
+
+    def __init__(self, grounds: Sequence[Ground]) -> None:
+        self.a = np.array([g.a for g in grounds])
+        self.b = np.array([g.b for g in grounds])
+        self._g = grounds
+
+    def delta_f(self, t: float) -> np.ndarray:
+        return np.array([float(g.delta_f(t)) for g in self._g])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,13 +81,8 @@ class ShieldModel:
     def outputs(self, x: ShieldState, grounds: Sequence[Ground],
                 t: float) -> list[ZoneOutputs]:
         """Each zone's measured signals (floats)."""
-        return [self.zones_member_outputs(x.zones, i, g, t) for i, g in enumerate(grounds)]
-
-    def zones_member_outputs(self, z: ZoneState, i: int, ground: Ground,
-                             t: float) -> ZoneOutputs:
-        """Outputs of zone i (one member of the batch)."""
-        member = ZoneState(x=z.x[i], u1=z.u1[i], u2=z.u2[i], rejected=z.rejected[i])
-        return self.zones.outputs(member, ground, t, member=i)
+        batch = self.zones.outputs(x.zones, _BatchGround(grounds), t)  # type: ignore[arg-type]
+        return [member_outputs(batch, i) for i in range(N_ZONES)]
 
     def step(self, x: ShieldState, u1: Sequence[float], u2: Sequence[float],
              grounds: Sequence[Ground], t: float,

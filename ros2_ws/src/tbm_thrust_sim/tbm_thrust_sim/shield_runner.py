@@ -11,13 +11,12 @@ integrates. Every publish tick: the four zones' topics, /tbm/attitude,
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
-from tbm_thrust_control import registry
 from tbm_thrust_control.allocation import AllocationParams, ZoneLoad, allocate
-from tbm_thrust_control.base import ControllerStatus, ZoneSetpointData
-from tbm_thrust_control.spec import param, validate
+from tbm_thrust_control.base import ControllerStatus, ZoneController, ZoneSetpointData
+from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.params import ZoneParams
@@ -54,26 +53,33 @@ class LoadEstimator:
         return ZoneLoad(a=self.p.a_nominal, b=self.b_hat)
 
 
-def simulate_shield(scenario: ShieldScenario, zone_controller: str, attitude_controller: str,
-                    groups: Mapping[str, Mapping[str, float]], plant: ZoneParams,
-                    attitude: AttitudeParams, run: RunParams, sink: Sink,
-                    progress: Progress | None = None) -> dict[str, Any]:
-    """Run the closed loop; ``groups`` holds the controller/allocation overrides by group."""
+def allocation_params(overrides: Mapping[str, float], attitude: AttitudeParams,
+                      plant: ZoneParams) -> tuple[AllocationParams, LoadEstimateParams]:
+    """Validated allocation settings (``--set allocation.<name>``); geometry from the plant."""
+    est_names = {f.name for f in dataclasses.fields(LoadEstimateParams)}
+    alloc_names = {f.name for f in dataclasses.fields(AllocationParams)} - {'r_z', 'area'}
+    unknown = set(overrides) - est_names - alloc_names
+    if unknown:
+        raise InputError(f'unknown parameter allocation.{sorted(unknown)[0]}; allowed: '
+                         + ', '.join(f'allocation.{n}' for n in sorted(est_names | alloc_names)))
+    est = with_overrides(LoadEstimateParams(),
+                         {k: v for k, v in overrides.items() if k in est_names}, 'allocation.')
+    alloc = with_overrides(AllocationParams(r_z=attitude.r_z, area=plant.A),
+                           {k: v for k, v in overrides.items() if k in alloc_names},
+                           'allocation.')
+    return alloc, est
+
+
+def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneController],
+                    att_ctrl: Any, plant: ZoneParams, attitude: AttitudeParams,
+                    allocation: tuple[AllocationParams, LoadEstimateParams], run: RunParams,
+                    sink: Sink, progress: Progress | None = None) -> dict[str, Any]:
+    """Run the closed loop of the whole thrust system; returns end-of-run figures."""
     h = run.control_period
     h_ns = round(h * 1e9)
     model = ShieldModel(plant, attitude, h, scenario.uncertain)
-    plant_dict = dataclasses.asdict(plant)
-    zcs = [registry.make(zone_controller, groups.get('controller', {}), h, plant_dict)
-           for _ in range(N_ZONES)]
-    att_ctrl = registry.make_attitude(attitude_controller,
-                                      groups.get('attitude_controller', {}), h,
-                                      dataclasses.asdict(attitude))
-    alloc_over = dict(groups.get('allocation', {}))
-    est_names = {f.name for f in dataclasses.fields(LoadEstimateParams)}
-    est_p = LoadEstimateParams(**{k: v for k, v in alloc_over.items() if k in est_names})
-    alloc_p = dataclasses.replace(
-        AllocationParams(r_z=attitude.r_z, area=plant.A),
-        **{k: v for k, v in alloc_over.items() if k not in est_names})
+    zcs = list(zone_controllers)
+    alloc_p, est_p = allocation
     estimators = [LoadEstimator(est_p, plant.A, h) for _ in range(N_ZONES)]
     zones_mode = scenario.actuators == 'zones'
     x = model.initial_state(scenario.pitch[0], scenario.yaw[0])

@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike
 
 from tbm_thrust_sim import zone_kernel as kernel
 from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.valves import U_MAX, U_MIN, ValveMap, saturate
+from tbm_thrust_sim.valves import U_MAX, U_MIN, ValveMap
 from tbm_thrust_sim.zone_kernel import GAMMA
 
 Array = np.ndarray
@@ -129,6 +129,14 @@ class ZoneOutputs:
     pprv_pressure_rate: Num
 
 
+def member_outputs(y: ZoneOutputs, i: int) -> ZoneOutputs:
+    """Batch member i of batch outputs, as floats."""
+    return ZoneOutputs(*(float(getattr(y, name)[i]) for name in _OUTPUT_FIELDS))
+
+
+_OUTPUT_FIELDS = tuple(f.name for f in dataclasses.fields(ZoneOutputs))
+
+
 def initial_state(params: ZoneParams, batch: int | None = None) -> ZoneState:
     """Zone at rest: valves closed, P = P_init, v = 0, stroke = stroke_init."""
     shape = () if batch is None else (batch,)
@@ -168,6 +176,8 @@ class ZoneModel:
         packed = [_pack(p, self.hs) for p in plist]
         self._pv = np.stack([pv for pv, _ in packed])
         self._maps = np.stack([mp for _, mp in packed])
+        self._batch_cache: dict[int, tuple[Array, Array]] = {}
+        self._ground_key: tuple[object, Array] | None = None
         self._K_r = self._pv[:, 6] if len(plist) > 1 else self._pv[0, 6]
         self._F_f = self._pv[:, 5] if len(plist) > 1 else self._pv[0, 5]
 
@@ -182,16 +192,29 @@ class ZoneModel:
             raise ValueError(f'batch of {n} runs but {len(self.members)} parameter sets')
         u1a = np.broadcast_to(np.asarray(u1, dtype=float), (n,))
         u2a = np.broadcast_to(np.asarray(u2, dtype=float), (n,))
-        ok = np.isfinite(u1a) & np.isfinite(u2a)
-        u1h = np.where(ok, saturate(np.where(ok, u1a, 0.0)), x.u1)
-        u2h = np.where(ok, saturate(np.where(ok, u2a, 0.0)), x.u2)
-        X = x.x.copy()
+        X, u1h, u2h, rej = x.x.copy(), x.u1.copy(), x.u2.copy(), x.rejected.copy()
+        kernel.advance_batch(X, u1a, u2a, u1h, u2h, rej, t, self.hs, self.substeps,
+                             *self._batch_arrays(n), self._ground_matrix(ground, n))
+        return ZoneState(x=X, u1=u1h, u2=u2h, rejected=rej)
+
+    def _batch_arrays(self, n: int) -> tuple[Array, Array]:
+        """(PV, MAPS) with one row per member (cached per batch size)."""
+        cached = self._batch_cache.get(n)
+        if cached is None:
+            cached = (np.ascontiguousarray(np.broadcast_to(self._pv, (n, 7))),
+                      np.ascontiguousarray(np.broadcast_to(self._maps, (n, 24))))
+            self._batch_cache[n] = cached
+        return cached
+
+    def _ground_matrix(self, ground: Ground | Sequence[Ground], n: int) -> Array:
+        """Ground rows for the kernel, cached for the last ground(s) seen."""
+        if self._ground_key is not None and self._ground_key[0] is ground:
+            return self._ground_key[1]
         gv = (np.broadcast_to(_ground_vector(ground), (n, 5)) if isinstance(ground, Ground)
               else np.stack([_ground_vector(g) for g in ground]))
-        kernel.advance_batch(X, u1h, u2h, t, self.hs, self.substeps,
-                             np.broadcast_to(self._pv, (n, 7)),
-                             np.broadcast_to(self._maps, (n, 24)), np.ascontiguousarray(gv))
-        return ZoneState(x=X, u1=u1h, u2=u2h, rejected=x.rejected + (~ok).astype(np.int64))
+        gm = np.ascontiguousarray(gv)
+        self._ground_key = (ground, gm)
+        return gm
 
     def _step_single(self, x: ZoneState, u1: float, u2: float, gv: Array,
                      t: float) -> ZoneState:

@@ -89,8 +89,18 @@ def advance(x: np.ndarray, u1: float, u2: float, t: float, hs: float, n_sub: int
 
 
 @njit(cache=True)
-def advance_batch(X: np.ndarray, u1: np.ndarray, u2: np.ndarray, t: float, hs: float,
-                  n_sub: int, PV: np.ndarray, MAPS: np.ndarray, GROUND: np.ndarray) -> None:
-    """:func:`advance` for each row of X (n, N_STATE); PV, MAPS, GROUND are per row."""
+def advance_batch(X: np.ndarray, u1: np.ndarray, u2: np.ndarray, held1: np.ndarray,
+                  held2: np.ndarray, rejected: np.ndarray, t: float, hs: float, n_sub: int,
+                  PV: np.ndarray, MAPS: np.ndarray, GROUND: np.ndarray) -> None:
+    """:func:`advance` for each row of X (n, N_STATE); PV, MAPS, GROUND are per row.
+
+    Commands: a finite pair is clipped to [0, 1] and stored in held1/held2; a non-finite
+    one is ignored (the held pair is used) and counted in ``rejected`` (all in place).
+    """
     for i in range(X.shape[0]):
-        advance(X[i], u1[i], u2[i], t, hs, n_sub, PV[i], MAPS[i], GROUND[i])
+        if math.isfinite(u1[i]) and math.isfinite(u2[i]):
+            held1[i] = min(max(u1[i], 0.0), 1.0)
+            held2[i] = min(max(u2[i], 0.0), 1.0)
+        else:
+            rejected[i] += 1
+        advance(X[i], held1[i], held2[i], t, hs, n_sub, PV[i], MAPS[i], GROUND[i])
