@@ -121,3 +121,53 @@ def format_table(result: dict[str, Any]) -> str:
                     f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'
                     f' {_fmt(r["iae"], scale, ".4g"):>10} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
     return '\n'.join(lines)
+
+
+@dataclasses.dataclass
+class AttitudeRecord:
+    """Shield attitude and its set point from a bag (rad, rad/s), set point held onto the
+    attitude samples; zone pressures (Pa) at the same times, columns zone 0..3."""
+
+    t: np.ndarray
+    pitch: np.ndarray
+    yaw: np.ndarray
+    pitch_rate: np.ndarray
+    yaw_rate: np.ndarray
+    pitch_sp: np.ndarray
+    yaw_sp: np.ndarray
+    zone_pressure: np.ndarray
+
+
+def load_attitude(path: Path, *, allow_truncated: bool = False) -> AttitudeRecord:
+    """The /tbm/attitude, /tbm/attitude/setpoint and zone pressures of a shield bag."""
+    att, sp = [], []
+    zp: dict[int, list[tuple[float, float]]] = {}
+    with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
+        topics = reader.topics()
+        if '/tbm/attitude' not in topics:
+            raise bag.BagError(f'{path}: no /tbm/attitude messages (not a shield run)')
+        wanted = ['/tbm/attitude', '/tbm/attitude/setpoint',
+                  *[t for t in topics if _ZONE_TOPIC.search(t) and t.endswith('/state')]]
+        for rec in reader.messages(wanted):
+            msg = rec.msg
+            if rec.topic == '/tbm/attitude':
+                att.append((_stamp(msg), msg.pitch, msg.yaw, msg.pitch_rate, msg.yaw_rate))
+            elif rec.topic == '/tbm/attitude/setpoint':
+                sp.append((_stamp(msg), msg.pitch, msg.yaw))
+            else:
+                zp.setdefault(int(msg.zone_id), []).append((_stamp(msg), msg.pressure))
+    if not att or not sp:
+        raise bag.BagError(f'{path}: needs /tbm/attitude and /tbm/attitude/setpoint messages')
+    a, s = np.array(sorted(att)), np.array(sorted(sp))
+    idx = np.searchsorted(s[:, 0], a[:, 0], side='right') - 1
+    keep = idx >= 0
+    a, idx = a[keep], idx[keep]
+    pressures = np.full((len(a), 4), np.nan)
+    for zid, rows in zp.items():
+        z = np.array(sorted(rows))
+        j = np.clip(np.searchsorted(z[:, 0], a[:, 0], side='right') - 1, 0, len(z) - 1)
+        if 0 <= zid < 4:
+            pressures[:, zid] = z[j, 1]
+    return AttitudeRecord(t=a[:, 0], pitch=a[:, 1], yaw=a[:, 2], pitch_rate=a[:, 3],
+                          yaw_rate=a[:, 4], pitch_sp=s[idx, 1], yaw_sp=s[idx, 2],
+                          zone_pressure=pressures)

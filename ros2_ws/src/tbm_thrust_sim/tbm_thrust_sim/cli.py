@@ -79,9 +79,16 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from tbm_thrust_sim import report_paper000
-    path = report_paper000.build(Path(args.out),
-                                 log=lambda line: print(line, file=sys.stderr))
+    def log(line: str) -> None:
+        print(line, file=sys.stderr)
+
+    if args.paper == 'paper-000':
+        from tbm_thrust_sim import report_paper000
+        path = report_paper000.build(Path(args.out), log=log)
+    else:
+        from tbm_thrust_sim import report_paper001
+        path = report_paper001.build(Path(args.out), controller=args.controller,
+                                     duration=args.duration, log=log)
     print(f'report: {path}')
     return 0
 
@@ -120,8 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help='plot the readable part of a truncated bag')
     pl.set_defaults(func=_cmd_plot)
     rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
-    rp.add_argument('paper', choices=['paper-000'])
+    rp.add_argument('paper', choices=['paper-000', 'paper-001'])
     rp.add_argument('--out', required=True, help='report directory (runs are kept inside)')
+    rp.add_argument('--controller', default='pid',
+                    help='paper-001: zone controller of the zones mode (default: pid)')
+    rp.add_argument('--duration', type=float, default=None,
+                    help='paper-001: simulated seconds instead of the full 60 min')
     rp.set_defaults(func=_cmd_report)
     return parser
 

@@ -21,7 +21,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ['TradeoffPoint', 'ZoneSeries', 'plot_tradeoff', 'plot_zone_response']
+__all__ = ['AttitudeSeries', 'TradeoffPoint', 'ZoneSeries', 'plot_attitude', 'plot_tradeoff',
+           'plot_zone_response']
 
 MM_PER_M = 1e3  # display speed in mm/s
 BAR_PER_PA = 1e-5  # display pressure in bar
@@ -168,6 +169,63 @@ def plot_tradeoff(path: str | Path, points: Sequence[TradeoffPoint], title: str,
     if note:
         ax.text(0.02, 0.02, note, transform=ax.transAxes, fontsize=8, va='bottom')
     ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format='png', dpi=DPI)
+    return out
+
+
+@dataclass
+class AttitudeSeries:
+    """One shield run for the seed 001 figures (SI: s, rad, rad/s, N)."""
+
+    label: str
+    t: npt.ArrayLike
+    angle: npt.ArrayLike
+    angle_sp: npt.ArrayLike
+    rate: npt.ArrayLike
+    forces: npt.ArrayLike  # (n, 2): the two zones that steer this plane
+
+
+MM_PER_M_PER_RAD = 1e3  # display angles in mm/m (1 mm/m = 1e-3 rad), as seed 001 does
+
+
+def plot_attitude(path: str | Path, plane: str, series: Sequence[AttitudeSeries],
+                  force_labels: tuple[str, str], title: str) -> Path:
+    """Seed 001 Figs. 4-6 (pitch) or 7-9 (yaw) in one PNG: (a) tracking path, (b) tracking
+    error, (c) angular velocity, (d) the two steering zones' thrusts. Angles in mm/m."""
+    if not series:
+        raise ValueError('series must not be empty')
+    fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
+    FigureCanvasAgg(fig)
+    (ax_a, ax_e), (ax_r, ax_f) = fig.subplots(2, 2)
+    first = series[0]
+    t0 = np.asarray(first.t, dtype=float) / 60.0
+    ax_a.plot(t0, np.asarray(first.angle_sp) * MM_PER_M_PER_RAD, label='desired',
+              **DESIRED_STYLE)
+    for i, s in enumerate(series):
+        t = np.asarray(s.t, dtype=float) / 60.0
+        colour = f'C{i}'
+        ax_a.plot(t, np.asarray(s.angle) * MM_PER_M_PER_RAD, color=colour, label=s.label)
+        err = (np.asarray(s.angle_sp) - np.asarray(s.angle)) * MM_PER_M_PER_RAD
+        ax_e.plot(t, err, color=colour, label=s.label, linewidth=0.6)
+        ax_r.plot(t, np.asarray(s.rate) * MM_PER_M_PER_RAD, color=colour, label=s.label,
+                  linewidth=0.6)
+        f = np.asarray(s.forces, dtype=float) * 1e-3
+        ax_f.plot(t, f[:, 0], color=colour, label=f'{s.label}: {force_labels[0]}')
+        ax_f.plot(t, f[:, 1], color=colour, linestyle='--',
+                  label=f'{s.label}: {force_labels[1]}')
+    for ax, ttl, yl in ((ax_a, f'(a) {plane} tracking path', f'{plane} (mm/m)'),
+                        (ax_e, '(b) tracking error (desired - actual)', 'error (mm/m)'),
+                        (ax_r, f'(c) {plane} angular velocity', 'rate (mm/m/s)'),
+                        (ax_f, '(d) zone thrusts', 'thrust (kN)')):
+        ax.set_title(ttl, fontsize=10)
+        ax.set_xlabel('time (min)')
+        ax.set_ylabel(yl)
+        ax.grid(True, alpha=0.4)
+        ax.legend(fontsize=7, loc='best')
+    fig.suptitle(title)
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,64 @@
+"""Four zones + attitude in one closed loop, both actuator modes, from the bags."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tbm_thrust_sim import analysis, bag
+from tbm_thrust_sim.api import run_scenario
+from tbm_thrust_sim.attitude import AttitudeModel, AttitudeParams, zone_moments
+
+CONTRACT = {'/tbm/attitude': 'tbm_thrust_msgs/msg/ShieldAttitude',
+            '/tbm/attitude/setpoint': 'tbm_thrust_msgs/msg/AttitudeSetpoint',
+            '/tbm/attitude/controller_state': 'tbm_thrust_msgs/msg/ControllerState'}
+for _i in range(4):
+    CONTRACT.update({f'/tbm/zone_{_i}/state': 'tbm_thrust_msgs/msg/ZoneState',
+                     f'/tbm/zone_{_i}/setpoint': 'tbm_thrust_msgs/msg/ZoneSetpoint',
+                     f'/tbm/zone_{_i}/command': 'tbm_thrust_msgs/msg/ZoneCommand',
+                     f'/tbm/zone_{_i}/controller_state': 'tbm_thrust_msgs/msg/ControllerState'})
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    out = {}
+    for name in ('attitude-rectification', 'attitude-rectification-zones'):
+        d = tmp_path_factory.mktemp(name)
+        out[name] = run_scenario(name, 'pid', d, sets=['run.duration=40'], progress=False).bag
+    return out
+
+
+@pytest.mark.parametrize('name', ['attitude-rectification', 'attitude-rectification-zones'])
+def test_contract_topics_in_the_bag(runs: dict[str, Path], name: str) -> None:
+    assert bag.bag_topics(runs[name]) == CONTRACT
+    with bag.BagReader(runs[name]) as r:
+        ids = {m.msg.zone_id for m in r.messages(['/tbm/attitude/controller_state'])}
+    assert ids == {255}
+
+
+def test_ideal_moment_tracks_within_the_papers_band(runs: dict[str, Path]) -> None:
+    a = analysis.load_attitude(runs['attitude-rectification'])
+    late = a.t > 10.0
+    e_pitch = (a.pitch_sp - a.pitch)[late] / 1e-3  # mm/m
+    e_yaw = (a.yaw_sp - a.yaw)[late] / 1e-3
+    assert e_pitch.min() >= -0.03
+    assert e_pitch.max() <= 0.02
+    assert e_yaw.min() >= -0.013
+    assert e_yaw.max() <= 0.012
+
+
+def test_zones_mode_steers_with_the_zone_forces(runs: dict[str, Path]) -> None:
+    """The attitude follows from the recorded zone pressures (one-way coupling)."""
+    a = analysis.load_attitude(runs['attitude-rectification-zones'])
+    assert np.all(np.isfinite(a.zone_pressure))
+    p = AttitudeParams()
+    forces = a.zone_pressure * (np.pi / 4 * 0.2**2)
+    m_pitch = np.array([zone_moments(tuple(f), p.r_z)[0] for f in forces])
+    # the zones hold the nose up against gravity: bottom pushes harder than top
+    late = a.t > 20.0
+    gravity = AttitudeModel(p).gravity(float(a.pitch[-1]))
+    assert np.mean(m_pitch[late]) == pytest.approx(-gravity, rel=0.5)
+    e_pitch = (a.pitch_sp - a.pitch)[late] / 1e-3
+    assert np.max(np.abs(e_pitch)) < 1.0  # bounded; the band itself is measured by the report
