@@ -38,7 +38,7 @@ def write_synthetic(path: Path) -> None:
                 'header': header(ns), 'zone_id': 0, 'pressure': (2e8 * v + 1e5) / 0.0314,
                 'speed': v, 'stroke': 0.0, 'pfcv_flow': 0.0, 'pprv_flow': 0.0,
                 'pprv_pressure': 0.0, 'load_force': 0.0, 'pfcv_flow_rate': 0.0,
-                'pprv_pressure_rate': 0.0}, ns)
+                'pprv_pressure_rate': 0.0, 'rejected_commands': 0}, ns)
             if n % 10 == 0:
                 r = 0.5e-3 if t < T_STEP else 1.0e-3
                 w.write(m.zone_topic(0, 'setpoint'), m.ZONE_SETPOINT, {

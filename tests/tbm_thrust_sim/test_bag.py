@@ -20,7 +20,7 @@ def zone_state(stamp_ns: int, zone: int = 0) -> dict[str, Any]:
     return {'header': bag.header(stamp_ns, 'zone'), 'zone_id': zone, 'pressure': 6.37e6 + zone,
             'speed': 1.5e-4, 'stroke': 0.123456789, 'pfcv_flow': 4.71e-6, 'pprv_flow': 0.0,
             'pprv_pressure': 6.45e6, 'load_force': 2.0e5 + stamp_ns * 1e-9,
-            'pfcv_flow_rate': -1.25e-7, 'pprv_pressure_rate': 3.5e4}
+            'pfcv_flow_rate': -1.25e-7, 'pprv_pressure_rate': 3.5e4, 'rejected_commands': 7}
 
 
 def samples(stamp_ns: int) -> list[tuple[str, str, dict[str, Any]]]:
@@ -39,10 +39,11 @@ def samples(stamp_ns: int) -> list[tuple[str, str, dict[str, Any]]]:
          {'header': h, 'pitch': 0.00873, 'yaw': 0.0125}),
         ('/tbm/attitude/controller_state', t + 'ControllerState',
          {'header': h, 'zone_id': 255, 'controller': 'attitude_smc',
-          'sliding_surface': [0.5, -1e-300], 'estimates': [], 'saturated': True}),
+          'sliding_surface': [0.5, -1e-300], 'estimates': [], 'saturated': True,
+          'rejected_inputs': 0}),
         ('/tbm/zone_1/controller_state', t + 'ControllerState',
          {'header': h, 'zone_id': 1, 'controller': 'asmc', 'sliding_surface': [],
-          'estimates': [1.0, 2.0, 3.0], 'saturated': False}),
+          'estimates': [1.0, 2.0, 3.0], 'saturated': False, 'rejected_inputs': 3}),
         ('/clock', 'rosgraph_msgs/msg/Clock', {'clock': h['stamp']}),
     ]
 

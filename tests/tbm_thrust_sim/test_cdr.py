@@ -18,7 +18,8 @@ def sample(type_name: str, rng: random.Random) -> dict:
     msg: dict = {'header': {'stamp': {'sec': rng.randrange(0, 2**31),
                                       'nanosec': rng.randrange(0, 10**9)}, 'frame_id': ''}}
     for t, name in msgdefs.fields(type_name)[1:]:
-        msg[name] = rng.randrange(0, 4) if t == 'uint8' else rng.uniform(-1e7, 1e7)
+        msg[name] = (rng.randrange(0, 4) if t == 'uint8' else rng.randrange(0, 2**32)
+                     if t == 'uint32' else rng.uniform(-1e7, 1e7))
     return msg
 
 

@@ -28,7 +28,7 @@ def error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
 
 
 @pytest.mark.parametrize(('argv', 'expected'), [
-    (['run', 'no-such-scenario'], "unknown scenario 'no-such-scenario'; allowed: load-"),
+    (['run', 'no-such-scenario'], "unknown scenario 'no-such-scenario'; allowed: attitude-"),
     (['run', 'load-step', '--controller', 'lqr'],
      "unknown controller 'lqr'; allowed: asmc, pid, pid-paper"),
     (['run', 'load-step', '--set', 'plant.nope=1'], "unknown parameter 'plant.nope'"),

@@ -20,7 +20,8 @@ EXPECTED_FIELDS = {
     'ZoneState': [('uint8', 'zone_id'), ('float64', 'pressure'), ('float64', 'speed'),
                   ('float64', 'stroke'), ('float64', 'pfcv_flow'), ('float64', 'pprv_flow'),
                   ('float64', 'pprv_pressure'), ('float64', 'load_force'),
-                  ('float64', 'pfcv_flow_rate'), ('float64', 'pprv_pressure_rate')],
+                  ('float64', 'pfcv_flow_rate'), ('float64', 'pprv_pressure_rate'),
+                  ('uint32', 'rejected_commands')],
     'ZoneSetpoint': [('uint8', 'zone_id'), ('float64', 'speed'), ('float64', 'pressure')],
     'ZoneCommand': [('uint8', 'zone_id'), ('float64', 'pfcv_input'), ('float64', 'pprv_input')],
     'ShieldAttitude': [('float64', 'pitch'), ('float64', 'yaw'), ('float64', 'pitch_rate'),
@@ -28,7 +29,7 @@ EXPECTED_FIELDS = {
     'AttitudeSetpoint': [('float64', 'pitch'), ('float64', 'yaw')],
     'ControllerState': [('uint8', 'zone_id'), ('string', 'controller'),
                         ('float64[]', 'sliding_surface'), ('float64[]', 'estimates'),
-                        ('bool', 'saturated')],
+                        ('bool', 'saturated'), ('uint32', 'rejected_inputs')],
 }
 SEP = '\n' + '=' * 80 + '\n'
 

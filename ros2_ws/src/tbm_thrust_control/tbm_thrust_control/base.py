@@ -8,6 +8,8 @@ All values SI; valve commands are dimensionless in [0, 1].
 from __future__ import annotations
 
 import dataclasses
+import math
+import operator
 from typing import Protocol
 
 
@@ -49,6 +51,7 @@ class ControllerStatus:
     sliding_surface: tuple[float, ...] = ()
     estimates: tuple[float, ...] = ()
     saturated: bool = False
+    rejected: int = 0
 
 
 class ZoneController(Protocol):
@@ -64,3 +67,45 @@ class ZoneController(Protocol):
     def status(self) -> ControllerStatus:
         """Internal state after the last update, for ControllerState."""
         ...
+
+
+_MEASURED = operator.attrgetter(*(f.name for f in dataclasses.fields(ZoneMeasurement)))
+
+
+class GuardedController:
+    """Wraps a zone controller: a non-finite set point or measurement never reaches it.
+
+    The last finite set point is held; a non-finite measurement holds the last command
+    (a zero command before the first valid one). Each rejection is counted and reported in
+    ``status().rejected`` (ControllerState.rejected_inputs).
+    """
+
+    def __init__(self, inner: ZoneController) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.rejected = 0
+        self._setpoint: ZoneSetpointData | None = None
+        self._command = ZoneCommandData(pfcv_input=0.0, pprv_input=0.0)
+
+    @property
+    def params(self) -> object:
+        """The wrapped controller's parameters."""
+        return getattr(self.inner, 'params', None)
+
+    def update(self, t: float, setpoint: ZoneSetpointData,
+               y: ZoneMeasurement) -> ZoneCommandData:
+        """The inner controller's command, or the held one when the inputs are bad."""
+        if math.isfinite(setpoint.speed) and math.isfinite(setpoint.pressure):
+            self._setpoint = setpoint
+        else:
+            self.rejected += 1
+        if self._setpoint is None or not all(map(math.isfinite, _MEASURED(y))):
+            if self._setpoint is not None:
+                self.rejected += 1
+            return self._command
+        self._command = self.inner.update(t, self._setpoint, y)
+        return self._command
+
+    def status(self) -> ControllerStatus:
+        """The inner status with the rejection count."""
+        return dataclasses.replace(self.inner.status(), rejected=self.rejected)

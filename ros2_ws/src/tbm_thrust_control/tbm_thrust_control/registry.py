@@ -20,7 +20,7 @@ from tbm_thrust_control.attitude_smc import (
     AttitudeSmcParams,
     nominal_planes,
 )
-from tbm_thrust_control.base import ZoneController
+from tbm_thrust_control.base import GuardedController, ZoneController
 from tbm_thrust_control.pid import PAPER_LIKE, PidController, PidParams
 from tbm_thrust_control.spec import InputError, describe, with_overrides
 
@@ -74,7 +74,7 @@ def make(name: str, overrides: Mapping[str, float], dt: float,
     entry = get(name)
     controller: ZoneController = entry.factory(
         with_overrides(entry.defaults, overrides, 'controller.'), dt, plant)
-    return controller
+    return GuardedController(controller)
 
 
 def parameters(name: str) -> list[tuple[str, Any, str, str]]:

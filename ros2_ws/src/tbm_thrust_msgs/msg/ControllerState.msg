@@ -9,6 +9,7 @@ string controller             # controller name as in the controller registry (e
 float64[] sliding_surface     # sliding surface values s (units and order defined by the controller; empty if none)
 float64[] estimates           # adaptive parameter / disturbance estimates (units and order defined by the controller)
 bool saturated                # true if any output of the controller was clipped to its limits this step
+uint32 rejected_inputs        # count of non-finite set points / measurements ignored so far (last valid one held)
 
 # zone_id value used by the attitude controller.
 uint8 ATTITUDE_CONTROLLER=255

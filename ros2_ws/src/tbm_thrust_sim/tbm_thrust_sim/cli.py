@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -137,11 +138,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tbm-sim`` console script."""
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _interrupt)  # a polite kill closes the bag like Ctrl-C
     try:
         return int(args.func(args))
+    except KeyboardInterrupt:
+        print('tbm-sim: interrupted', file=sys.stderr)
+        return 130
     except (InputError, bag.BagError) as exc:
         print(f'tbm-sim: error: {exc}', file=sys.stderr)
         return 2

@@ -34,7 +34,8 @@ def zone_state(stamp_ns: int, zone_id: int, y: ZoneOutputs) -> dict[str, Any]:
             'pfcv_flow': float(y.pfcv_flow), 'pprv_flow': float(y.pprv_flow),
             'pprv_pressure': float(y.pprv_pressure), 'load_force': float(y.load_force),
             'pfcv_flow_rate': float(y.pfcv_flow_rate),
-            'pprv_pressure_rate': float(y.pprv_pressure_rate)}
+            'pprv_pressure_rate': float(y.pprv_pressure_rate),
+            'rejected_commands': int(y.rejected_commands)}
 
 
 def zone_setpoint(stamp_ns: int, zone_id: int, sp: ZoneSetpointData) -> dict[str, Any]:
@@ -54,7 +55,8 @@ def controller_state(stamp_ns: int, zone_id: int, controller: str,
     """ControllerState of a zone controller (or the attitude controller, id 255)."""
     return {'header': header(stamp_ns), 'zone_id': zone_id, 'controller': controller,
             'sliding_surface': [float(s) for s in st.sliding_surface],
-            'estimates': [float(e) for e in st.estimates], 'saturated': bool(st.saturated)}
+            'estimates': [float(e) for e in st.estimates], 'saturated': bool(st.saturated),
+            'rejected_inputs': int(st.rejected)}
 
 
 def shield_attitude(stamp_ns: int, pitch: float, yaw: float, pitch_rate: float,

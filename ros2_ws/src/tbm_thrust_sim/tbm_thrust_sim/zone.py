@@ -127,11 +127,14 @@ class ZoneOutputs:
     load_force: Num
     pfcv_flow_rate: Num
     pprv_pressure_rate: Num
+    rejected_commands: Num = 0
 
 
 def member_outputs(y: ZoneOutputs, i: int) -> ZoneOutputs:
     """Batch member i of batch outputs, as floats."""
-    return ZoneOutputs(*(float(getattr(y, name)[i]) for name in _OUTPUT_FIELDS))
+    values: dict[str, Num] = {name: float(getattr(y, name)[i]) for name in _OUTPUT_FIELDS}
+    values['rejected_commands'] = int(np.asarray(y.rejected_commands)[i])
+    return ZoneOutputs(**values)
 
 
 _OUTPUT_FIELDS = tuple(f.name for f in dataclasses.fields(ZoneOutputs))
@@ -241,10 +244,11 @@ class ZoneModel:
                                pprv_pressure=P1f,
                                load_force=float(pv[5]) + ground.a * v + ground.b
                                + float(ground.delta_f(t)),
-                               pfcv_flow_rate=q1d, pprv_pressure_rate=P1d)
+                               pfcv_flow_rate=q1d, pprv_pressure_rate=P1d,
+                               rejected_commands=int(x.rejected))
         P1p = np.maximum(x.P1, 0.0)
         return ZoneOutputs(
             pressure=x.P, speed=x.v, stroke=x.stroke, pfcv_flow=np.maximum(x.q1, 0.0),
             pprv_flow=self._K_r * np.maximum(x.P - P1p, 0.0), pprv_pressure=P1p,
             load_force=self._F_f + ground.a * x.v + ground.b + ground.delta_f(t),
-            pfcv_flow_rate=x.q1d, pprv_pressure_rate=x.P1d)
+            pfcv_flow_rate=x.q1d, pprv_pressure_rate=x.P1d, rejected_commands=x.rejected)

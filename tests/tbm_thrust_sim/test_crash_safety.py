@@ -1,0 +1,68 @@
+"""A run killed with SIGKILL leaves a bag readable up to its last complete chunk; Ctrl-C
+(SIGINT) and SIGTERM close the bag properly and mark run.json interrupted."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tbm_thrust_sim import analysis, bag
+
+TBM_SIM = str(Path(sys.executable).with_name('tbm-sim'))
+
+
+def start_run(out: Path) -> subprocess.Popen[bytes]:
+    # a long shield run records ~380 messages per simulated second: chunks fill quickly
+    return subprocess.Popen([TBM_SIM, 'run', 'attitude-rectification', '--out', str(out),
+                             '--set', 'run.publish_rate=100', '--quiet'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def wait_for_bytes(path: Path, n: int, proc: subprocess.Popen[bytes],
+                   timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and path.stat().st_size > n:
+            return
+        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ''
+        time.sleep(0.2)
+    pytest.fail(f'{path} did not reach {n} bytes in {timeout} s')
+
+
+def test_sigkill_leaves_a_readable_prefix(tmp_path: Path) -> None:
+    out = tmp_path / 'killed'
+    proc = start_run(out)
+    bag_path = out / 'attitude-rectification.mcap'
+    wait_for_bytes(bag_path, 3_000_000, proc)
+    proc.kill()
+    proc.wait(timeout=30)
+    with pytest.raises(bag.BagError, match='truncated'):
+        bag.BagReader(bag_path)
+    with bag.BagReader(bag_path, allow_truncated=True) as reader:
+        assert reader.truncated
+        n = sum(1 for _ in reader.messages(['/tbm/attitude']))
+    assert n > 100
+    record = analysis.load_attitude(bag_path, allow_truncated=True)
+    assert len(record.t) == n
+    assert json.loads((out / 'run.json').read_text())['status'] == 'running'
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_closes_the_bag(tmp_path: Path, sig: signal.Signals) -> None:
+    out = tmp_path / sig.name
+    proc = start_run(out)
+    bag_path = out / 'attitude-rectification.mcap'
+    wait_for_bytes(bag_path, 1_000_000, proc)
+    proc.send_signal(sig)
+    assert proc.wait(timeout=60) == 130
+    with bag.BagReader(bag_path) as reader:  # complete: summary and footer written
+        assert not reader.truncated
+        assert sum(1 for _ in reader.messages(['/tbm/attitude'])) > 100
+    info = json.loads((out / 'run.json').read_text())
+    assert info['status'] == 'interrupted'
