@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from tbm_thrust_control.base import (
     ControllerStatus,
     ZoneCommandData,
@@ -53,7 +55,11 @@ class PidParams:
 
 
 class PidLoop:
-    """One discrete PID loop with derivative filter, anti-windup and output limits."""
+    """One discrete PID loop with derivative filter, anti-windup and output limits.
+
+    r and y may be floats (one run) or numpy arrays (a batch of runs, leading axis): the
+    same arithmetic, so a batch member equals the single run with the same inputs.
+    """
 
     def __init__(self, kp: float, ki: float, kd: float, tf: float, kaw: float,
                  dt: float) -> None:
@@ -72,8 +78,12 @@ class PidLoop:
             self.derivative = a * self.derivative - (1 - a) * self.kd * (y - self.y_prev) / self.dt
         self.y_prev = y
         u = self.kp * e + self.integral + self.derivative
-        u_sat = min(max(u, U_MIN), U_MAX)
-        self.saturated = u_sat != u
+        if isinstance(u, float):
+            u_sat = min(max(u, U_MIN), U_MAX)
+            self.saturated = u_sat != u
+        else:
+            u_sat = np.clip(u, U_MIN, U_MAX)
+            self.saturated = bool(np.any(u_sat != u))
         self.integral += self.dt * (self.ki * e + self.kaw * (u_sat - u))
         return u_sat
 

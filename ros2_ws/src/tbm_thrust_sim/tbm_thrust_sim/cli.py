@@ -79,6 +79,16 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from tbm_thrust_sim import montecarlo
+    out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
+    path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
+                                     args.vary or [], args.seed, out, sets=args.set or [])
+    print(f'summary: {path}')
+    print(f'plot:    {path.with_suffix(".png")}')
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     def log(line: str) -> None:
         print(line, file=sys.stderr)
@@ -127,6 +137,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument('--allow-truncated', action='store_true',
                     help='plot the readable part of a truncated bag')
     pl.set_defaults(func=_cmd_plot)
+    mc = sub.add_parser('montecarlo', help='N runs at once with varied plant and ground')
+    mc.add_argument('scenario')
+    mc.add_argument('--controller', default='pid')
+    mc.add_argument('--runs', type=int, default=100)
+    mc.add_argument('--vary', action='append', metavar='plant.P=±20%|ground.b=±10%')
+    mc.add_argument('--seed', type=int, default=0)
+    mc.add_argument('--out', help='result directory (default: runs/mc-SCENARIO-CONTROLLER)')
+    mc.add_argument('--set', action='append', metavar='KEY=VALUE')
+    mc.set_defaults(func=_cmd_montecarlo)
     rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
     rp.add_argument('paper', choices=['paper-000', 'paper-001'])
     rp.add_argument('--out', required=True, help='report directory (runs are kept inside)')

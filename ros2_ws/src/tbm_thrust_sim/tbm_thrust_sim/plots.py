@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -226,6 +227,31 @@ def plot_attitude(path: str | Path, plane: str, series: Sequence[AttitudeSeries]
         ax.grid(True, alpha=0.4)
         ax.legend(fontsize=7, loc='best')
     fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format='png', dpi=DPI)
+    return out
+
+
+def plot_envelope(path: str | Path, records: Sequence[Any], title: str) -> Path:
+    """Monte Carlo envelope: speed and pressure, median and 5-95 % / min-max bands."""
+    fig = Figure(figsize=(11.0, 4.5), dpi=DPI)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    t = np.asarray(records[0].t)
+    for ax, name, sp, scale, unit in ((axes[0], 'speed', 'speed_sp', MM_PER_M, 'mm/s'),
+                                      (axes[1], 'pressure', 'pressure_sp', BAR_PER_PA, 'bar')):
+        y = np.stack([np.asarray(getattr(r, name)) for r in records]) * scale
+        ax.fill_between(t, y.min(axis=0), y.max(axis=0), color='C0', alpha=0.15,
+                        label='min-max')
+        ax.fill_between(t, np.percentile(y, 5, axis=0), np.percentile(y, 95, axis=0),
+                        color='C0', alpha=0.35, label='5-95 %')
+        ax.plot(t, np.median(y, axis=0), color='C0', label='median')
+        ax.plot(t, np.asarray(getattr(records[0], sp)) * scale, label='desired',
+                **DESIRED_STYLE)
+        _style(ax, name, f'{name} ({unit})')
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -18,6 +18,7 @@ import numpy as np
 from tbm_thrust_sim.attitude import AttitudeModel, AttitudeParams, AttitudeState, zone_moments
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.zone import (
+    BatchGround,
     Ground,
     ZoneModel,
     ZoneOutputs,
@@ -27,18 +28,6 @@ from tbm_thrust_sim.zone import (
 )
 
 N_ZONES = 4
-
-
-class _BatchGround:
-    """Four zones' grounds as arrays, for the batch outputs (load force)."""
-
-    def __init__(self, grounds: Sequence[Ground]) -> None:
-        self.a = np.array([g.a for g in grounds])
-        self.b = np.array([g.b for g in grounds])
-        self._g = grounds
-
-    def delta_f(self, t: float) -> np.ndarray:
-        return np.array([float(g.delta_f(t)) for g in self._g])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,7 +70,7 @@ class ShieldModel:
     def outputs(self, x: ShieldState, grounds: Sequence[Ground],
                 t: float) -> list[ZoneOutputs]:
         """Each zone's measured signals (floats)."""
-        batch = self.zones.outputs(x.zones, _BatchGround(grounds), t)  # type: ignore[arg-type]
+        batch = self.zones.outputs(x.zones, BatchGround(grounds), t)
         return [member_outputs(batch, i) for i in range(N_ZONES)]
 
     def step(self, x: ShieldState, u1: Sequence[float], u2: Sequence[float],

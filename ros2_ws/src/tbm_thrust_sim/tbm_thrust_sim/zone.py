@@ -130,6 +130,19 @@ class ZoneOutputs:
     rejected_commands: Num = 0
 
 
+class BatchGround:
+    """Per-member grounds seen as one: a and b as arrays, dF(t) per member (batch outputs)."""
+
+    def __init__(self, grounds: Sequence[Ground]) -> None:
+        self.a = np.array([g.a for g in grounds])
+        self.b = np.array([g.b for g in grounds])
+        self._grounds = grounds
+
+    def delta_f(self, t: float) -> Array:
+        """dF_i(t) of each member, N."""
+        return np.array([float(g.delta_f(t)) for g in self._grounds])
+
+
 def member_outputs(y: ZoneOutputs, i: int) -> ZoneOutputs:
     """Batch member i of batch outputs, as floats."""
     values: dict[str, Num] = {name: float(getattr(y, name)[i]) for name in _OUTPUT_FIELDS}
@@ -232,7 +245,8 @@ class ZoneModel:
         return ZoneState(x=X, u1=np.array(u1), u2=np.array(u2),
                          rejected=x.rejected + (0 if ok else 1))
 
-    def outputs(self, x: ZoneState, ground: Ground, t: float, member: int = 0) -> ZoneOutputs:
+    def outputs(self, x: ZoneState, ground: Ground | BatchGround, t: float,
+                member: int = 0) -> ZoneOutputs:
         """The measured signals at time t (ZoneState message fields); ``member``: which
         parameter set a single state belongs to when the model holds several."""
         if x.x.ndim == 1:  # one run: plain floats (the runner's hot path)

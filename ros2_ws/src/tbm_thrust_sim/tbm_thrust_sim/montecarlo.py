@@ -1,0 +1,189 @@
+"""Monte Carlo: N runs of a zone scenario at once, plant parameters and ground varied.
+
+The plant steps all N runs as one batch (leading axis, per-member parameters and ground;
+:class:`tbm_thrust_sim.zone.ZoneModel`). The controller is given the *nominal* plant — the
+spread is model uncertainty to it. ``pid`` steps the batch as arrays (one vectorised
+controller); other controllers step one instance per member. Member k is the single run with
+member k's parameters: ``tests/tbm_thrust_sim/test_montecarlo.py`` checks it sample by sample.
+
+Variations: ``--vary plant.<p>=±20%`` or ``ground.a``/``ground.b``/``ground.df_amplitude``
+``=±20%`` — uniform in [1 - f, 1 + f] times the nominal, seeded. Metrics (DESIGN §7) come
+from the in-memory samples at the publish rate (writing N bags would dominate); ``summary``
+gives their distribution.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tbm_thrust_control import registry
+from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
+from tbm_thrust_control.pid import PidController
+from tbm_thrust_control.spec import InputError, with_overrides
+from tbm_thrust_sim.analysis import ZoneRecord, analyze_zone
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.runner import RunParams
+from tbm_thrust_sim.scenarios import Scenario
+from tbm_thrust_sim.zone import BatchGround, Ground, ZoneModel, initial_state, member_outputs
+
+GROUND_FIELDS = ('a', 'b', 'df_amplitude')
+_VARY = re.compile(r'^(plant|ground)\.(\w+)=±?\+?-?(\d+(?:\.\d+)?)%$')
+
+
+def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
+    """``['plant.V0=±20%', 'ground.b=10%']`` -> {('plant', 'V0'): 0.2, ('ground', 'b'): 0.1}."""
+    out = {}
+    for item in items:
+        m = _VARY.match(item.replace(' ', ''))
+        if not m:
+            raise InputError(f'--vary {item!r}: expected plant.<name>=±P% or '
+                             f'ground.<{"|".join(GROUND_FIELDS)}>=±P%')
+        group, name, pct = m.group(1), m.group(2), float(m.group(3)) / 100
+        if group == 'ground' and name not in GROUND_FIELDS:
+            raise InputError(f'--vary ground.{name}: allowed: '
+                             + ', '.join(f'ground.{g}' for g in GROUND_FIELDS))
+        if group == 'plant' and name not in {f.name for f in dataclasses.fields(ZoneParams)}:
+            raise InputError(f'--vary plant.{name}: unknown plant parameter')
+        if not 0.0 <= pct < 1.0:
+            raise InputError(f'--vary {item!r}: the spread must be in 0 .. 99 %')
+        out[group, name] = pct
+    return out
+
+
+def members(n: int, vary: Mapping[tuple[str, str], float], seed: int,
+            plant: ZoneParams) -> tuple[list[ZoneParams], np.ndarray]:
+    """N plant parameter sets and an (N, 3) array of ground factors (a, b, dF amplitude)."""
+    rng = np.random.default_rng(seed)
+    plants = []
+    factors = np.ones((n, len(GROUND_FIELDS)))
+    draws = {key: rng.uniform(1 - f, 1 + f, size=n) for key, f in sorted(vary.items())}
+    for k in range(n):
+        over = {name: getattr(plant, name) * d[k] for (g, name), d in draws.items()
+                if g == 'plant'}
+        plants.append(with_overrides(plant, over, 'plant.') if over else plant)
+    for (g, name), d in draws.items():
+        if g == 'ground':
+            factors[:, GROUND_FIELDS.index(name)] = d
+    return plants, factors
+
+
+def _grounds(base: Ground, factors: np.ndarray) -> tuple[Ground, ...]:
+    return tuple(dataclasses.replace(base, a=base.a * f[0], b=base.b * f[1],
+                                     df_amplitude=base.df_amplitude * f[2]) for f in factors)
+
+
+def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, float],
+                   plants: Sequence[ZoneParams], ground_factors: np.ndarray,
+                   run: RunParams, nominal: ZoneParams) -> list[ZoneRecord]:
+    """Run every member; one :class:`ZoneRecord` per member (publish-rate samples)."""
+    n = len(plants)
+    h = run.control_period
+    model = ZoneModel(list(plants), h)
+    x = initial_state(plants[0], batch=n)
+    x = dataclasses.replace(x, x=x.x.copy())
+    x.x[:, 4] = [p.P_init for p in plants]
+    x.x[:, 6] = [p.stroke_init for p in plants]
+    plant_dict = dataclasses.asdict(nominal)
+    entry = registry.get(controller)
+    vectorised = isinstance(entry.factory(entry.defaults, h, plant_dict), PidController)
+    if vectorised:  # one controller on arrays
+        ctrls: list[Any] = [entry.factory(with_overrides(entry.defaults, overrides,
+                                                         'controller.'), h, plant_dict)]
+    else:
+        ctrls = [registry.make(controller, overrides, h, plant_dict) for _ in range(n)]
+    seg_grounds = {id(s): _grounds(s.ground, ground_factors) for s in scenario.segments}
+    duration = run.duration or scenario.duration
+    n_steps, dec = round(duration / h), run.decimation
+    rows = []
+    for step in range(n_steps):
+        t = step * h
+        seg = scenario.segment_at(t)
+        grounds = seg_grounds[id(seg)]
+        y = model.outputs(x, BatchGround(grounds), t)
+        sp = ZoneSetpointData(speed=seg.speed, pressure=seg.pressure)
+        if vectorised:
+            arrays: Any = (np.asarray(getattr(y, f.name), dtype=float)
+                           for f in dataclasses.fields(ZoneMeasurement))
+            meas = ZoneMeasurement(*arrays)
+            cmd = ctrls[0].update(t, sp, meas)
+            u1, u2 = cmd.pfcv_input, cmd.pprv_input
+        else:
+            cmds = [c.update(t, sp, _member_measurement(y, k)) for k, c in enumerate(ctrls)]
+            u1 = np.array([c.pfcv_input for c in cmds])
+            u2 = np.array([c.pprv_input for c in cmds])
+        if step % dec == 0:
+            rows.append((t, np.array(y.speed, dtype=float), np.array(y.pressure, dtype=float),
+                         np.array(y.pprv_pressure, dtype=float), seg.speed, seg.pressure))
+        x = model.step(x, u1, u2, grounds, t)
+    t_a = np.array([r[0] for r in rows])
+    v, p, p1 = (np.stack([r[i] for r in rows], axis=1) for i in (1, 2, 3))
+    vs = np.array([r[4] for r in rows])
+    ps = np.array([r[5] for r in rows])
+    return [ZoneRecord(zone_id=0, t=t_a, speed=v[k], pressure=p[k], pprv_pressure=p1[k],
+                       speed_sp=vs, pressure_sp=ps) for k in range(n)]
+
+
+def _member_measurement(y: Any, k: int) -> ZoneMeasurement:
+    m = member_outputs(y, k)
+    return ZoneMeasurement(*(float(getattr(m, f.name))
+                             for f in dataclasses.fields(ZoneMeasurement)))
+
+
+def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
+    """Distribution (mean, std, p5, p50, p95, min, max) of every metric per segment."""
+    per = [analyze_zone(r) for r in records]
+    out: dict[str, Any] = {}
+    for signal in ('speed', 'pressure'):
+        segs = []
+        for i, seg0 in enumerate(per[0][signal]):
+            stats: dict[str, Any] = {'t_start': seg0['t_start'], 'setpoint': seg0['setpoint']}
+            for metric in ('overshoot', 'settling_time', 'iae', 'rms_ss', 'peak_error'):
+                vals = np.array([m[signal][i][metric] for m in per], dtype=object)
+                finite = np.array([v for v in vals if v is not None], dtype=float)
+                stats[metric] = ({'n': int(finite.size), 'not_settled': int(len(vals)
+                                                                             - finite.size)}
+                                 | ({} if finite.size == 0 else {
+                                     'mean': float(finite.mean()), 'std': float(finite.std()),
+                                     'p5': float(np.percentile(finite, 5)),
+                                     'p50': float(np.percentile(finite, 50)),
+                                     'p95': float(np.percentile(finite, 95)),
+                                     'min': float(finite.min()), 'max': float(finite.max())}))
+            segs.append(stats)
+        out[signal] = segs
+    return out
+
+
+def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: Sequence[str],
+                   seed: int, out: Path, sets: Sequence[str] = ()) -> Path:
+    """Validate, run the batch, write ``out/montecarlo.json`` and ``montecarlo.png``."""
+    from tbm_thrust_sim import api, scenarios
+    from tbm_thrust_sim.plots import plot_envelope
+    if not 1 <= runs <= 100_000:
+        raise InputError(f'--runs {runs}: allowed 1 .. 100000')
+    scenario = scenarios.get(scenario_name)
+    groups = api.parse_sets(sets)
+    nominal = with_overrides(ZoneParams(), groups['plant'], 'plant.')
+    run = with_overrides(RunParams(), groups['run'], 'run.')
+    registry.make(controller, groups['controller'], run.control_period,
+                  dataclasses.asdict(nominal))  # validates name and overrides
+    vary = parse_vary(vary_items)
+    plants, factors = members(runs, vary, seed, nominal)
+    api.prepare_out_dir(out, overwrite=True)
+    records = simulate_batch(scenario, controller, groups['controller'], plants, factors,
+                             run, nominal)
+    result = {'scenario': scenario.name, 'controller': controller, 'runs': runs,
+              'seed': seed, 'vary': vary_items, 'overrides': groups,
+              'metrics': summary(records), 'versions': api.versions(),
+              'note': 'metrics from in-memory samples at the publish rate'}
+    target = out / 'montecarlo.json'
+    target.write_text(json.dumps(result, indent=2) + '\n')
+    plot_envelope(out / 'montecarlo.png', records,
+                  f'{scenario.name} / {controller}: {runs} runs, ' + ', '.join(vary_items))
+    return target

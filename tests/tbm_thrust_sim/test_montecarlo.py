@@ -1,0 +1,61 @@
+"""A batch member equals the single run with the same parameters, sample by sample."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tbm_thrust_control.spec import InputError
+from tbm_thrust_sim import montecarlo, runner, scenarios
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.trace import Trace
+
+
+@pytest.mark.parametrize('controller', ['pid', 'asmc'])
+def test_member_equals_single_run(controller: str) -> None:
+    scen = scenarios.compressed(scenarios.get('load-step'), 5.0)
+    nominal = ZoneParams()
+    vary = montecarlo.parse_vary(['plant.V0=±30%', 'plant.E=±20%', 'plant.omega_n=±20%'])
+    plants, factors = montecarlo.members(4, vary, seed=3, plant=nominal)
+    assert len({p.V0 for p in plants}) == 4  # the members really differ
+    run = runner.RunParams()
+    records = montecarlo.simulate_batch(scen, controller, {}, plants, factors, run, nominal)
+    for k in (0, 2):
+        ctrl = runner.build_controller(controller, {}, nominal, run)
+        trace = Trace()
+        runner.simulate(scen, ctrl, plants[k], run, trace)
+        single = trace.record()
+        np.testing.assert_allclose(records[k].speed, single.speed, rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(records[k].pressure, single.pressure, rtol=1e-12)
+    assert not np.allclose(records[0].pressure, records[2].pressure)
+
+
+def test_ground_variation_and_summary() -> None:
+    scen = scenarios.compressed(scenarios.get('load-step'), 5.0)
+    vary = montecarlo.parse_vary(['ground.b=±10%'])
+    plants, factors = montecarlo.members(5, vary, seed=1, plant=ZoneParams())
+    assert np.all((factors[:, 1] >= 0.9) & (factors[:, 1] <= 1.1))
+    records = montecarlo.simulate_batch(scen, 'pid', {}, plants, factors, runner.RunParams(),
+                                        ZoneParams())
+    s = montecarlo.summary(records)
+    first = s['pressure'][0]['settling_time']
+    assert first['n'] + first['not_settled'] == 5
+    # the load pressure (a v + b)/A differs between members by the spread of b
+    late = [r.pressure[-1] for r in records]
+    assert np.ptp(late) > 0.05 * 100e3 / (np.pi / 4 * 0.2**2)
+
+
+@pytest.mark.parametrize('text', ['plant.V0=20', 'plant.nope=±5%', 'ground.c=±5%',
+                                  'plant.V0=±150%'])
+def test_bad_vary_is_an_input_error(text: str) -> None:
+    with pytest.raises(InputError, match='--vary'):
+        montecarlo.parse_vary([text])
+
+
+def test_members_are_reproducible() -> None:
+    vary = {('plant', 'V0'): 0.2}
+    a, _ = montecarlo.members(3, vary, seed=9, plant=ZoneParams())
+    b, _ = montecarlo.members(3, vary, seed=9, plant=ZoneParams())
+    assert [dataclasses.asdict(p) for p in a] == [dataclasses.asdict(p) for p in b]
