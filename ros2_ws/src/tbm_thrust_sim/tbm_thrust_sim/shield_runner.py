@@ -11,7 +11,7 @@ integrates. Every publish tick: the four zones' topics, /tbm/attitude,
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from tbm_thrust_control.allocation import AllocationParams, ZoneLoad, allocate
@@ -22,7 +22,8 @@ from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import Progress, RunParams, Sink, measurement, publish_zone
 from tbm_thrust_sim.scenarios import ShieldScenario
-from tbm_thrust_sim.shield import N_ZONES, ShieldModel
+from tbm_thrust_sim.shield import N_ZONES, ShieldModel, ShieldState
+from tbm_thrust_sim.zone import ZoneOutputs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,8 +74,13 @@ def allocation_params(overrides: Mapping[str, float], attitude: AttitudeParams,
 def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneController],
                     att_ctrl: Any, plant: ZoneParams, attitude: AttitudeParams,
                     allocation: tuple[AllocationParams, LoadEstimateParams], run: RunParams,
-                    sink: Sink, progress: Progress | None = None) -> dict[str, Any]:
-    """Run the closed loop of the whole thrust system; returns end-of-run figures."""
+                    sink: Sink, progress: Progress | None = None,
+                    observer: Callable[[float, ShieldState, list[ZoneOutputs]], None] | None
+                    = None) -> dict[str, Any]:
+    """Run the closed loop of the whole thrust system; returns end-of-run figures.
+
+    ``observer(t, state, outputs)``, if given, sees every step (soak checks, diagnostics).
+    """
     h = run.control_period
     h_ns = round(h * 1e9)
     model = ShieldModel(plant, attitude, h, scenario.uncertain)
@@ -91,6 +97,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
         t = n * h
         grounds = scenario.segment_at(t).grounds
         ys = model.outputs(x, grounds, t)
+        if observer is not None:
+            observer(t, x, ys)
         att = x.attitude
         pitch_d, yaw_d = scenario.attitude_setpoint(t)
         moments = att_ctrl.update(t, pitch_d, yaw_d, att.pitch, att.yaw, att.pitch_rate,
