@@ -66,6 +66,15 @@ def _checked_arrays(series: ZoneSeries) -> dict[str, np.ndarray]:
     return arrays
 
 
+def _save(fig: Figure, path: str | Path) -> Path:
+    """Lay out and write ``fig`` as PNG at ``path`` (parent directories created)."""
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format='png', dpi=DPI)
+    return out
+
+
 def _style(ax: Axes, title: str, ylabel: str) -> None:
     ax.set_title(title, fontsize=10)
     ax.set_xlabel('time (s)')
@@ -122,12 +131,7 @@ def plot_zone_response(path: str | Path, series: Sequence[ZoneSeries], title: st
     _style(ax_p, '(c) actual pressure', 'pressure (bar)')
     _style(ax_ep, '(d) pressure tracking error', 'pressure error (bar)')
     fig.suptitle(title)
-    fig.tight_layout()
-
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format='png', dpi=DPI)
-    return out
+    return _save(fig, path)
 
 
 @dataclass(frozen=True)
@@ -170,11 +174,7 @@ def plot_tradeoff(path: str | Path, points: Sequence[TradeoffPoint], title: str,
     if note:
         ax.text(0.02, 0.02, note, transform=ax.transAxes, fontsize=8, va='bottom')
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format='png', dpi=DPI)
-    return out
+    return _save(fig, path)
 
 
 @dataclass
@@ -227,11 +227,7 @@ def plot_attitude(path: str | Path, plane: str, series: Sequence[AttitudeSeries]
         ax.grid(True, alpha=0.4)
         ax.legend(fontsize=7, loc='best')
     fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format='png', dpi=DPI)
-    return out
+    return _save(fig, path)
 
 
 def plot_envelope(path: str | Path, records: Sequence[Any], title: str) -> Path:
@@ -252,8 +248,4 @@ def plot_envelope(path: str | Path, records: Sequence[Any], title: str) -> Path:
                 **DESIRED_STYLE)
         _style(ax, name, f'{name} ({unit})')
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format='png', dpi=DPI)
-    return out
+    return _save(fig, path)

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
+from typing import TypeVar
 
 from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.zone import Ground
@@ -24,6 +26,20 @@ KN = 1e3
 
 A_TABLE = 2.0e8
 """Stratigraphic coefficient of Tables 1-4, N/(m/s)."""
+
+
+S = TypeVar('S', 'Segment', 'ShieldSegment')
+
+
+def _in_force(segments: Sequence[S], t: float) -> S:
+    """The last segment whose start is <= t (1 ns tolerance: boundaries belong to the later)."""
+    current = segments[0]
+    for seg in segments[1:]:
+        if t >= seg.t_start - 1e-9:
+            current = seg
+        else:
+            break
+    return current
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,13 +64,7 @@ class Scenario:
 
     def segment_at(self, t: float) -> Segment:
         """The segment in force at time t (s); boundaries belong to the later segment."""
-        current = self.segments[0]
-        for seg in self.segments[1:]:
-            if t >= seg.t_start - 1e-9:
-                current = seg
-            else:
-                break
-        return current
+        return _in_force(self.segments, t)
 
     def boundaries(self) -> list[float]:
         """Segment start times after t = 0 (s)."""
@@ -122,13 +132,7 @@ class ShieldScenario:
 
     def segment_at(self, t: float) -> ShieldSegment:
         """The ground segment in force at t."""
-        current = self.segments[0]
-        for seg in self.segments[1:]:
-            if t >= seg.t_start - 1e-9:
-                current = seg
-            else:
-                break
-        return current
+        return _in_force(self.segments, t)
 
 
 def _table_ground(b_kn: float = 100.0, a: float = A_TABLE) -> Ground:
