@@ -117,7 +117,8 @@ def test_listing_commands(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_console_script_exit_status() -> None:
     """The installed entry point (a separate process): no traceback, status 2."""
-    exe = Path(sys.executable).with_name('tbm-sim')
+    venv_exe = Path(sys.executable).with_name('tbm-sim')
+    exe = venv_exe if venv_exe.exists() else Path(shutil.which('tbm-sim') or 'tbm-sim')
     proc = subprocess.run([str(exe), 'run', 'nope'], capture_output=True, text=True,
                           check=False)
     assert proc.returncode == 2

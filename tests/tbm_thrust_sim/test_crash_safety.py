@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -14,7 +15,9 @@ import pytest
 
 from tbm_thrust_sim import analysis, bag
 
-TBM_SIM = str(Path(sys.executable).with_name('tbm-sim'))
+_VENV_TBM_SIM = Path(sys.executable).with_name('tbm-sim')
+# the venv's console script, else the one on PATH (a colcon install)
+TBM_SIM = str(_VENV_TBM_SIM) if _VENV_TBM_SIM.exists() else (shutil.which('tbm-sim') or 'tbm-sim')
 
 
 def start_run(out: Path) -> subprocess.Popen[bytes]:

@@ -9,6 +9,11 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>tbm_thrust_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rosidl_runtime_py</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -17,5 +17,8 @@ setup(
     description='Thrust-zone controllers (PID, ASMC) and metrics for the TBM thrust suite',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
-    entry_points={'console_scripts': []},
+    entry_points={'console_scripts': [
+        'zone_controller = tbm_thrust_control.nodes.zone_controller_node:main',
+        'attitude_controller = tbm_thrust_control.nodes.attitude_controller_node:main',
+    ]},
 )

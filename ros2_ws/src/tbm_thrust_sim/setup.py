@@ -21,6 +21,10 @@ setup(
     entry_points={
         'console_scripts': [
             'tbm-sim = tbm_thrust_sim.cli:main',
+            'plant = tbm_thrust_sim.nodes.plant_node:main',
+            'scenario = tbm_thrust_sim.nodes.scenario_node:main',
+            'recorder = tbm_thrust_sim.nodes.recorder_node:main',
+            'replay = tbm_thrust_sim.nodes.replay_node:main',
         ],
     },
 )

@@ -202,10 +202,28 @@ class BagWriter:
             data = encoder(msg)
         except (TypeError, ValueError, AttributeError, KeyError, struct.error) as exc:
             raise ValueError(f'{topic}: cannot encode {msgtype} message: {exc}') from exc
+        self.write_raw(topic, msgtype, data, log_time, stamp_ns)
+
+    def write_raw(self, topic: str, msgtype: str, data: bytes, log_time_ns: int,
+                  publish_time_ns: int, qos: QosProfile | None = None) -> None:
+        """Write an already serialized CDR message (a recorder's raw subscription).
+
+        :param qos: the publisher's offered QoS, kept as channel metadata the first time the
+            topic is seen (otherwise the writer's per-topic override or :data:`DEFAULT_QOS`).
+        """
+        if self._closed:
+            raise BagError(f'{self.path}: write() after close()')
+        known = self._channels.get(topic)
+        if known and known[1] != msgtype:
+            raise ValueError(f'{topic}: already written as {known[1]}, not {msgtype}')
+        self._type(msgtype)  # registers the schema the first time
+        if qos is not None and known is None:
+            self._qos[topic] = qos
         channel_id = self._channel(topic, msgtype)
         self._sequence[channel_id] += 1
-        self._writer.add_message(channel_id=channel_id, log_time=log_time, data=data,
-                                 publish_time=stamp_ns, sequence=self._sequence[channel_id])
+        self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
+                                 publish_time=publish_time_ns,
+                                 sequence=self._sequence[channel_id])
 
     def _type(self, msgtype: str) -> tuple[EncoderFunction, frozenset[str]]:
         """Encoder and field names of a type; registers its schema the first time."""

@@ -54,6 +54,50 @@ class LoadEstimator:
         return ZoneLoad(a=self.p.a_nominal, b=self.b_hat)
 
 
+@dataclasses.dataclass(frozen=True)
+class AttitudeStepResult:
+    """One step of the attitude controller: moment demands (N m), the four zones' set
+    points (None in the ideal-moment mode) and the ControllerState content."""
+
+    moments: tuple[float, float]
+    setpoints: list[ZoneSetpointData] | None
+    status: ControllerStatus
+
+
+def attitude_step(att_ctrl: Any, estimators: Sequence[Any] | None, alloc_p: AllocationParams,
+                  speed: float, t: float, pitch_d: float, yaw_d: float, attitude: Any,
+                  zones: Sequence[Any] | None) -> AttitudeStepResult:
+    """The attitude-controller part of one step of
+    :func:`tbm_thrust_sim.shield_runner.simulate_shield`, in its order: moments from the
+    controller; in the zones mode (``estimators`` given) the load estimates from the four
+    zones' measurements and the allocation to zone set points. ``attitude`` has pitch, yaw,
+    pitch_rate, yaw_rate; ``zones`` has pressure, speed, pprv_flow per zone (a ZoneState
+    message, ZoneMeasurement or ZoneOutputs). The ControllerState estimates are the
+    controller's followed by the two moments, as the embedded runner writes them.
+
+    The embedded loop and the ROS attitude controller node both call this, so the two paths
+    share it by construction.
+    """
+    moments = att_ctrl.update(t, pitch_d, yaw_d, attitude.pitch, attitude.yaw,
+                              attitude.pitch_rate, attitude.yaw_rate)
+    saturated = False
+    setpoints = None
+    if estimators is not None:
+        if zones is None:
+            raise ValueError('the zones mode needs the four zones\' measurements')
+        loads = [e.update(float(y.pressure), float(y.speed), float(y.pprv_flow))
+                 for e, y in zip(estimators, zones, strict=True)]
+        alloc = allocate(moments[0], moments[1], speed, loads, alloc_p)
+        setpoints = [ZoneSetpointData(speed=v, pressure=p)
+                     for v, p in zip(alloc.speeds, alloc.pressures, strict=True)]
+        saturated = any(alloc.saturated)
+    st = att_ctrl.status()
+    status = ControllerStatus(sliding_surface=st.sliding_surface,
+                              estimates=(*st.estimates, *moments), saturated=saturated)
+    return AttitudeStepResult(moments=(float(moments[0]), float(moments[1])),
+                              setpoints=setpoints, status=status)
+
+
 def allocation_params(overrides: Mapping[str, float], attitude: AttitudeParams,
                       plant: ZoneParams) -> tuple[AllocationParams, LoadEstimateParams]:
     """Validated allocation settings (``--set allocation.<name>``); geometry from the plant."""
@@ -101,19 +145,12 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
             observer(t, x, ys)
         att = x.attitude
         pitch_d, yaw_d = scenario.attitude_setpoint(t)
-        moments = att_ctrl.update(t, pitch_d, yaw_d, att.pitch, att.yaw, att.pitch_rate,
-                                  att.yaw_rate)
-        saturated = False
-        if zones_mode:
-            loads = [e.update(float(y.pressure), float(y.speed), float(y.pprv_flow))
-                     for e, y in zip(estimators, ys, strict=True)]
-            alloc = allocate(moments[0], moments[1], scenario.speed, loads, alloc_p)
-            sps = [ZoneSetpointData(speed=v, pressure=p)
-                   for v, p in zip(alloc.speeds, alloc.pressures, strict=True)]
-            saturated = any(alloc.saturated)
-            saturations += saturated
-        else:
-            sps = [ZoneSetpointData(speed=scenario.speed, pressure=scenario.pressure)] * N_ZONES
+        res = attitude_step(att_ctrl, estimators if zones_mode else None, alloc_p,
+                            scenario.speed, t, pitch_d, yaw_d, att, ys)
+        moments = res.moments
+        sps = res.setpoints or [ZoneSetpointData(speed=scenario.speed,
+                                                 pressure=scenario.pressure)] * N_ZONES
+        saturations += res.status.saturated
         cmds = [c.update(t, sp, measurement(y)) for c, sp, y in zip(zcs, sps, ys, strict=True)]
         if n % dec == 0:
             stamp = n * h_ns
@@ -125,12 +162,9 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                  stamp)
             sink(m.ATTITUDE_SETPOINT_TOPIC, m.ATTITUDE_SETPOINT,
                  m.attitude_setpoint(stamp, pitch_d, yaw_d), stamp)
-            st = att_ctrl.status()
             sink(m.ATTITUDE_CONTROLLER_STATE, m.CONTROLLER_STATE,
                  m.controller_state(stamp, m.ATTITUDE_CONTROLLER_ID, att_ctrl.name,
-                                    ControllerStatus(sliding_surface=st.sliding_surface,
-                                                     estimates=(*st.estimates, *moments),
-                                                     saturated=saturated)), stamp)
+                                    res.status), stamp)
             if progress is not None:
                 progress.update(t)
         x = model.step(x, [c.pfcv_input for c in cmds], [c.pprv_input for c in cmds],

@@ -1,0 +1,180 @@
+"""``ros2 run tbm_thrust_control attitude_controller``: shield steering (pitch and yaw).
+
+For each ``attitude`` sample (with ``attitude/setpoint`` and, in the ``zones`` actuator mode,
+the four ``zone_<i>/state`` of the same stamp in lockstep; the newest ones in realtime) it
+steps the attitude controller chosen by ``controller``
+(:data:`tbm_thrust_control.registry.ATTITUDE_CONTROLLERS`) and publishes
+``attitude/controller_state`` (estimates: the controller's, then M_pitch and M_yaw in N m, as
+the embedded runner writes them). In the ``zones`` mode it also turns the moments into the
+four zones' set points with the load estimators and the thrust allocation
+(``zone_<i>/setpoint``); in the ``ideal-moment`` mode the plant applies the moments directly.
+
+``scenario`` (a shield scenario) gives the advance speed and the actuator mode; the nominal
+models are ``attitude.<name>`` and ``plant.<name>``, the allocation ``allocation.<name>``, the
+gains ``<controller>.<name>``. All are read-only: the steering loop's filters and load
+estimates would restart, so the attitude controller is chosen at start (docs/ROS.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from tbm_thrust_msgs.msg import (
+    AttitudeSetpoint,
+    ControllerState,
+    ShieldAttitude,
+    ZoneSetpoint,
+    ZoneState,
+)
+
+from tbm_thrust_control import registry
+from tbm_thrust_control.allocation import AllocationParams
+from tbm_thrust_control.spec import InputError, with_overrides
+from tbm_thrust_sim import messages as m
+from tbm_thrust_sim import scenarios
+from tbm_thrust_sim.attitude import AttitudeParams
+from tbm_thrust_sim.nodes import common as c
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.shield import N_ZONES
+from tbm_thrust_sim.shield_runner import LoadEstimateParams, LoadEstimator, allocation_params
+
+
+class AttitudeControllerNode(Node):
+    """The attitude controller and, in the zones mode, the allocation."""
+
+    def __init__(self, *, node_name: str = 'attitude_controller',
+                 namespace: str = c.NAMESPACE, context: Any = None,
+                 parameter_overrides: list[Parameter] | None = None,
+                 cli_args: list[str] | None = None) -> None:
+        super().__init__(node_name, namespace=namespace, context=context,
+                         parameter_overrides=parameter_overrides, cli_args=cli_args)
+        names = ', '.join(sorted(scenarios.SHIELD_SCENARIOS))
+        scenario_name = self.declare_parameter(
+            'scenario', 'attitude-rectification-zones',
+            c.descriptor(doc='shield scenario: advance speed and actuator mode',
+                         read_only=True, additional_constraints=f'one of: {names}')).value
+        if scenario_name not in scenarios.SHIELD_SCENARIOS:
+            raise InputError(f'scenario = {scenario_name!r}; allowed: {names}')
+        self.scenario = scenarios.SHIELD_SCENARIOS[scenario_name]
+        self.mode = c.check_mode(self.declare_parameter(
+            'mode', 'lockstep', c.descriptor(doc='lockstep | realtime', read_only=True,
+                                             additional_constraints='lockstep or realtime')
+        ).value)
+        self.h = c.declare_control_period(self, "controller dt = the plant's control period")
+        att_spec = c.spec_params(AttitudeParams(), 'attitude')
+        self.attitude_params = with_overrides(AttitudeParams(), c.overrides_of(
+            att_spec, c.declare_spec(self, att_spec, read_only=True)), 'attitude.')
+        plant_spec = c.spec_params(ZoneParams(), 'plant')
+        self.plant = with_overrides(ZoneParams(), c.overrides_of(
+            plant_spec, c.declare_spec(self, plant_spec, read_only=True)), 'plant.')
+        alloc_spec = (c.spec_params(LoadEstimateParams(), 'allocation')
+                      + c.spec_params(AllocationParams(r_z=self.attitude_params.r_z,
+                                                       area=self.plant.A),
+                                      'allocation', skip=('r_z', 'area')))
+        self.alloc_p, self.est_p = allocation_params(c.overrides_of(
+            alloc_spec, c.declare_spec(self, alloc_spec, read_only=True)),
+            self.attitude_params, self.plant)
+        ctrl_names = ', '.join(sorted(registry.ATTITUDE_CONTROLLERS))
+        self.controller_name = self.declare_parameter(
+            'controller', 'smc', c.descriptor(doc='attitude controller (registry name)',
+                                              read_only=True,
+                                              additional_constraints=f'one of: {ctrl_names}')
+        ).value
+        if self.controller_name not in registry.ATTITUDE_CONTROLLERS:
+            raise InputError(f'controller = {self.controller_name!r}; allowed: {ctrl_names}')
+        entry = registry.ATTITUDE_CONTROLLERS[self.controller_name]
+        gain_spec = c.spec_params(entry.defaults, c.param_prefix(self.controller_name))
+        self.gains = c.overrides_of(gain_spec,
+                                    c.declare_spec(self, gain_spec, read_only=True))
+        self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
+                                                 dataclasses.asdict(self.attitude_params))
+        self.zones_mode = self.scenario.actuators == 'zones'
+        self.estimators = ([LoadEstimator(self.est_p, self.plant.A, self.h)
+                            for _ in range(N_ZONES)] if self.zones_mode else None)
+
+        qos = c.loop_qos()
+        self.status_pub = self.create_publisher(
+            ControllerState, c.relative(m.ATTITUDE_CONTROLLER_STATE), qos)
+        self.setpoint_pubs = ([self.create_publisher(ZoneSetpoint, c.zone_topic(i, 'setpoint'),
+                                                     qos) for i in range(N_ZONES)]
+                              if self.zones_mode else [])
+        keys = ['attitude', 'setpoint'] + ([f'state_{i}' for i in range(N_ZONES)]
+                                           if self.zones_mode else [])
+        self.inputs = c.StepInputs(keys, lockstep=self.mode == 'lockstep', trigger='attitude')
+        self.attitude_sub = self.create_subscription(
+            ShieldAttitude, c.relative(m.ATTITUDE), lambda msg: self._on_input('attitude', msg),
+            qos)
+        self.setpoint_sub = self.create_subscription(
+            AttitudeSetpoint, c.relative(m.ATTITUDE_SETPOINT_TOPIC),
+            lambda msg: self._on_input('setpoint', msg), qos)
+        self.state_subs = ([self.create_subscription(
+            ZoneState, c.zone_topic(i, 'state'),
+            lambda msg, i=i: self._on_input(f'state_{i}', msg), qos)
+            for i in range(N_ZONES)] if self.zones_mode else [])
+        self._last: list[Any] = []
+        self.get_logger().info(
+            f'{self.controller_name}, scenario {self.scenario.name} '
+            f'({self.scenario.actuators}), {self.mode}, dt = {self.h:g} s')
+
+    def _restart(self, why: str) -> None:
+        """Fresh controller, load estimators and inputs (a new run of the plant)."""
+        self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
+                                                 dataclasses.asdict(self.attitude_params))
+        self.estimators = ([LoadEstimator(self.est_p, self.plant.A, self.h)
+                            for _ in range(N_ZONES)] if self.zones_mode else None)
+        self.inputs = c.StepInputs(self.inputs.keys, lockstep=self.mode == 'lockstep',
+                                   trigger='attitude')
+        self._last = []
+        self.get_logger().info(f'{why}; restarting {self.controller_name}')
+
+    def _on_input(self, key: str, msg: Any) -> None:
+        stamp = c.stamp_ns(msg.header)
+        if key == 'attitude':
+            done = self.inputs.done
+            if done is not None and stamp < done:
+                self._restart(f'time went back to {stamp * 1e-9:g} s (a new run)')
+            elif self.inputs.lockstep and stamp == done:
+                for out in self._last:  # the plant re-sent a step we answered: again
+                    out[0].publish(out[1])
+                return
+        step = self.inputs.add(key, stamp, msg)
+        if step is not None:
+            self._step(*step)
+
+    def _step(self, stamp: int, inputs: dict[str, Any]) -> None:
+        sp = inputs['setpoint']
+        zones = ([inputs[f'state_{i}'] for i in range(N_ZONES)] if self.zones_mode else None)
+        res = c.attitude_step(self.controller, self.estimators, self.alloc_p,
+                              self.scenario.speed, c.sim_time(stamp, self.h), sp.pitch, sp.yaw,
+                              inputs['attitude'], zones)
+        out: list[Any] = []
+        if res.setpoints is not None:
+            for i, zsp in enumerate(res.setpoints):
+                out.append((self.setpoint_pubs[i],
+                            c.fill(ZoneSetpoint, m.zone_setpoint(stamp, i, zsp))))
+        out.append((self.status_pub, c.fill(ControllerState, m.controller_state(
+            stamp, m.ATTITUDE_CONTROLLER_ID, self.controller.name, res.status))))
+        for pub, msg in out:
+            pub.publish(msg)
+        self._last = out
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = c.create_node(AttitudeControllerNode, 'attitude_controller')
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

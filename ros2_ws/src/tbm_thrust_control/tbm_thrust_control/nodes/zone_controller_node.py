@@ -1,0 +1,232 @@
+"""``ros2 run tbm_thrust_control zone_controller [ZONE_ID]``: one zone's speed-pressure controller.
+
+For each ``zone_<i>/state`` it steps the controller chosen by the ``controller`` parameter
+(any name of :data:`tbm_thrust_control.registry.ZONE_CONTROLLERS`) with that state and the
+zone's set point (``zone_<i>/setpoint``) and publishes ``zone_<i>/command`` and
+``zone_<i>/controller_state`` with the state's stamp. In ``lockstep`` mode the set point must
+carry the same stamp as the state (the scenario node or the attitude controller publishes one
+per step); in ``realtime`` mode the newest set point is used.
+
+Parameters: ``zone_id`` (the node is named ``zone_controller_<i>`` when the id is given on the
+command line), ``controller``, ``idle_time``, every registered controller's gains as
+``<controller>.<name>`` (``pid_paper.speed_kp`` for ``pid-paper``), the nominal plant model
+``plant.<name>`` for model-based controllers, ``control_period`` (the controller's dt, equal to
+the plant's) and ``mode``.
+
+``controller`` (and the active controller's gains) can be changed with ``ros2 param set``
+while the loop is idle — before the first state, or once no state has arrived for
+``idle_time`` seconds (the plant finished or stopped) — and the next run starts with the new
+controller. While states are arriving the change is rejected with the reason: a hand-over
+would not be bumpless (docs/ROS.md, "Changing the controller"). Gains of the other
+controllers can be changed at any time; unknown names and invalid gains are rejected with a
+reason. A state stamped earlier than the last one (a new run of the plant) restarts the
+controller from its initial state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSetpoint, ZoneState
+
+from tbm_thrust_control import registry
+from tbm_thrust_control.base import ZoneController, ZoneSetpointData
+from tbm_thrust_control.spec import InputError, with_overrides
+from tbm_thrust_sim import messages as m
+from tbm_thrust_sim.nodes import common as c
+from tbm_thrust_sim.params import ZoneParams
+
+
+class ZoneControllerNode(Node):
+    """Controller of zone ``zone_id``; ``controller`` is the active controller object."""
+
+    def __init__(self, zone_id: int | None = None, *, node_name: str | None = None,
+                 namespace: str = c.NAMESPACE, context: Any = None,
+                 parameter_overrides: list[Parameter] | None = None,
+                 cli_args: list[str] | None = None) -> None:
+        overrides = list(parameter_overrides or [])
+        if zone_id is not None:
+            overrides = [p for p in overrides if p.name != 'zone_id']
+            overrides.append(Parameter('zone_id', value=int(zone_id)))
+        if node_name is None:
+            node_name = 'zone_controller' if zone_id is None else f'zone_controller_{zone_id}'
+        super().__init__(node_name, namespace=namespace, context=context,
+                         parameter_overrides=overrides, cli_args=cli_args)
+        self.zone_id = int(self.declare_parameter(
+            'zone_id', 0, c.descriptor(doc='zone: 0 top, 1 right, 2 bottom, 3 left',
+                                       read_only=True, integer_range=(0, 3))).value)
+        self.mode = c.check_mode(self.declare_parameter(
+            'mode', 'lockstep', c.descriptor(doc='lockstep | realtime', read_only=True,
+                                             additional_constraints='lockstep or realtime')
+        ).value)
+        self.h = c.declare_control_period(self, "controller dt = the plant's control period")
+        self.h_ns = c.period_ns(self.h)
+        self.idle_time = self.declare_parameter(
+            'idle_time', 2.0, c.descriptor(c.ParamInfo(
+                's', 0.0, 3600.0, 'wall time without states after which the loop counts as '
+                'idle and the controller may be changed'))).value
+        self.gain_specs = {name: c.spec_params(entry.defaults, c.param_prefix(name))
+                           for name, entry in registry.ZONE_CONTROLLERS.items()}
+        self.values: dict[str, float] = {}
+        for specs in self.gain_specs.values():
+            self.values.update(c.declare_spec(self, specs, read_only=False))
+        plant_spec = c.spec_params(ZoneParams(), 'plant')
+        self.plant = with_overrides(ZoneParams(), c.overrides_of(
+            plant_spec, c.declare_spec(self, plant_spec, read_only=True)), 'plant.')
+        names = ', '.join(sorted(registry.ZONE_CONTROLLERS))
+        self.controller_name = self.declare_parameter(
+            'controller', 'pid', c.descriptor(
+                doc='zone controller (registry name); changeable while the loop is idle',
+                additional_constraints=f'one of: {names}')).value
+        self.controller: ZoneController = self._build(self.controller_name, self.values)
+        self.steady = c.steady_clock()
+        self._last_state_time: int | None = None
+
+        qos = c.loop_qos()
+        i = self.zone_id
+        self.command_pub = self.create_publisher(ZoneCommand, c.zone_topic(i, 'command'), qos)
+        self.status_pub = self.create_publisher(ControllerState,
+                                                c.zone_topic(i, 'controller_state'), qos)
+        self.inputs = c.StepInputs(('state', 'setpoint'), lockstep=self.mode == 'lockstep',
+                                   trigger='state')
+        self.state_sub = self.create_subscription(
+            ZoneState, c.zone_topic(i, 'state'),
+            lambda msg: self._on_input('state', msg, c.measurement_from(msg)), qos)
+        self.setpoint_sub = self.create_subscription(
+            ZoneSetpoint, c.zone_topic(i, 'setpoint'),
+            lambda msg: self._on_input('setpoint', msg, ZoneSetpointData(
+                speed=msg.speed, pressure=msg.pressure)), qos)
+        self._last: tuple[ZoneCommand, ControllerState] | None = None
+        self._warned_period = False
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(f'zone {i}: {self.controller_name}, {self.mode}, '
+                               f'dt = {self.h:g} s')
+
+    # -- controllers and parameters -----------------------------------------------------------
+
+    def _build(self, name: str, values: dict[str, float]) -> ZoneController:
+        """Controller ``name`` with the gains in ``values`` (InputError if invalid)."""
+        registry.get(name)
+        return registry.make(name, c.overrides_of(self.gain_specs[name], values), self.h,
+                             dataclasses.asdict(self.plant))
+
+    def running(self) -> bool:
+        """States are arriving: one came less than ``idle_time`` seconds (wall) ago."""
+        return (self._last_state_time is not None and
+                self.steady.now().nanoseconds - self._last_state_time < self.idle_time * 1e9)
+
+    def _check_parameters(self, params: list[Parameter]) -> Any:
+        """Reject an unknown controller, gains the controller refuses, and any change of the
+        active controller while the loop runs, each with the reason."""
+        values = dict(self.values)
+        name = self.controller_name
+        for p in params:
+            if p.name == 'controller':
+                name = p.value
+            elif p.name in values:
+                values[p.name] = float(p.value)
+        active = {s.name for s in self.gain_specs[self.controller_name]}
+        changes_active = name != self.controller_name or any(
+            p.name in active and float(p.value) != self.values[p.name] for p in params)
+        touched = {n for n, specs in self.gain_specs.items()
+                   for s in specs if any(p.name == s.name for p in params)}
+        try:
+            for n in touched | {name}:
+                self._build(n, values)
+        except InputError as exc:
+            return c.set_result(False, str(exc))
+        if changes_active and self.running():
+            return c.set_result(False, (
+                f'zone {self.zone_id} is under control by {self.controller_name}: changing '
+                'the active controller while states arrive would not be bumpless (the new '
+                "controller's integrators and filters start from zero); change it while the "
+                f'loop is idle (no state for {self.idle_time:g} s) or restart this node with '
+                f'-p controller:={name}'))
+        return c.set_result(True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        rebuild = False
+        for p in params:
+            if p.name == 'controller' and p.value != self.controller_name:
+                self.controller_name = p.value
+                rebuild = True
+            elif p.name in self.values:
+                if self.values[p.name] != float(p.value):
+                    self.values[p.name] = float(p.value)
+                    rebuild = rebuild or any(s.name == p.name
+                                             for s in self.gain_specs[self.controller_name])
+            elif p.name == 'idle_time':
+                self.idle_time = p.value
+        if rebuild:
+            self._restart(f'controller {self.controller_name}')
+
+    def _restart(self, why: str) -> None:
+        """A fresh controller (current name and gains) and empty inputs for the next run."""
+        self.controller = self._build(self.controller_name, self.values)
+        self.inputs = c.StepInputs(('state', 'setpoint'), lockstep=self.mode == 'lockstep',
+                                   trigger='state')
+        self._last = None
+        self.get_logger().info(f'zone {self.zone_id}: {why}; starts with the next state')
+
+    # -- the loop -----------------------------------------------------------------------------
+
+    def _on_input(self, key: str, msg: Any, value: Any) -> None:
+        stamp = c.stamp_ns(msg.header)
+        if key == 'state':
+            self._last_state_time = self.steady.now().nanoseconds
+            done = self.inputs.done
+            if done is not None and stamp < done:
+                self._restart(f'time went back to {stamp * 1e-9:g} s (a new run)')
+            elif self.inputs.lockstep and stamp == done:
+                if self._last is not None:  # the plant re-sent a step we answered: again
+                    self.command_pub.publish(self._last[0])
+                    self.status_pub.publish(self._last[1])
+                return
+        step = self.inputs.add(key, stamp, value)
+        if step is not None:
+            self._step(step[0], step[1]['state'], step[1]['setpoint'])
+
+    def _step(self, stamp: int, y: Any, sp: ZoneSetpointData) -> None:
+        if self._last is not None and not self._warned_period and self.inputs.lockstep:
+            gap = stamp - c.stamp_ns(self._last[0].header)
+            if gap != self.h_ns:
+                self._warned_period = True
+                self.get_logger().warn(f'states arrive every {gap * 1e-9:g} s but '
+                                       f'control_period = {self.h:g} s')
+        cmd = self.controller.update(c.sim_time(stamp, self.h), sp, y)
+        command = c.fill(ZoneCommand, m.zone_command(stamp, self.zone_id, cmd))
+        status = c.fill(ControllerState, m.controller_state(
+            stamp, self.zone_id, self.controller.name, self.controller.status()))
+        self.command_pub.publish(command)
+        self.status_pub.publish(status)
+        self._last = (command, status)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    argv = c.non_ros_args(args)
+
+    def make() -> ZoneControllerNode:
+        if len(argv) > 1 or (argv and argv[0] not in ('0', '1', '2', '3')):
+            raise InputError(f'usage: zone_controller [ZONE_ID]; ZONE_ID one of 0, 1, 2, 3, '
+                             f'got {" ".join(argv)!r}')
+        return ZoneControllerNode(int(argv[0]) if argv else None)
+
+    node = c.create_node(make, 'zone_controller')
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

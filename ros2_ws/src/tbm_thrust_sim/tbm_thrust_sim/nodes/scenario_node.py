@@ -1,0 +1,109 @@
+"""``ros2 run tbm_thrust_sim scenario``: a named scenario's set points, driven by ``/clock``.
+
+For every ``/clock`` message (time t) it publishes, stamped t, the set points the embedded
+runner uses at t (:mod:`tbm_thrust_sim.scenarios`):
+
+* zone scenarios (seed 000 Tables 2-4): ``zone_<i>/setpoint`` for each zone in ``zones``;
+* shield scenarios: ``attitude/setpoint``, and in the ``ideal-moment`` actuator mode also the
+  zones' advance set points (in the ``zones`` mode the attitude controller's allocation
+  publishes those).
+
+The ground is not a topic (DESIGN §3 has none): the plant takes it from its own ``scenario``
+parameter, the same name. This node logs each ground change as the scenario reaches it.
+In lockstep the plant publishes /clock every control period, so the set points arrive every
+step; in realtime at the plant's publish_rate, and the controllers hold the newest.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from tbm_thrust_msgs.msg import AttitudeSetpoint, ZoneSetpoint
+
+from tbm_thrust_control.base import ZoneSetpointData
+from tbm_thrust_control.spec import InputError
+from tbm_thrust_sim import messages as m
+from tbm_thrust_sim import scenarios
+from tbm_thrust_sim.nodes import common as c
+from tbm_thrust_sim.shield import N_ZONES
+
+
+class ScenarioNode(Node):
+    """Set points of ``scenario`` at every /clock tick; ``last_stamp`` is the newest tick."""
+
+    def __init__(self, *, node_name: str = 'scenario', namespace: str = c.NAMESPACE,
+                 context: Any = None, parameter_overrides: list[Parameter] | None = None,
+                 cli_args: list[str] | None = None) -> None:
+        super().__init__(node_name, namespace=namespace, context=context,
+                         parameter_overrides=parameter_overrides, cli_args=cli_args)
+        names = ', '.join(sorted([*scenarios.SCENARIOS, *scenarios.SHIELD_SCENARIOS]))
+        self.scenario = scenarios.get_any(self.declare_parameter(
+            'scenario', 'speed-regulation',
+            c.descriptor(doc='scenario whose set points are published', read_only=True,
+                         additional_constraints=f'one of: {names}')).value)
+        self.h = c.declare_control_period(self, 'control period of the plant (for t = n h)')
+        self.zones = sorted(set(self.declare_parameter(
+            'zones', list(range(N_ZONES)),
+            c.descriptor(doc='zones whose set points this node publishes (zone scenarios and '
+                         'the ideal-moment mode)', read_only=True,
+                         additional_constraints='subset of 0, 1, 2, 3')).value))
+        if any(z not in range(N_ZONES) for z in self.zones):
+            raise InputError(f'zones = {self.zones}; allowed: a subset of 0, 1, 2, 3')
+        self.shield = isinstance(self.scenario, scenarios.ShieldScenario)
+        zone_setpoints = not self.shield or self.scenario.actuators == 'ideal-moment'
+        qos = c.loop_qos()
+        self.attitude_pub = (self.create_publisher(
+            AttitudeSetpoint, c.relative(m.ATTITUDE_SETPOINT_TOPIC), qos)
+            if self.shield else None)
+        self.zone_pubs = ({i: self.create_publisher(ZoneSetpoint, c.zone_topic(i, 'setpoint'),
+                                                    qos) for i in self.zones}
+                          if zone_setpoints else {})
+        self.clock_sub = self.create_subscription(Clock, '/clock', self._on_clock, qos)
+        self.last_stamp: int | None = None
+        self._segment: Any = None
+        self.get_logger().info(f'scenario {self.scenario.name} ({self.scenario.source}): '
+                               f'{self.scenario.description}')
+
+    def _on_clock(self, msg: Clock) -> None:
+        stamp = c.stamp_ns(msg.clock)
+        if self.last_stamp is not None and stamp < self.last_stamp:
+            self.get_logger().info(f'time jumped back to {stamp * 1e-9:g} s')
+        self.last_stamp = stamp
+        t = c.sim_time(stamp, self.h)
+        seg = self.scenario.segment_at(t)
+        if seg is not self._segment:
+            self._segment = seg
+            ground = seg.grounds if self.shield else seg.ground
+            self.get_logger().info(f't = {t:g} s: segment from {seg.t_start:g} s, '
+                                   f'ground {ground}')
+        if self.shield:
+            pitch_d, yaw_d = self.scenario.attitude_setpoint(t)
+            assert self.attitude_pub is not None
+            self.attitude_pub.publish(c.fill(AttitudeSetpoint,
+                                             m.attitude_setpoint(stamp, pitch_d, yaw_d)))
+            sp = ZoneSetpointData(speed=self.scenario.speed, pressure=self.scenario.pressure)
+        else:
+            sp = ZoneSetpointData(speed=seg.speed, pressure=seg.pressure)
+        for i, pub in self.zone_pubs.items():
+            pub.publish(c.fill(ZoneSetpoint, m.zone_setpoint(stamp, i, sp)))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = c.create_node(ScenarioNode, 'scenario')
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
