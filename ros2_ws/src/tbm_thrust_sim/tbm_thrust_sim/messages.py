@@ -74,3 +74,16 @@ def attitude_setpoint(stamp_ns: int, pitch: float, yaw: float) -> dict[str, Any]
 ATTITUDE = '/tbm/attitude'
 ATTITUDE_SETPOINT_TOPIC = '/tbm/attitude/setpoint'
 ATTITUDE_CONTROLLER_STATE = '/tbm/attitude/controller_state'
+
+DIAGNOSTICS = '/diagnostics'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2
+
+
+def diagnostic_array(stamp_ns: int, statuses: list[tuple[int, str, str, dict[str, str]]]
+                     ) -> dict[str, Any]:
+    """diagnostic_msgs/DiagnosticArray from (level, name, message, key/values) tuples."""
+    return {'header': header(stamp_ns), 'status': [
+        {'level': level, 'name': name, 'message': text, 'hardware_id': 'tbm',
+         'values': [{'key': k, 'value': v} for k, v in values.items()]}
+        for level, name, text, values in statuses]}

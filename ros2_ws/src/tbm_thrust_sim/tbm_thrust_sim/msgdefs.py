@@ -24,7 +24,8 @@ PACKAGE = 'tbm_thrust_msgs'
 SEPARATOR = '=' * 80
 
 # Jazzy definitions, copied verbatim from ros2/common_interfaces (std_msgs) and
-# ros2/rcl_interfaces (builtin_interfaces, rosgraph_msgs), branch jazzy.
+# ros2/rcl_interfaces (builtin_interfaces, rosgraph_msgs), branch jazzy; diagnostic_msgs from
+# ros2/common_interfaces 5.3.5 (Jazzy).
 EMBEDDED: dict[str, str] = {
     'std_msgs/Header': (
         '# Standard metadata for higher-level stamped data types.\n'
@@ -52,6 +53,38 @@ EMBEDDED: dict[str, str] = {
         '#\n'
         '# For more information, see https://design.ros2.org/articles/clock_and_time.html.\n'
         'builtin_interfaces/Time clock\n'
+    ),
+    'diagnostic_msgs/DiagnosticArray': (
+        '# This message is used to send diagnostic information about the state of the robot.\n'
+        'std_msgs/Header header # for timestamp\n'
+        'DiagnosticStatus[] status # an array of components being reported on\n'
+    ),
+    'diagnostic_msgs/DiagnosticStatus': (
+        '# This message holds the status of an individual component of the robot.\n'
+        '\n'
+        '# Possible levels of operations.\n'
+        'byte OK=0\n'
+        'byte WARN=1\n'
+        'byte ERROR=2\n'
+        'byte STALE=3\n'
+        '\n'
+        '# Level of operation enumerated above.\n'
+        'byte level\n'
+        '# A description of the test/component reporting.\n'
+        'string name\n'
+        '# A description of the status.\n'
+        'string message\n'
+        '# A hardware unique string.\n'
+        'string hardware_id\n'
+        '# An array of values associated with the status.\n'
+        'KeyValue[] values\n'
+        '\n'
+    ),
+    'diagnostic_msgs/KeyValue': (
+        '# What to label this value when viewing.\n'
+        'string key\n'
+        '# A value to track over time.\n'
+        'string value\n'
     ),
 }
 

@@ -23,7 +23,7 @@ BAR = 1e5
 class ZoneParams:
     """One thrust zone: PFCV, PPRV, rodless chamber, cylinder and moving mass.
 
-    Symbols follow seed 000 §2.2: A, Ctp, E (E_K), V0, M, F_f; PFCV K_sv, omega_n, zeta_n
+    Symbols follow seed 000 §2.2: A, Ctp, E (E_K), V = V_dead + A s, M, F_f; PFCV K_sv, omega_n, zeta_n
     (eq. 1); PPRV K_sp, omega_m, zeta_m (eq. 7); relief flow gain K_r (q2 = K_r (P - P1)+).
     """
 
@@ -32,10 +32,14 @@ class ZoneParams:
     Ctp: float = param(0.4 * LPM / 1e6, 'm^3/(s*Pa)', 0.0, 1e-9,
                        'cylinder leakage coefficient (Table 1: 0.4 L/min/MPa)')
     E: float = param(1700e6, 'Pa', 1e7, 1e10, 'effective bulk modulus (Table 1: 1700 MPa)')
-    V0: float = param(0.040, 'm^3', 1e-4, 10.0,
-                      'rodless chamber + hose volume at stroke 0')
+    V_dead: float = param(2.5e-3, 'm^3', 1e-5, 1.0,
+                          'oil volume at stroke 0: hoses, valve block, cylinder dead space')
+    s_max: float = param(2.0, 'm', 0.1, 10.0,
+                         'thrust cylinder stroke (one 1.5-1.8 m ring of advance fits)')
     M: float = param(58_750.0, 'kg', 1.0, 1e7,
-                     'moving mass per zone (a quarter of the 235 t shield, seed 001)')
+                     'moving mass per zone (a quarter of the 235 t shield, seed 001): only '
+                     'for the reference model and model-based controllers; the plant uses '
+                     'its quasi-static limit')
     F_f: float = param(0.0, 'N', 0.0, 1e7,
                        'cylinder friction (constant while advancing; lumped into b by default)')
     K_sv: float = param(20.0 * LPM, 'm^3/s', 1e-6, 1.0,
@@ -51,15 +55,32 @@ class ZoneParams:
     K_r: float = param(20.0 * LPM / (10 * BAR), 'm^3/(s*Pa)', 1e-14, 1e-6,
                        'PPRV relief flow gain (rated flow at 10 bar override)')
     P_init: float = param(0.0, 'Pa', 0.0, 1e9, 'initial chamber pressure (gauge)')
-    stroke_init: float = param(0.0, 'm', 0.0, 10.0, 'initial stroke')
+    stroke_init: float = param(-1.0, 'm', -1.0, 10.0,
+                               "initial stroke; -1 = the scenario's (single zone 1.2 m, "
+                               'mid-stroke; shield 0.1 m, start of a ring)')
     substeps: float = param(1, '1', 1, 1000,
                             'integrator substeps per control period (integer)')
 
     def __post_init__(self) -> None:
         validate(self, 'plant.')
+        if self.stroke_init > self.s_max:
+            raise InputError(f'plant.stroke_init = {self.stroke_init:g} m is beyond the stroke '
+                             f'plant.s_max = {self.s_max:g} m; allowed: -1 (the scenario\'s) '
+                             f'or 0 .. {self.s_max:g}')
+        if -1.0 < self.stroke_init < 0.0:
+            raise InputError(f'plant.stroke_init = {self.stroke_init:g} m; allowed: -1 (the '
+                             f"scenario's) or 0 .. {self.s_max:g}")
         if self.substeps != int(self.substeps):
             raise InputError(f'plant.substeps = {self.substeps:g} must be a whole number; '
                              'allowed: 1 .. 1000')
+
+    def initial_stroke(self, scenario_default: float) -> float:
+        """The initial stroke, m: ``stroke_init``, or the scenario's when it is -1."""
+        return scenario_default if self.stroke_init < 0.0 else self.stroke_init
+
+    def volume(self, stroke: float) -> float:
+        """Chamber volume V = V_dead + A s, m^3 (seed 000 eq. 3)."""
+        return self.V_dead + self.A * stroke
 
     def load_pressure(self, v: float, a: float, b: float, delta_f: float = 0.0) -> float:
         """Steady-state chamber pressure (Pa) at speed v: P = (F_f + a v + b + dF) / A."""

@@ -123,7 +123,7 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
     duration = run.duration or scenario.duration
     n_steps = round(duration / h)
     model = ZoneModel(plant, h)
-    x = initial_state(plant)
+    x = initial_state(plant, stroke=scenario.stroke_init)
     dec = run.decimation
     for n in range(n_steps):
         t = n * h

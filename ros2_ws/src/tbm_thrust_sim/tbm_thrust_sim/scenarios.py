@@ -61,6 +61,9 @@ class Scenario:
     description: str
     duration: float
     segments: tuple[Segment, ...]
+    stroke_init: float = 1.2
+    """Initial stroke (m) unless ``plant.stroke_init`` is set: mid-stroke, where the chamber
+    holds ~40 L, the volume behind seed 000's chamber pole (docs/MODEL.md)."""
 
     def segment_at(self, t: float) -> Segment:
         """The segment in force at time t (s); boundaries belong to the later segment."""
@@ -123,6 +126,9 @@ class ShieldScenario:
     uncertain: bool = True
     publish_rate: float = 20.0
     """Default recording rate (Hz) of these hour-long runs; ``--set run.publish_rate``."""
+    stroke_init: float = 0.1
+    """Initial stroke (m) of every jack unless ``plant.stroke_init`` is set: the start of a
+    ring (0.5 mm/s for 60 min advances 1.8 m, inside the 2 m stroke)."""
 
     def attitude_setpoint(self, t: float) -> tuple[float, float]:
         """(pitch, yaw) set point at t: linear ramps, then held (rad)."""

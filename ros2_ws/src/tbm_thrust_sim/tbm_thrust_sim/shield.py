@@ -1,11 +1,11 @@
-"""The integrated plant: four thrust zones and the shield attitude in one step function.
+"""The shield with its four thrust zones: the coupled machine of :mod:`tbm_thrust_sim.machine`
+with the jacks of zones 0 top, 1 right, 2 bottom, 3 left on the thrust ring at radius r_z.
 
-Zones 0 top, 1 right, 2 bottom, 3 left (DESIGN §2) are one batch of :class:`ZoneModel`
-(their own parameters and ground each). Their forces F_i = P_i A_i, held over a step, give
-the moments about the shield (:func:`tbm_thrust_sim.attitude.zone_moments`), or — in the
-``ideal-moment`` actuator mode of seed 001 — the attitude controller's moments are applied
-directly. Coupling is one-way (seed 001 §2: rotation enters the zones only as a disturbance):
-a ring's steering changes the zones' strokes by ~r_z dtheta ~ 4 mm, neglected.
+Actuator modes (seed 001 and ours): ``zones`` — the rotation is driven by the jack forces and
+the sector grounds; ``ideal-moment`` — seed 001's setting: the attitude controller's moments
+act on the shield directly, in place of the zones' and grounds' moments, while the zones still
+push the advance. :class:`ZoneBank` is four independent single-zone benches behind the same
+interface, for the plant node running a zone scenario.
 """
 
 from __future__ import annotations
@@ -15,7 +15,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from tbm_thrust_sim.attitude import AttitudeModel, AttitudeParams, AttitudeState, zone_moments
+from tbm_thrust_sim.attitude import AttitudeParams, AttitudeState
+from tbm_thrust_sim.machine import (
+    RING,
+    ROTATION_IDEAL,
+    ROTATION_ZONES,
+    MachineModel,
+    MachineState,
+)
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.zone import (
     BatchGround,
@@ -28,59 +35,128 @@ from tbm_thrust_sim.zone import (
 )
 
 N_ZONES = 4
+ACTUATORS = ('zones', 'ideal-moment')
 
 
 @dataclasses.dataclass(frozen=True)
 class ShieldState:
-    """Four zones (a batch of 4) and the attitude."""
+    """The machine's state and the events of the last step (machine_kernel EVENT_* bits)."""
 
-    zones: ZoneState
-    attitude: AttitudeState
+    machine: MachineState
+    last_events: int = 0
+
+    @property
+    def attitude(self) -> AttitudeState:
+        """Pitch, yaw and their rates."""
+        S = self.machine.S
+        return AttitudeState(pitch=float(S[2]), yaw=float(S[4]), pitch_rate=float(S[3]),
+                             yaw_rate=float(S[5]))
+
+    @property
+    def rejected(self) -> np.ndarray:
+        """Non-finite commands rejected per zone."""
+        return self.machine.rejected
+
+
+def _zone_list(zone_params: ZoneParams | Sequence[ZoneParams]) -> list[ZoneParams]:
+    plist = ([zone_params] * N_ZONES if isinstance(zone_params, ZoneParams)
+             else list(zone_params))
+    if len(plist) != N_ZONES:
+        raise ValueError(f'the shield has {N_ZONES} zones, got {len(plist)} parameter sets')
+    return plist
 
 
 class ShieldModel:
-    """Step function of the whole thrust system at control period ``h`` (s)."""
+    """Step function of the shield and its four zones at control period ``h`` (s)."""
 
     def __init__(self, zone_params: ZoneParams | Sequence[ZoneParams],
-                 attitude: AttitudeParams, h: float, uncertain: bool = True) -> None:
-        plist = ([zone_params] * N_ZONES if isinstance(zone_params, ZoneParams)
-                 else list(zone_params))
-        if len(plist) != N_ZONES:
-            raise ValueError(f'the shield has {N_ZONES} zones, got {len(plist)} parameter sets')
+                 attitude: AttitudeParams, h: float, uncertain: bool = True,
+                 actuators: str = 'zones', stroke_init: float = 0.1) -> None:
+        if actuators not in ACTUATORS:
+            raise ValueError(f'actuators {actuators!r}; allowed: {", ".join(ACTUATORS)}')
+        plist = _zone_list(zone_params)
         self.zone_params = plist
-        self.zones = ZoneModel(plist, h)
-        self.attitude = AttitudeModel(attitude, uncertain)
-        self.area = np.array([p.A for p in plist])
+        self.attitude_params = attitude
+        r = attitude.r_z
+        mode = ROTATION_ZONES if actuators == 'zones' else ROTATION_IDEAL
+        self.machine = MachineModel(plist, [(y * r, z * r) for y, z in RING],
+                                    [p.initial_stroke(stroke_init) for p in plist], h,
+                                    attitude, mode, uncertain)
+        self.area = self.machine.area
         self.h = h
+        self.stroke_init = stroke_init
 
     def initial_state(self, pitch: float, yaw: float) -> ShieldState:
-        """Zones at rest (each zone's P_init, stroke_init), shield at (pitch, yaw), no rates."""
-        z = initial_state(self.zone_params[0], batch=N_ZONES)
-        x = z.x.copy()
-        x[:, 4] = [p.P_init for p in self.zone_params]
-        x[:, 6] = [p.stroke_init for p in self.zone_params]
-        return ShieldState(zones=dataclasses.replace(z, x=x),
-                           attitude=AttitudeState(pitch=pitch, yaw=yaw))
+        """Zones at rest (each zone's P_init), shield at (pitch, yaw), no rates. The last ring
+        was built square to the shield: every jack starts at its initial stroke, so
+        s_top - s_bottom = 2 r_z (theta - pitch) and s_left - s_right = -2 r_z (psi - yaw)."""
+        g = self.machine.geo
+        g[:, 2] = ([p.initial_stroke(self.stroke_init) for p in self.zone_params]
+                   - g[:, 1] * pitch + g[:, 0] * yaw)
+        return ShieldState(machine=self.machine.initial_state(pitch, yaw))
 
     def forces(self, x: ShieldState) -> tuple[float, float, float, float]:
-        """Zone forces P_i A_i on the shield, N."""
-        f = x.zones.P * self.area
+        """Jack forces on the shield, N."""
+        f = self.machine.forces(x.machine)
         return float(f[0]), float(f[1]), float(f[2]), float(f[3])
 
     def outputs(self, x: ShieldState, grounds: Sequence[Ground],
                 t: float) -> list[ZoneOutputs]:
-        """Each zone's measured signals (floats)."""
-        batch = self.zones.outputs(x.zones, BatchGround(grounds), t)
-        return [member_outputs(batch, i) for i in range(N_ZONES)]
+        """Each zone's signals (ZoneState fields, floats): its chamber, its jack's speed and
+        stroke, and its sector's ground force at the advance speed."""
+        mx = self.machine
+        st = x.machine
+        s = mx.strokes(st)
+        v = mx.jack_speeds(st)
+        q2 = mx.relief_flows(st)
+        xd = float(st.S[1])
+        out = []
+        for i, g in enumerate(grounds):
+            Z = st.Z[i]
+            out.append(ZoneOutputs(
+                pressure=float(Z[4]), speed=float(v[i]), stroke=float(s[i]),
+                pfcv_flow=max(float(Z[0]), 0.0), pprv_flow=float(q2[i]),
+                pprv_pressure=max(float(Z[2]), 0.0),
+                load_force=float(g.a * xd + g.b + g.delta_f(t)),
+                pfcv_flow_rate=float(Z[1]), pprv_pressure_rate=float(Z[3]),
+                rejected_commands=int(st.rejected[i])))
+        return out
 
     def step(self, x: ShieldState, u1: Sequence[float], u2: Sequence[float],
              grounds: Sequence[Ground], t: float,
              moments: tuple[float, float] | None = None) -> ShieldState:
-        """Advance zones and attitude by h. ``moments`` given: ideal-moment actuators;
-        None: the moments of the zone forces at t (held over the step)."""
-        if moments is None:
-            moments = zone_moments(self.forces(x), self.attitude.p.r_z)
-        zones = self.zones.step(x.zones, np.asarray(u1, dtype=float),
-                                np.asarray(u2, dtype=float), grounds, t)
-        att = self.attitude.step(x.attitude, moments[0], moments[1], t, self.h)
-        return ShieldState(zones=zones, attitude=att)
+        """Advance by h with the valve commands held; ``moments`` (N m): the ideal actuators'
+        demand, used in the ideal-moment mode only."""
+        new, ev = self.machine.step(x.machine, u1, u2, grounds, t, moments)
+        return ShieldState(machine=new, last_events=ev)
+
+
+class ZoneBank:
+    """Four independent single-zone benches (a zone scenario on the plant node)."""
+
+    def __init__(self, zone_params: ZoneParams | Sequence[ZoneParams], h: float,
+                 stroke_init: float = 1.2) -> None:
+        self.zone_params = _zone_list(zone_params)
+        self.model = ZoneModel(self.zone_params, h)
+        self.stroke_init = stroke_init
+
+    def initial_state(self, pitch: float = 0.0, yaw: float = 0.0) -> ZoneState:
+        """Every bench at rest at its initial stroke."""
+        x = initial_state(self.zone_params[0], batch=N_ZONES, stroke=self.stroke_init)
+        X = x.x.copy()
+        X[:, 4] = [p.P_init for p in self.zone_params]
+        X[:, 6] = [p.initial_stroke(self.stroke_init) for p in self.zone_params]
+        return dataclasses.replace(x, x=X)
+
+    def outputs(self, x: ZoneState, grounds: Sequence[Ground],
+                t: float) -> list[ZoneOutputs]:
+        """Each bench's signals (floats)."""
+        batch = self.model.outputs(x, BatchGround(grounds), t)
+        return [member_outputs(batch, i) for i in range(N_ZONES)]
+
+    def step(self, x: ZoneState, u1: Sequence[float], u2: Sequence[float],
+             grounds: Sequence[Ground], t: float,
+             moments: tuple[float, float] | None = None) -> ZoneState:
+        """Advance every bench by h (``moments`` is ignored: there is no shield)."""
+        return self.model.step(x, np.asarray(u1, dtype=float), np.asarray(u2, dtype=float),
+                               grounds, t)

@@ -19,6 +19,7 @@ from tbm_thrust_control.base import ControllerStatus, ZoneController, ZoneSetpoi
 from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.attitude import AttitudeParams
+from tbm_thrust_sim.events import EventLog
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import Progress, RunParams, Sink, measurement, publish_zone
 from tbm_thrust_sim.scenarios import ShieldScenario
@@ -127,7 +128,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     """
     h = run.control_period
     h_ns = round(h * 1e9)
-    model = ShieldModel(plant, attitude, h, scenario.uncertain)
+    model = ShieldModel(plant, attitude, h, scenario.uncertain, scenario.actuators,
+                        scenario.stroke_init)
     zcs = list(zone_controllers)
     alloc_p, est_p = allocation
     estimators = [LoadEstimator(est_p, plant.A, h) for _ in range(N_ZONES)]
@@ -137,6 +139,7 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     n_steps = round(duration / h)
     dec = run.decimation
     saturations = 0
+    events = EventLog(sink, list(range(N_ZONES)))
     for n in range(n_steps):
         t = n * h
         grounds = scenario.segment_at(t).grounds
@@ -169,9 +172,14 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                 progress.update(t)
         x = model.step(x, [c.pfcv_input for c in cmds], [c.pprv_input for c in cmds],
                        grounds, t, moments=None if zones_mode else moments)
+        if x.last_events:
+            mx = model.machine
+            events.record(t + h, x.last_events, x.machine.contact, mx.strokes(x.machine),
+                          mx.extension(x.machine.S))
     if progress is not None:
         progress.done()
     a = x.attitude
     return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw,
+            'strokes': [float(s) for s in model.machine.strokes(x.machine)],
             'allocation_saturated_steps': saturations,
-            'rejected_commands': [int(r) for r in x.zones.rejected]}
+            'rejected_commands': [int(r) for r in x.rejected], **events.summary()}

@@ -1,27 +1,20 @@
-"""One thrust zone: PFCV + PPRV + rodless chamber + cylinder + stratigraphic load (seed 000 §2.2).
+"""One thrust zone on the test bench of seed 000 (§2.2): PFCV + PPRV + rodless chamber +
+cylinder + stratigraphic load. The bench is the machine of :mod:`tbm_thrust_sim.machine` with
+one zone on the axis and no rotation, stepped by the same compiled kernel.
 
-Model (SI; DESIGN §5):
+Model (SI; docs/MODEL.md):
 
     PFCV    q1'' = omega_n^2 (K_sv u1 - q1) - 2 zeta_n omega_n q1'          (eq. 1)
     PPRV    P1'' = omega_m^2 (K_sp u2 - P1) - 2 zeta_m omega_m P1'          (eq. 7)
     relief  q2 = K_r max(P - P1, 0)                  (flow only while P > P1)
-    chamber (V/E) P' = q1 - q2 - A v - Ctp P,  V = V0 + A stroke          (eqs. 3-4)
-    piston  M v' = P A - d,  d = F_f + a v + b + dF(t),  v >= 0           (eqs. 5-6, 58)
-    stroke' = v
+    chamber (V/E) P' = q1+ - q2 - A v - Ctp P,  V = V_dead + A s           (eqs. 3-4)
+    piston  0 = P A - d,  d = F_f + a v + b + dF(t),  v >= 0     (eqs. 5-6, 58; M/a -> 0)
+    stroke' = v,  s in [0, s_max]
 
-The piston does not run backwards: at v = 0 a static reaction holds it while P A < d (v >= 0
-is a complementarity condition, solved exactly in each implicit stage).
-
-Integration (see docs/MODEL.md): the valves use their exact zero-order-hold map; (P, v) use
-Alexander's two-stage L-stable SDIRK of order 2 (gamma = 1 - 1/sqrt(2)). Each stage reduces
-to one scalar equation in P that is increasing, convex and piecewise linear (kinks at relief
-opening and at break-away), which Newton's method solves exactly in a few iterations. The
-load pole a/M (10^3..10^5 1/s) is stiff against a 1 ms step; L-stability damps it and the
-slow chamber pole (~0.5 1/s) is integrated to second order. The discrete volume balance
-(V/E)(P_{n+1}-P_n) = h sum b_i (q1 - q2 - Ctp P)_i - A (stroke_{n+1}-stroke_n) holds exactly
-per step (same weights b = (1-gamma, gamma) for P and stroke).
-
-Every function here accepts floats or numpy arrays with a leading batch axis.
+The piston's force balance is taken in its quasi-static limit: M/a = 0.29 ms is a fraction of
+the control period, and integrating that mode is what made the former SDIRK ring
+(machine.py). At v = 0 a static reaction holds the piston while P A < d. Every function here
+accepts floats or numpy arrays with a leading batch axis.
 """
 
 from __future__ import annotations
@@ -34,10 +27,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from tbm_thrust_sim import zone_kernel as kernel
+from tbm_thrust_sim import machine_kernel as kernel
+from tbm_thrust_sim.machine import body_pack, valve_pack, zone_pack
 from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.valves import U_MAX, U_MIN, ValveMap
-from tbm_thrust_sim.zone_kernel import GAMMA
+from tbm_thrust_sim.valves import U_MAX, U_MIN
 
 Array = np.ndarray
 Num = float | np.ndarray
@@ -82,13 +75,16 @@ class ZoneState:
     ``x[..., :]`` = (q1, q1', P1, P1', P, v, stroke): PFCV flow (m^3/s) and its rate
     (m^3/s^2), PPRV setting (Pa) and its rate (Pa/s), chamber pressure (Pa), speed (m/s),
     stroke (m). u1, u2: valve commands held since the last valid command (1); rejected: count
-    of non-finite commands ignored.
+    of non-finite commands ignored; contact (.., 1): 1 until the stroke end is reached;
+    events: machine_kernel EVENT_* bits raised so far.
     """
 
     x: Array
     u1: Array
     u2: Array
     rejected: Array
+    contact: Array
+    events: Array
 
     q1 = property(lambda self: self.x[..., 0], doc='PFCV flow q1, m^3/s')
     q1d = property(lambda self: self.x[..., 1], doc='dq1/dt, m^3/s^2')
@@ -108,7 +104,8 @@ class ZoneState:
         shape = x.shape[:-1]
         return cls(x=x, u1=np.broadcast_to(np.asarray(u1, dtype=float), shape).copy(),
                    u2=np.broadcast_to(np.asarray(u2, dtype=float), shape).copy(),
-                   rejected=np.broadcast_to(np.asarray(rejected, dtype=np.int64), shape).copy())
+                   rejected=np.broadcast_to(np.asarray(rejected, dtype=np.int64), shape).copy(),
+                   contact=np.ones((*shape, 1)), events=np.zeros(shape, dtype=np.int64))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,22 +150,20 @@ def member_outputs(y: ZoneOutputs, i: int) -> ZoneOutputs:
 _OUTPUT_FIELDS = tuple(f.name for f in dataclasses.fields(ZoneOutputs))
 
 
-def initial_state(params: ZoneParams, batch: int | None = None) -> ZoneState:
-    """Zone at rest: valves closed, P = P_init, v = 0, stroke = stroke_init."""
+def initial_state(params: ZoneParams, batch: int | None = None,
+                  stroke: float = 1.2) -> ZoneState:
+    """Zone at rest: valves closed, P = P_init, v = 0, at ``params.initial_stroke(stroke)``."""
     shape = () if batch is None else (batch,)
-    return ZoneState.of(*(np.zeros(shape),) * 4, np.full(shape, params.P_init), np.zeros(shape),
-                        np.full(shape, params.stroke_init))
+    s0 = params.initial_stroke(stroke)
+    x = ZoneState.of(*(np.zeros(shape),) * 4, np.full(shape, params.P_init), np.zeros(shape),
+                     np.full(shape, s0))
+    x.contact[...] = 1.0 if s0 < params.s_max else 0.0
+    return x
 
 
-def _pack(p: ZoneParams, hs: float) -> tuple[Array, Array]:
-    """(pv, maps) of :mod:`tbm_thrust_sim.zone_kernel` for parameters p and substep hs."""
-    pv = np.array([p.A, p.Ctp, p.E, p.V0, p.M, p.F_f, p.K_r])
-    maps = []
-    for K, omega, zeta in ((p.K_sv, p.omega_n, p.zeta_n), (p.K_sp, p.omega_m, p.zeta_m)):
-        for tau in (GAMMA * hs, hs):
-            vm = ValveMap.build(K, omega, zeta, tau)
-            maps.extend([*vm.phi[0], *vm.phi[1], *vm.gamma])
-    return pv, np.array(maps)
+_GEO = np.zeros((1, 3))
+_BODY = body_pack(None, False, 0)
+_NO_MOMENT = np.zeros(2)
 
 
 class ZoneModel:
@@ -189,13 +184,13 @@ class ZoneModel:
         self.h = float(h)
         self.substeps = int(self.params.substeps)
         self.hs = self.h / self.substeps
-        packed = [_pack(p, self.hs) for p in plist]
-        self._pv = np.stack([pv for pv, _ in packed])
-        self._maps = np.stack([mp for _, mp in packed])
+        self._zp = np.stack([zone_pack(p)[None, :] for p in plist])
+        self._maps = np.stack([valve_pack(p, self.hs)[None, :] for p in plist])
         self._batch_cache: dict[int, tuple[Array, Array]] = {}
         self._ground_key: tuple[object, Array] | None = None
-        self._K_r = self._pv[:, 6] if len(plist) > 1 else self._pv[0, 6]
-        self._F_f = self._pv[:, 5] if len(plist) > 1 else self._pv[0, 5]
+        self._K_r = self._zp[:, 0, 5] if len(plist) > 1 else self._zp[0, 0, 5]
+        self._F_f = self._zp[:, 0, 4] if len(plist) > 1 else self._zp[0, 0, 4]
+        self._s_max = self._zp[:, 0, 6] if len(plist) > 1 else self._zp[0, 0, 6]
 
     def step(self, x: ZoneState, u1: ArrayLike, u2: ArrayLike,
              ground: Ground | Sequence[Ground], t: float) -> ZoneState:
@@ -209,26 +204,28 @@ class ZoneModel:
         u1a = np.broadcast_to(np.asarray(u1, dtype=float), (n,))
         u2a = np.broadcast_to(np.asarray(u2, dtype=float), (n,))
         X, u1h, u2h, rej = x.x.copy(), x.u1.copy(), x.u2.copy(), x.rejected.copy()
-        kernel.advance_batch(X, u1a, u2a, u1h, u2h, rej, t, self.hs, self.substeps,
-                             *self._batch_arrays(n), self._ground_matrix(ground, n))
-        return ZoneState(x=X, u1=u1h, u2=u2h, rejected=rej)
+        contact, events = x.contact.copy(), x.events.copy()
+        kernel.advance_zone_batch(X, contact, u1a, u2a, u1h, u2h, rej, events, t, self.hs,
+                                  self.substeps, *self._batch_arrays(n),
+                                  self._ground_matrix(ground, n), _GEO, _BODY, _NO_MOMENT)
+        return ZoneState(x=X, u1=u1h, u2=u2h, rejected=rej, contact=contact, events=events)
 
     def _batch_arrays(self, n: int) -> tuple[Array, Array]:
-        """(PV, MAPS) with one row per member (cached per batch size)."""
+        """(ZP, MAPS) with one row per member (cached per batch size)."""
         cached = self._batch_cache.get(n)
         if cached is None:
-            cached = (np.ascontiguousarray(np.broadcast_to(self._pv, (n, 7))),
-                      np.ascontiguousarray(np.broadcast_to(self._maps, (n, 24))))
+            cached = (np.ascontiguousarray(np.broadcast_to(self._zp, (n, 1, 7))),
+                      np.ascontiguousarray(np.broadcast_to(self._maps, (n, 1, 24))))
             self._batch_cache[n] = cached
         return cached
 
     def _ground_matrix(self, ground: Ground | Sequence[Ground], n: int) -> Array:
-        """Ground rows for the kernel, cached for the last ground(s) seen."""
+        """Ground rows (n, 1, 5) for the kernel, cached for the last ground(s) seen."""
         if self._ground_key is not None and self._ground_key[0] is ground:
             return self._ground_key[1]
         gv = (np.broadcast_to(_ground_vector(ground), (n, 5)) if isinstance(ground, Ground)
               else np.stack([_ground_vector(g) for g in ground]))
-        gm = np.ascontiguousarray(gv)
+        gm = np.ascontiguousarray(gv[:, None, :])
         self._ground_key = (ground, gm)
         return gm
 
@@ -241,9 +238,12 @@ class ZoneModel:
         else:
             u1, u2 = float(x.u1), float(x.u2)
         X = x.x.copy()
-        kernel.advance(X, u1, u2, t, self.hs, self.substeps, self._pv[0], self._maps[0], gv)
+        contact = x.contact.copy()
+        ev = kernel.advance_zone(X, contact, u1, u2, t, self.hs, self.substeps, self._zp[0],
+                                 self._maps[0], gv[None, :], _GEO, _BODY, _NO_MOMENT)
         return ZoneState(x=X, u1=np.array(u1), u2=np.array(u2),
-                         rejected=x.rejected + (0 if ok else 1))
+                         rejected=x.rejected + (0 if ok else 1), contact=contact,
+                         events=x.events | ev)
 
     def outputs(self, x: ZoneState, ground: Ground | BatchGround, t: float,
                 member: int = 0) -> ZoneOutputs:
@@ -252,17 +252,19 @@ class ZoneModel:
         if x.x.ndim == 1:  # one run: plain floats (the runner's hot path)
             q1, q1d, P1, P1d, P, v, s = (float(c) for c in x.x)
             P1f = max(P1, 0.0)
-            pv = self._pv[member]
-            return ZoneOutputs(pressure=P, speed=v, stroke=s, pfcv_flow=max(q1, 0.0),
-                               pprv_flow=float(pv[6]) * max(P - P1f, 0.0),
+            zp = self._zp[member, 0]
+            return ZoneOutputs(pressure=P, speed=v, stroke=min(max(s, 0.0), float(zp[6])),
+                               pfcv_flow=max(q1, 0.0),
+                               pprv_flow=float(zp[5]) * max(P - P1f, 0.0),
                                pprv_pressure=P1f,
-                               load_force=float(pv[5]) + ground.a * v + ground.b
+                               load_force=float(zp[4]) + ground.a * v + ground.b
                                + float(ground.delta_f(t)),
                                pfcv_flow_rate=q1d, pprv_pressure_rate=P1d,
                                rejected_commands=int(x.rejected))
         P1p = np.maximum(x.P1, 0.0)
         return ZoneOutputs(
-            pressure=x.P, speed=x.v, stroke=x.stroke, pfcv_flow=np.maximum(x.q1, 0.0),
+            pressure=x.P, speed=x.v, stroke=np.clip(x.stroke, 0.0, self._s_max),
+            pfcv_flow=np.maximum(x.q1, 0.0),
             pprv_flow=self._K_r * np.maximum(x.P - P1p, 0.0), pprv_pressure=P1p,
             load_force=self._F_f + ground.a * x.v + ground.b + ground.delta_f(t),
             pfcv_flow_rate=x.q1d, pprv_pressure_rate=x.P1d, rejected_commands=x.rejected)
