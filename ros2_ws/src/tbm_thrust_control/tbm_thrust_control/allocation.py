@@ -1,20 +1,25 @@
 """Thrust allocation: pitch/yaw moment demands + advance speed -> four zones' set points.
 
 Zones 0 top, 1 right, 2 bottom, 3 left; forces act at radius r_z; REP-103 moments
-M_pitch = (F0 - F2) r_z, M_yaw = (F1 - F3) r_z (tbm_thrust_sim.attitude).
+M_pitch = (F0 - F2) r_z, M_yaw = (F1 - F3) r_z (tbm_thrust_sim.machine).
 
-1. Base force of each zone from its load model at the demanded advance speed v:
-   Fb_i = a_i v + b_i (the zone's own stratigraphic coefficient and load).
+The four jacks push one rigid shield, so the allocation sets what each zone can own:
+its chamber pressure (docs/CONTROL.md, "The cascade").
+
+1. Common base force: the shield advances at v when sum F_i = sum (a_i v + b_i), so every
+   zone gets Fb = a_i v + mean(b_hat): the mean of the zones' load estimates. Differences
+   between the sectors' loads (a stratified face), the soil's rotational reaction and the
+   weight's moment are moments, left to the attitude controller, so they are not counted
+   twice.
 2. Opposite pairs share the moment: F0 = Fb0 + dp, F2 = Fb2 - dp with
    (F0 - F2) r_z = M_pitch, i.e. dp = (M_pitch / r_z - (Fb0 - Fb2)) / 2; likewise dy for yaw.
    Each pair's sum, hence the total thrust, is unchanged; with no limit binding the moments
    are reproduced exactly.
-3. Limits: every zone's pressure F_i/A in [p_min, p_max], speed (F_i - b_i)/a_i >= 0, and
-   |P_top - P_bottom|, |P_right - P_left| <= dp_max (practice: ~100 bar). dp and dy are
-   clipped to the interval these allow — a predictable saturation, reported, never hidden.
-4. Set points consistent with the load model: speed v_i = (F_i - b_i)/a_i, pressure
-   F_i/A + margin (the relief setting sits just above the load pressure, as in seed 000's
-   tables).
+3. Limits: every zone's pressure F_i/A in [p_min, p_max] and |P_top - P_bottom|,
+   |P_right - P_left| <= dp_max (practice: ~100 bar). dp and dy are clipped to the interval
+   these allow — a predictable saturation, reported, never hidden.
+4. Set points: pressure F_i/A + margin, speed v for every zone (the jacks share the
+   advance; a zone controller in the machine mode feeds its PFCV for it).
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 
-from tbm_thrust_control.spec import param, validate
+from tbm_thrust_control.spec import InputError, param, validate
 
 BAR = 1e5
 
@@ -37,11 +42,14 @@ class AllocationParams:
     p_max: float = param(300 * BAR, 'Pa', 1e5, 1e9, 'highest zone pressure')
     dp_max: float = param(100 * BAR, 'Pa', 0.0, 1e9,
                           'largest pressure difference between opposite zones')
-    margin: float = param(0.5 * BAR, 'Pa', 0.0, 1e8,
-                          'pressure set point above the load pressure (relief margin)')
+    margin: float = param(0.0, 'Pa', 0.0, 1e8,
+                          'pressure set point above the allocated pressure')
 
     def __post_init__(self) -> None:
         validate(self, 'allocation.')
+        if self.p_min >= self.p_max:
+            raise InputError(f'allocation.p_min = {self.p_min:g} Pa must be below '
+                             f'allocation.p_max = {self.p_max:g} Pa')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,8 +76,8 @@ def _pair_interval(fb_plus: float, fb_minus: float, load_plus: ZoneLoad, load_mi
                    p: AllocationParams) -> tuple[float, float]:
     """Interval of d with F+ = fb_plus + d and F- = fb_minus - d inside every limit."""
     A = p.area
-    f_lo_plus = max(p.p_min * A, load_plus.b)  # pressure floor, and no negative speed
-    f_lo_minus = max(p.p_min * A, load_minus.b)
+    f_lo_plus = p.p_min * A
+    f_lo_minus = p.p_min * A
     lo = max(f_lo_plus - fb_plus, fb_minus - p.p_max * A,
              (fb_minus - fb_plus - p.dp_max * A) / 2)
     hi = min(p.p_max * A - fb_plus, fb_minus - f_lo_minus,
@@ -80,7 +88,8 @@ def _pair_interval(fb_plus: float, fb_minus: float, load_plus: ZoneLoad, load_mi
 def allocate(m_pitch: float, m_yaw: float, speed: float, loads: Sequence[ZoneLoad],
              p: AllocationParams) -> Allocation:
     """Zone set points for moment demands (N m) at advance speed ``speed`` (m/s)."""
-    fb = [ld.a * speed + ld.b for ld in loads]
+    b_mean = sum(ld.b for ld in loads) / len(loads)
+    fb = [ld.a * speed + b_mean for ld in loads]
     f = list(fb)
     saturated = []
     moments = []
@@ -95,7 +104,7 @@ def allocate(m_pitch: float, m_yaw: float, speed: float, loads: Sequence[ZoneLoa
             saturated.append(d_c != d)
         f[plus], f[minus] = fb[plus] + d_c, fb[minus] - d_c
         moments.append((f[plus] - f[minus]) * p.r_z)
-    speeds = tuple((fi - ld.b) / ld.a for fi, ld in zip(f, loads, strict=True))
+    speeds = (speed,) * 4
     pressures = tuple(fi / p.area + p.margin for fi in f)
     return Allocation(forces=(f[0], f[1], f[2], f[3]),
                       speeds=(speeds[0], speeds[1], speeds[2], speeds[3]),

@@ -45,6 +45,7 @@ from tbm_thrust_control.base import (
     ZoneMeasurement,
     ZoneSetpointData,
 )
+from tbm_thrust_control.machine_mode import ChamberPressureLoop, FlowFeed, ZoneNominal
 from tbm_thrust_control.spec import InputError, param, validate
 
 MM_S = 1e-3  # m/s per mm/s
@@ -90,6 +91,14 @@ class AsmcParams:
     estimate_box: float = param(4.0, '1', 1.0, 1e3,
                                 'tau_hat projection box: nominal/box .. nominal*box')
     include_q2: float = param(0, '1', 0, 1, '1 = keep the +q2 term of alpha2 (eq. 23)')
+    machine_mode: float = param(0, '1', 0, 1,
+                                "1: the zone's part in the machine's cascade (PFCV flow feed; "
+                                'the pressure law sets the PPRV to the target of a chamber '
+                                'pressure PI; shield scenarios), 0: seed 000')
+    flow_margin: float = param(3.0 * LPM, 'm^3/s', 0.0, 1.0,
+                               "machine mode: PFCV flow above the jack's need (3 L/min)")
+    pressure_bandwidth: float = param(30.0, 'rad/s', 0.1, 1e4,
+                                      'machine mode: chamber pressure loop crossover')
 
     def __post_init__(self) -> None:
         validate(self, 'controller.')
@@ -189,30 +198,32 @@ class Nominal:
     Ctp: float  # L/min per MPa
     E: float  # Pa
     A: float  # m^2
-    V0: float  # m^3
+    V_dead: float  # m^3, V = V_dead + A s
     a1: float  # PFCV K_sv omega_n^2, (L/min/s^2) per unit command
     b1: float  # -omega_n^2, 1/s^2
     c_v: float  # -2 zeta_n omega_n, 1/s
     a2: float  # PPRV K_sp omega_m^2, (MPa/s^2) per unit command
     b2: float  # -omega_m^2
     c_p: float  # -2 zeta_m omega_m
+    plant: Mapping[str, float] = dataclasses.field(default_factory=dict, repr=False)
+    """The plant values by name it was made from (SI), for the machine mode."""
 
     @classmethod
     def from_plant(cls, p: Mapping[str, float]) -> Nominal:
         """From ZoneParams fields (SI) as a mapping."""
         try:
             return cls(As=p['A'] / p['M'] * MPA / MM_S, A_flow=p['A'] * MM_S / LPM,
-                       Ctp=p['Ctp'] * MPA / LPM, E=p['E'], A=p['A'], V0=p['V0'],
+                       Ctp=p['Ctp'] * MPA / LPM, E=p['E'], A=p['A'], V_dead=p['V_dead'],
                        a1=p['K_sv'] / LPM * p['omega_n'] ** 2, b1=-p['omega_n'] ** 2,
                        c_v=-2 * p['zeta_n'] * p['omega_n'],
                        a2=p['K_sp'] / MPA * p['omega_m'] ** 2, b2=-p['omega_m'] ** 2,
-                       c_p=-2 * p['zeta_m'] * p['omega_m'])
+                       c_p=-2 * p['zeta_m'] * p['omega_m'], plant=dict(p))
         except KeyError as exc:
             raise InputError(f'the ASMC needs the plant parameter {exc.args[0]!r}') from None
 
     def g1(self, stroke: float) -> float:
-        """E/V in MPa/s per L/min, V = V0 + A stroke (eq. 9)."""
-        return self.E / (self.V0 + self.A * stroke) * LPM / MPA
+        """E/V in MPa/s per L/min, V = V_dead + A stroke (eq. 9)."""
+        return self.E / (self.V_dead + self.A * stroke) * LPM / MPA
 
 
 class AsmcController:
@@ -237,6 +248,14 @@ class AsmcController:
         self.errors = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         """(e1 .. e4, e5, e5') after the last update, scaled units (tests, diagnostics)."""
         self.saturated = False
+        self.feed: FlowFeed | None = None
+        self.chamber: ChamberPressureLoop | None = None
+        self._u2_raw = 0.0
+        if p.machine_mode:
+            zn = ZoneNominal.from_plant(n.plant)
+            self.feed = FlowFeed(zn, p.flow_margin)
+            self.chamber = ChamberPressureLoop(zn, p.flow_margin, p.pressure_bandwidth, dt)
+            self.ref_p = Prefilter(max(p.omega_ref_p, 3.0 * p.pressure_bandwidth), dt)
 
     def _project(self, i: int, value: float) -> float:
         """Keep tau_hat_i in a box around its nominal (offsets tau2, tau7 within +-0.5)."""
@@ -249,6 +268,13 @@ class AsmcController:
     def update(self, t: float, setpoint: ZoneSetpointData,
                y: ZoneMeasurement) -> ZoneCommandData:
         """PFCV and PPRV inputs for [t, t + dt)."""
+        if self.feed is not None and self.chamber is not None:
+            target = self.chamber.target(setpoint.pressure, y.pressure, y.stroke)
+            u2, sat2 = self._pressure(target / MPA, y)
+            self.chamber.commit(setpoint.pressure, y.pressure, self._u2_raw)
+            self.saturated = sat2
+            return ZoneCommandData(pfcv_input=self.feed.command(setpoint.speed, y.pressure),
+                                   pprv_input=u2)
         u1, sat1 = self._speed(setpoint.speed / MM_S, y)
         u2, sat2 = self._pressure(setpoint.pressure / MPA, y)
         self.saturated = sat1 or sat2
@@ -302,6 +328,7 @@ class AsmcController:
              - p.t3 * s2 - p.t4 * sat(s2 / p.phi2))
         u_sat = clip(u, U_MIN, U_MAX)
         saturated = u_sat != u
+        self._u2_raw = u
         if not saturated:  # adaptation (eq. 57)
             rates = pressure_tau_rates(dead_zone(s2, p.phi2), e5_dot, x5d_ddot, x5, x6, p)
             for i, rate in enumerate(rates, start=4):

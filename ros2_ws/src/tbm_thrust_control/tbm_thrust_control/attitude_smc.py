@@ -39,9 +39,15 @@ class AttitudeSmcParams:
     delta_yaw: float = param(0.01 * MM_PER_M, 'rad/s', 1e-9, 1.0,
                              'yaw boundary layer (seed 001: 0.01 mm/m/s)')
     tau_ref: float = param(0.05, 's', 1e-4, 100.0, 'set point derivative filter')
+    bandwidth: float = param(0.0, 'rad/s', 0.0, 1e4,
+                             'loop bandwidth the boundary layers are widened to (0 = the '
+                             'deltas as given; through the zones: 8, docs/CONTROL.md)')
 
     def __post_init__(self) -> None:
         validate(self, 'attitude_controller.')
+        if 0.0 < self.bandwidth <= self.eps:
+            raise InputError(f'attitude_controller.bandwidth = {self.bandwidth:g} rad/s must '
+                             f'exceed eps = {self.eps:g} 1/s (or be 0)')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +58,9 @@ class AttitudePidParams:
     ki: float = param(2e7, 'N m/(rad s)', 0.0, 1e14, 'integral gain')
     kd: float = param(4e8, 'N m s/rad', 0.0, 1e14, 'derivative gain (on the rate error)')
     tau_ref: float = param(0.05, 's', 1e-4, 100.0, 'set point derivative filter')
+    bandwidth: float = param(0.0, 'rad/s', 0.0, 1e4,
+                             'if > 0: kd = J b, kp = kd b/3, ki = kp b/10 from the nominal '
+                             'inertia J (replaces kp, ki, kd; through the zones: 8)')
 
     def __post_init__(self) -> None:
         validate(self, 'attitude_controller.')
@@ -73,12 +82,12 @@ class PlaneNominal:
 def nominal_planes(plant: Mapping[str, float]) -> tuple[PlaneNominal, PlaneNominal]:
     """(pitch, yaw) nominal models from the attitude plant's parameters (AttitudeParams)."""
     try:
-        l0 = math.sqrt(plant['length'] ** 2 / 12 + plant['radius'] ** 2 / 4)
-        J = plant['m0'] * l0**2
-        k = plant['k0'] * l0**2
+        l2 = plant['length'] ** 2 / 12 + plant['radius'] ** 2 / 4 + plant['pivot'] ** 2
+        J = plant['m0'] * l2
+        k = plant['k0'] * l2
         c = 2 * plant['zeta0'] * math.sqrt(k * J)
         dc = 2 * plant['dzeta_amp'] * math.sqrt(k * J)
-        dk = plant['dk_amp'] * l0**2
+        dk = plant['dk_amp'] * l2
         g = plant['m0'] * 9.80665 * plant['e_g']
         w = plant['w_amp']
     except KeyError as exc:
@@ -120,6 +129,16 @@ class AttitudeSmc:
         self.d = tuple(_SetpointDerivatives(params.tau_ref, dt) for _ in range(2))
         self.s = [0.0, 0.0]
         self.K = [0.0, 0.0]
+        self.delta = tuple(self._layer(d, n) for d, n in zip(
+            (params.delta_pitch, params.delta_yaw), nominal, strict=True))
+
+    def _layer(self, delta: float, n: PlaneNominal) -> float:
+        """The boundary layer: as given, or widened so that the linear gain inside it,
+        J eps + (J eta + K)/delta on s, gives the loop ``bandwidth`` (K at w_max)."""
+        b = self.params.bandwidth
+        if b <= 0.0:
+            return delta
+        return max(delta, (n.J * self.params.eta + n.w_max) / (n.J * (b - self.params.eps)))
 
     def _plane(self, i: int, x_d: float, x: float, x_rate: float, delta: float) -> float:
         p, n = self.params, self.nominal[i]
@@ -136,9 +155,8 @@ class AttitudeSmc:
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
                pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
         """Moment demands (M_pitch, M_yaw), N m, for [t, t + dt)."""
-        p = self.params
-        return (self._plane(0, pitch_d, pitch, pitch_rate, p.delta_pitch),
-                self._plane(1, yaw_d, yaw, yaw_rate, p.delta_yaw))
+        return (self._plane(0, pitch_d, pitch, pitch_rate, self.delta[0]),
+                self._plane(1, yaw_d, yaw, yaw_rate, self.delta[1]))
 
     def status(self) -> AttitudeStatus:
         """Sliding surfaces (rad/s) and the time-varying gains K(t) (N m)."""
@@ -155,14 +173,16 @@ class AttitudePid:
         self.params, self.dt, self.nominal = params, dt, nominal
         self.d = tuple(_SetpointDerivatives(params.tau_ref, dt) for _ in range(2))
         self.integral = [0.0, 0.0]
+        b = params.bandwidth
+        self.gains = tuple((params.kp, params.ki, params.kd) if b <= 0.0 else
+                           (n.J * b * b / 3, n.J * b * b * b / 30, n.J * b) for n in nominal)
 
     def _plane(self, i: int, x_d: float, x: float, x_rate: float) -> float:
-        p = self.params
+        kp, ki, kd = self.gains[i]
         xd_rate, _ = self.d[i].update(x_d)
         e = x_d - x
         self.integral[i] += self.dt * e
-        return (p.kp * e + p.ki * self.integral[i] + p.kd * (xd_rate - x_rate)
-                - self.nominal[i].f0)
+        return kp * e + ki * self.integral[i] + kd * (xd_rate - x_rate) - self.nominal[i].f0
 
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
                pitch_rate: float, yaw_rate: float) -> tuple[float, float]:

@@ -19,6 +19,7 @@ PPRV acts as the pressure limit of the compound control (seed 000 §2.1).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -28,9 +29,11 @@ from tbm_thrust_control.base import (
     ZoneMeasurement,
     ZoneSetpointData,
 )
-from tbm_thrust_control.spec import param, validate
+from tbm_thrust_control.machine_mode import ChamberPressureLoop, FlowFeed, ZoneNominal
+from tbm_thrust_control.spec import InputError, param, validate
 
 U_MIN, U_MAX = 0.0, 1.0
+LPM = 1e-3 / 60.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +52,13 @@ class PidParams:
     kaw: float = param(10.0, '1/s', 0.0, 1e6, 'back-calculation anti-windup gain')
     pressure_feedback: float = param(0, '1', 0, 1,
                                      '0: relief setting P1 (default), 1: chamber pressure P')
+    machine_mode: float = param(0, '1', 0, 1,
+                                "1: the zone's part in the machine's cascade (PFCV flow feed, "
+                                'PPRV on chamber pressure; shield scenarios), 0: seed 000')
+    flow_margin: float = param(3.0 * LPM, 'm^3/s', 0.0, 1.0,
+                               'machine mode: PFCV flow above the jack\'s need (3 L/min)')
+    pressure_bandwidth: float = param(30.0, 'rad/s', 0.1, 1e4,
+                                      'machine mode: chamber pressure loop crossover')
 
     def __post_init__(self) -> None:
         validate(self, 'controller.')
@@ -89,19 +99,37 @@ class PidLoop:
 
 
 class PidController:
-    """Two independent PID loops: v -> PFCV input, P1 -> PPRV input."""
+    """Two independent PID loops: v -> PFCV input, P1 -> PPRV input; or, with
+    ``machine_mode``, the zone's part in the machine's cascade (machine_mode.py): PFCV flow
+    feed and a PI on the chamber pressure driving the PPRV."""
 
-    def __init__(self, params: PidParams, dt: float, name: str = 'pid') -> None:
+    def __init__(self, params: PidParams, dt: float, name: str = 'pid',
+                 plant: Mapping[str, float] | None = None) -> None:
         self.name = name
         self.params = params
         p = params
         self.speed = PidLoop(p.speed_kp, p.speed_ki, p.speed_kd, p.speed_tf, p.kaw, dt)
         self.pressure = PidLoop(p.pressure_kp, p.pressure_ki, p.pressure_kd, p.pressure_tf,
                                 p.kaw, dt)
+        self.feed: FlowFeed | None = None
+        self.chamber: ChamberPressureLoop | None = None
+        if p.machine_mode:
+            if plant is None:
+                raise InputError('controller.machine_mode = 1 needs the nominal plant')
+            nominal = ZoneNominal.from_plant(plant)
+            self.feed = FlowFeed(nominal, p.flow_margin)
+            self.chamber = ChamberPressureLoop(nominal, p.flow_margin, p.pressure_bandwidth,
+                                               dt)
+            self.K_sp = nominal.K_sp
 
     def update(self, t: float, setpoint: ZoneSetpointData,
                y: ZoneMeasurement) -> ZoneCommandData:
         """PFCV and PPRV inputs to hold over the next control period."""
+        if self.feed is not None and self.chamber is not None:
+            u1 = self.feed.command(setpoint.speed, y.pressure)
+            u2 = self.chamber.target(setpoint.pressure, y.pressure, y.stroke) / self.K_sp
+            self.chamber.commit(setpoint.pressure, y.pressure, u2)
+            return ZoneCommandData(pfcv_input=u1, pprv_input=min(max(u2, U_MIN), U_MAX))
         return ZoneCommandData(pfcv_input=self.speed.update(setpoint.speed, y.speed),
                                pprv_input=self.pressure.update(
                                    setpoint.pressure,
@@ -109,7 +137,11 @@ class PidController:
                                    y.pprv_pressure))
 
     def status(self) -> ControllerStatus:
-        """Integrator states (speed, pressure) as estimates; saturated if either loop is."""
+        """Integrator states (speed, pressure) as estimates; saturated if either loop is.
+        Machine mode: (0, the chamber loop's integral in Pa)."""
+        if self.chamber is not None:
+            return ControllerStatus(estimates=(0.0, self.chamber.integral),
+                                    saturated=self.chamber.saturated)
         return ControllerStatus(estimates=(self.speed.integral, self.pressure.integral),
                                 saturated=self.speed.saturated or self.pressure.saturated)
 

@@ -38,10 +38,10 @@ class ControllerEntry:
 
 
 ZONE_CONTROLLERS: dict[str, ControllerEntry] = {
-    'pid': ControllerEntry(lambda p, dt, plant: PidController(p, dt, 'pid'), PidParams(),
+    'pid': ControllerEntry(lambda p, dt, plant: PidController(p, dt, 'pid', plant), PidParams(),
                            'PID baseline tuned by ITAE (scripts/tune_pid.py): speed PI on '
                            'the PFCV, relief-setting PI on the PPRV, anti-windup'),
-    'pid-paper': ControllerEntry(lambda p, dt, plant: PidController(p, dt, 'pid-paper'),
+    'pid-paper': ControllerEntry(lambda p, dt, plant: PidController(p, dt, 'pid-paper', plant),
                                  PAPER_LIKE,
                                  "PID tuned to behave like seed 000's PID (~15 s settling, "
                                  '~0.13 mm/s and ~10 bar initial overshoot)'),

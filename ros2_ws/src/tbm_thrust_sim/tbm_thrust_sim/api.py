@@ -118,8 +118,13 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     if isinstance(scenario, scenarios.ShieldScenario):
         run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
     run = with_overrides(run_defaults, groups['run'], 'run.')
-    controller = build_controller(controller_name, groups['controller'], plant, run)
     shield = isinstance(scenario, scenarios.ShieldScenario)
+    zone_over = dict(groups['controller'])
+    att_over = dict(groups['attitude_controller'])
+    if isinstance(scenario, scenarios.ShieldScenario):
+        zone_over = {**dict(scenario.zone_defaults), **zone_over}
+        att_over = {**dict(scenario.attitude_defaults), **att_over}
+    controller = build_controller(controller_name, zone_over, plant, run)
     if not shield:
         for g in SHIELD_ONLY:
             if groups[g]:
@@ -127,11 +132,11 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                                  + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
     else:
         attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
-        att_ctrl = registry.make_attitude(attitude_controller, groups['attitude_controller'],
+        att_ctrl = registry.make_attitude(attitude_controller, att_over,
                                           run.control_period, dataclasses.asdict(attitude))
         allocation = allocation_params(groups['allocation'], attitude, plant)
-        zone_ctrls = [controller] + [build_controller(controller_name, groups['controller'],
-                                                      plant, run) for _ in range(3)]
+        zone_ctrls = [controller] + [build_controller(controller_name, zone_over, plant, run)
+                                     for _ in range(3)]
     prepare_out_dir(out, overwrite)
     bag_path = out / f'{scenario.name}.mcap'
     run_json = out / 'run.json'

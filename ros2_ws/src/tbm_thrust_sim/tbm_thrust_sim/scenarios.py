@@ -126,6 +126,11 @@ class ShieldScenario:
     uncertain: bool = True
     publish_rate: float = 20.0
     """Default recording rate (Hz) of these hour-long runs; ``--set run.publish_rate``."""
+    zone_defaults: tuple[tuple[str, float], ...] = (('machine_mode', 1.0),)
+    """Zone controller parameters these scenarios default (``--set controller.*`` wins): the
+    zones' part in the machine's cascade (docs/CONTROL.md)."""
+    attitude_defaults: tuple[tuple[str, float], ...] = (('bandwidth', 16.0),)
+    """Attitude controller parameters they default: a loop designed for the zones' lag."""
     stroke_init: float = 0.1
     """Initial stroke (m) of every jack unless ``plant.stroke_init`` is set: the start of a
     ring (0.5 mm/s for 60 min advances 1.8 m, inside the 2 m stroke)."""
@@ -154,6 +159,7 @@ SHIELD_SCENARIOS: dict[str, ShieldScenario] = {s.name: s for s in (
     ShieldScenario('attitude-rectification', description=(
         "pitch 35' -> 30', yaw 48' -> 43' in 60 min, moments applied directly "
         '(ideal-moment), uncertainty and disturbance on'), actuators='ideal-moment',
+        attitude_defaults=(),
         **_RECTIFY),  # type: ignore[arg-type]
     ShieldScenario('attitude-rectification-zones', description=(
         "pitch 35' -> 30', yaw 48' -> 43' in 60 min, moments from the four hydraulic zones"),

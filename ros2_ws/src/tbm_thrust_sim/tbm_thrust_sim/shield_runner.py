@@ -41,7 +41,8 @@ class LoadEstimateParams:
 
 
 class LoadEstimator:
-    """b_hat' = (P A - a v - b_hat)/tau, while the zone moves with its relief closed."""
+    """b_hat' = (P A - a v - b_hat)/tau while the zone moves (its relief may be open: on the
+    machine the zones run in pressure control)."""
 
     def __init__(self, p: LoadEstimateParams, area: float, dt: float) -> None:
         self.p, self.area, self.k = p, area, dt / (p.tau + dt)
@@ -49,7 +50,7 @@ class LoadEstimator:
 
     def update(self, pressure: float, speed: float, relief_flow: float) -> ZoneLoad:
         """The load model after this sample (a nominal, b estimated)."""
-        if speed > 0.0 and relief_flow <= 0.0:
+        if speed > 0.0:
             b_obs = pressure * self.area - self.p.a_nominal * speed
             self.b_hat += self.k * (b_obs - self.b_hat)
         return ZoneLoad(a=self.p.a_nominal, b=self.b_hat)
@@ -86,7 +87,9 @@ def attitude_step(att_ctrl: Any, estimators: Sequence[Any] | None, alloc_p: Allo
     if estimators is not None:
         if zones is None:
             raise ValueError('the zones mode needs the four zones\' measurements')
-        loads = [e.update(float(y.pressure), float(y.speed), float(y.pprv_flow))
+        # the advance: the mean of the jack speeds (the rotation's shares cancel)
+        advance = sum(float(y.speed) for y in zones) / len(zones)
+        loads = [e.update(float(y.pressure), advance, float(y.pprv_flow))
                  for e, y in zip(estimators, zones, strict=True)]
         alloc = allocate(moments[0], moments[1], speed, loads, alloc_p)
         setpoints = [ZoneSetpointData(speed=v, pressure=p)
