@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from tbm_thrust_control.metrics import segment_metrics
 from tbm_thrust_sim import bag
+from tbm_thrust_sim.attitude_metrics import plane_metrics
 
 _ZONE_TOPIC = re.compile(r'/zone_(\d+)/(state|setpoint)$')
 
@@ -171,3 +173,64 @@ def load_attitude(path: Path, *, allow_truncated: bool = False) -> AttitudeRecor
     return AttitudeRecord(t=a[:, 0], pitch=a[:, 1], yaw=a[:, 2], pitch_rate=a[:, 3],
                           yaw_rate=a[:, 4], pitch_sp=s[idx, 1], yaw_sp=s[idx, 2],
                           zone_pressure=pressures)
+
+
+def analyze_shield(path: Path, *, allow_truncated: bool = False,
+                   disturbance_hz: Sequence[float] = (10.0 / (2 * np.pi),)) -> dict[str, Any]:
+    """Attitude tracking per plane (:mod:`tbm_thrust_sim.attitude_metrics`, rad) and a
+    summary per zone (pressure and stroke, SI) of a shield bag."""
+    a = load_attitude(path, allow_truncated=allow_truncated)
+    planes = {plane: plane_metrics(a.t, getattr(a, f'{plane}_sp') - getattr(a, plane),
+                                   disturbance_hz).to_dict() for plane in ('pitch', 'yaw')}
+    zones: dict[str, dict[str, float]] = {}
+    with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
+        truncated = reader.truncated
+        wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t) and t.endswith('/state')]
+        rows: dict[int, list[tuple[float, float, float]]] = {}
+        for rec in reader.messages(wanted):
+            rows.setdefault(int(rec.msg.zone_id), []).append(
+                (rec.msg.pressure, rec.msg.stroke, rec.msg.pprv_flow))
+        events = [rec.msg for rec in reader.messages(['/diagnostics'])] \
+            if '/diagnostics' in reader.topics() else []
+    for zid, r in sorted(rows.items()):
+        z = np.array(r)
+        zones[str(zid)] = {'pressure_mean': float(z[:, 0].mean()),
+                           'pressure_min': float(z[:, 0].min()),
+                           'pressure_max': float(z[:, 0].max()),
+                           'stroke_start': float(z[0, 1]), 'stroke_end': float(z[-1, 1]),
+                           'relief_open_fraction': float(np.mean(z[:, 2] > 0.0))}
+    return {'bag': str(bag.bag_file(path)), 'truncated': truncated, 'duration': float(a.t[-1]),
+            'attitude': planes, 'zones': zones,
+            'events': [{'t': _stamp(e), 'name': s.name, 'message': s.message}
+                       for e in events for s in e.status]}
+
+
+def format_shield(result: dict[str, Any]) -> str:
+    """Human-readable shield summary: attitude in mm/m (1 mm/m = 1e-3 rad), pressures in bar,
+    strokes in m."""
+    mm = 1e3
+    lines = [f'bag: {result["bag"]} ({result["duration"]:.1f} s)'
+             + ('  (TRUNCATED: metrics of the readable part)' if result['truncated'] else ''),
+             'attitude error = set point - actual (mm/m), after the transient:',
+             f'  {"plane":6} {"transient s":>11} {"low":>8} {"high":>8} {"p-p":>8} '
+             f'{"RMS":>8} {"peak init":>9} {"line Hz":>8} {"line amp":>8}']
+    for plane, m in result['attitude'].items():
+        lines.append(f'  {plane:6} {m["transient"]:11.1f} {m["low"] * mm:+8.4f} '
+                     f'{m["high"] * mm:+8.4f} {m["peak_to_peak"] * mm:8.4f} {m["rms"] * mm:8.4f} '
+                     f'{m["peak_initial"] * mm:9.4f} {m["frequency"]:8.3f} '
+                     f'{m["amplitude"] * mm:8.4f}'
+                     + ('  (the disturbance)' if m['explained'] else '  (NOT the disturbance)'))
+    lines.append('zones: pressure (bar) mean / min / max, stroke (m) start -> end, relief open')
+    for zid, z in result['zones'].items():
+        lines.append(f'  zone {zid}: {z["pressure_mean"] / 1e5:7.2f} / {z["pressure_min"] / 1e5:7.2f}'
+                     f' / {z["pressure_max"] / 1e5:7.2f}   {z["stroke_start"]:.4f} -> '
+                     f'{z["stroke_end"]:.4f}   {100 * z["relief_open_fraction"]:.0f} %')
+    for ev in result['events']:
+        lines.append(f'  event t = {ev["t"]:.3f} s: {ev["name"]}: {ev["message"]}')
+    return '\n'.join(lines)
+
+
+def is_shield_bag(path: Path, *, allow_truncated: bool = False) -> bool:
+    """True when the bag holds /tbm/attitude (a shield run)."""
+    with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
+        return '/tbm/attitude' in reader.topics()

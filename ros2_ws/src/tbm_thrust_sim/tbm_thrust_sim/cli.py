@@ -60,14 +60,17 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    result = analysis.analyze(Path(args.bag), allow_truncated=args.allow_truncated)
+    path = bag.bag_file(Path(args.bag))
+    shield = analysis.is_shield_bag(path, allow_truncated=args.allow_truncated)
+    result = (analysis.analyze_shield(path, allow_truncated=args.allow_truncated) if shield
+              else analysis.analyze(path, allow_truncated=args.allow_truncated))
     if result['truncated']:
         print(f'tbm-sim: warning: {result["bag"]} is truncated; metrics cover the readable '
               'part', file=sys.stderr)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        print(analysis.format_table(result))
+        print(analysis.format_shield(result) if shield else analysis.format_table(result))
     return 0
 
 
@@ -98,8 +101,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
         path = report_paper000.build(Path(args.out), log=log)
     else:
         from tbm_thrust_sim import report_paper001
-        path = report_paper001.build(Path(args.out), controller=args.controller,
-                                     duration=args.duration, log=log)
+        if args.duration is not None and not 10.0 <= args.duration <= 1e5:
+            raise InputError(f'--duration {args.duration:g}: allowed 10 .. 100000 s (shorter '
+                             'runs are too short to judge a band)')
+        path = report_paper001.build(Path(args.out), duration=args.duration, log=log)
     print(f'report: {path}')
     return 0
 
@@ -149,8 +154,6 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
     rp.add_argument('paper', choices=['paper-000', 'paper-001'])
     rp.add_argument('--out', required=True, help='report directory (runs are kept inside)')
-    rp.add_argument('--controller', default='pid',
-                    help='paper-001: zone controller of the zones mode (default: pid)')
     rp.add_argument('--duration', type=float, default=None,
                     help='paper-001: simulated seconds instead of the full 60 min')
     rp.set_defaults(func=_cmd_report)

@@ -192,10 +192,23 @@ class AttitudeSeries:
 MM_PER_M_PER_RAD = 1e3  # display angles in mm/m (1 mm/m = 1e-3 rad), as seed 001 does
 
 
+def _envelope(t: np.ndarray, y: np.ndarray, bins: int = 600) -> tuple[np.ndarray, np.ndarray,
+                                                                       np.ndarray]:
+    """(bin centre time, min, max) of y over ``bins`` equal windows (readable over hours)."""
+    n = max(1, len(y) // bins)
+    m = len(y) // n * n
+    tb = t[:m].reshape(-1, n).mean(axis=1)
+    yb = y[:m].reshape(-1, n)
+    return tb, yb.min(axis=1), yb.max(axis=1)
+
+
 def plot_attitude(path: str | Path, plane: str, series: Sequence[AttitudeSeries],
-                  force_labels: tuple[str, str], title: str) -> Path:
-    """Seed 001 Figs. 4-6 (pitch) or 7-9 (yaw) in one PNG: (a) tracking path, (b) tracking
-    error, (c) angular velocity, (d) the two steering zones' thrusts. Angles in mm/m."""
+                  force_labels: tuple[str, str], title: str,
+                  band: tuple[float, float] | None = None, zoom: float = 10.0) -> Path:
+    """Seed 001 Figs. 4-6 (pitch) or 7-9 (yaw) in one PNG, readable over 60 min: (a) tracking
+    path, (b) the tracking error's envelope (min/max per window) with the paper's band,
+    (c) the error over the last ``zoom`` seconds, (d) the two steering zones' thrusts
+    (envelopes). Angles in mm/m."""
     if not series:
         raise ValueError('series must not be empty')
     fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
@@ -206,26 +219,36 @@ def plot_attitude(path: str | Path, plane: str, series: Sequence[AttitudeSeries]
     ax_a.plot(t0, np.asarray(first.angle_sp) * MM_PER_M_PER_RAD, label='desired',
               **DESIRED_STYLE)
     for i, s in enumerate(series):
-        t = np.asarray(s.t, dtype=float) / 60.0
+        t = np.asarray(s.t, dtype=float)
         colour = f'C{i}'
-        ax_a.plot(t, np.asarray(s.angle) * MM_PER_M_PER_RAD, color=colour, label=s.label)
+        ax_a.plot(t / 60.0, np.asarray(s.angle) * MM_PER_M_PER_RAD, color=colour,
+                  label=s.label)
         err = (np.asarray(s.angle_sp) - np.asarray(s.angle)) * MM_PER_M_PER_RAD
-        ax_e.plot(t, err, color=colour, label=s.label, linewidth=0.6)
-        ax_r.plot(t, np.asarray(s.rate) * MM_PER_M_PER_RAD, color=colour, label=s.label,
-                  linewidth=0.6)
+        tb, lo, hi = _envelope(t, err)
+        ax_e.fill_between(tb / 60.0, lo, hi, color=colour, alpha=0.35, label=s.label,
+                          linewidth=0)
+        late = t >= t[-1] - zoom
+        ax_r.plot(t[late], err[late], color=colour, label=s.label, linewidth=0.8)
         f = np.asarray(s.forces, dtype=float) * 1e-3
-        ax_f.plot(t, f[:, 0], color=colour, label=f'{s.label}: {force_labels[0]}')
-        ax_f.plot(t, f[:, 1], color=colour, linestyle='--',
-                  label=f'{s.label}: {force_labels[1]}')
-    for ax, ttl, yl in ((ax_a, f'(a) {plane} tracking path', f'{plane} (mm/m)'),
-                        (ax_e, '(b) tracking error (desired - actual)', 'error (mm/m)'),
-                        (ax_r, f'(c) {plane} angular velocity', 'rate (mm/m/s)'),
-                        (ax_f, '(d) zone thrusts', 'thrust (kN)')):
+        for k, style in ((0, '-'), (1, '--')):
+            tb, lo, hi = _envelope(t, f[:, k])
+            ax_f.plot(tb / 60.0, 0.5 * (lo + hi), color=colour, linestyle=style,
+                      label=f'{s.label}: {force_labels[k]}', linewidth=0.8)
+    if band is not None:
+        for ax in (ax_e, ax_r):
+            for b in band:
+                ax.axhline(b, color='k', linestyle=':', linewidth=0.8)
+    for ax, ttl, xl, yl in (
+            (ax_a, f'(a) {plane} tracking path', 'time (min)', f'{plane} (mm/m)'),
+            (ax_e, '(b) error envelope (desired - actual); dotted: paper band', 'time (min)',
+             'error (mm/m)'),
+            (ax_r, f'(c) error, last {zoom:g} s', 'time (s)', 'error (mm/m)'),
+            (ax_f, '(d) zone thrusts (window means)', 'time (min)', 'thrust (kN)')):
         ax.set_title(ttl, fontsize=10)
-        ax.set_xlabel('time (min)')
+        ax.set_xlabel(xl)
         ax.set_ylabel(yl)
         ax.grid(True, alpha=0.4)
-        ax.legend(fontsize=7, loc='best')
+        ax.legend(fontsize=6, loc='best')
     fig.suptitle(title)
     return _save(fig, path)
 

@@ -1,9 +1,10 @@
-"""``tbm-sim report paper-001``: seed 001's rectification in both actuator modes, from bags.
+"""``tbm-sim report paper-001``: seed 001's rectification on the coupled machine, from bags.
 
-Runs ``attitude-rectification`` (ideal-moment: the paper's setting) and
-``attitude-rectification-zones`` (moments from the four hydraulic zones) for the full
-60 min, in parallel processes, and sets the tracking-error bands beside the paper's
-(pitch -0.03...+0.02 mm/m, yaw -0.013...+0.012 mm/m).
+Runs ``attitude-rectification`` (ideal-moment actuators: the paper's setting) with the ``smc``
+attitude controller, and ``attitude-rectification-zones`` (moments from the four hydraulic
+zones) for every (zone controller x attitude controller) pair, 60 min each, two at a time,
+and sets the tracking-error bands beside the paper's (pitch -0.03...+0.02 mm/m, yaw
+-0.013...+0.012 mm/m) and beside the open-loop bound of the disturbance w/(J omega^2).
 """
 
 from __future__ import annotations
@@ -13,108 +14,127 @@ import json
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-
-import numpy as np
+from typing import Any
 
 from tbm_thrust_sim import analysis, api
+from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.plots import AttitudeSeries, plot_attitude
 
-RUNS = {'ideal-moment': 'attitude-rectification', 'zones': 'attitude-rectification-zones'}
 PAPER_BAND = {'pitch': (-0.03, 0.02), 'yaw': (-0.013, 0.012)}  # mm/m, seed 001 §4
 MM_PER_M = 1e-3  # rad
+PAIRS = (('pid', 'smc'), ('pid', 'pid'), ('asmc', 'smc'), ('asmc', 'pid'))
+IDEAL = ('pid', 'smc')
 
 
 @dataclasses.dataclass(frozen=True)
-class Band:
-    """Tracking error band (mm/m) after the initial transient (s)."""
+class Run:
+    """One run of the report: label, scenario, zone and attitude controller."""
 
-    low: float
-    high: float
-    transient: float
-
-    @property
-    def width(self) -> float:
-        """high - low, mm/m."""
-        return self.high - self.low
+    label: str
+    scenario: str
+    zone: str
+    attitude: str
 
 
-def error_band(t: np.ndarray, error_mm_m: np.ndarray, settle_fraction: float = 0.5) -> Band:
-    """Band of the error after the initial transient. The transient ends when |e| first
-    stays within 1.2x the largest |e| of the run's second half (its steady band)."""
-    steady = np.max(np.abs(error_mm_m[t >= settle_fraction * t[-1]]))
-    outside = np.flatnonzero(np.abs(error_mm_m) > 1.2 * steady)
-    start = 0 if outside.size == 0 else min(outside[-1] + 1, len(t) - 1)
-    after = error_mm_m[start:]
-    return Band(low=float(after.min()), high=float(after.max()), transient=float(t[start]))
+def runs() -> list[Run]:
+    """The ideal-moment run and the four zones-mode pairs."""
+    out = [Run('ideal-moment smc', 'attitude-rectification', *IDEAL)]
+    out += [Run(f'zones {z}+{a}', 'attitude-rectification-zones', z, a) for z, a in PAIRS]
+    return out
 
 
-def build(out: Path, controller: str = 'pid', duration: float | None = None,
-          log: Callable[[str], None] = print) -> Path:
-    """Run both modes (zone controller ``controller``), write report.md and figures."""
-    out.mkdir(parents=True, exist_ok=True)
-    jobs = []
-    for mode, scen in RUNS.items():
-        jobs.append((scen, controller, str(out / 'runs' / mode), duration))
-        log(f'run {scen} ({mode}) with zone controller {controller}')
-    with ProcessPoolExecutor(max_workers=2) as pool:
-        bags = dict(zip(RUNS, pool.map(_run_with_duration, jobs), strict=True))
-    records = {mode: analysis.load_attitude(Path(b)) for mode, b in bags.items()}
-    area = json.loads((Path(bags['zones']).parent / 'run.json').read_text())[
-        'parameters']['plant']['A']
-    bands: dict[tuple[str, str], Band] = {}
-    for plane, idx, labels in (('pitch', (0, 2), ('top', 'bottom')),
-                               ('yaw', (1, 3), ('right', 'left'))):
-        series = []
-        for mode, r in records.items():
-            angle, sp = getattr(r, plane), getattr(r, f'{plane}_sp')
-            bands[mode, plane] = error_band(r.t, (sp - angle) / MM_PER_M)
-            series.append(AttitudeSeries(label=mode, t=r.t, angle=angle, angle_sp=sp,
-                                         rate=getattr(r, f'{plane}_rate'),
-                                         forces=r.zone_pressure[:, list(idx)] * area))
-        plot_attitude(out / f'{plane}.png', plane, series, labels,
-                      f'{plane}: seed 001 Figs. {"4-6" if plane == "pitch" else "7-9"} layout')
-    report = out / 'report.md'
-    report.write_text(render(bands, controller))
-    return report
-
-
-def _run_with_duration(args: tuple[str, str, str, float | None]) -> str:
-    scenario, controller, out, duration = args
+def _run(args: tuple[Run, str, float | None]) -> str:
+    run, out, duration = args
     sets = [] if duration is None else [f'run.duration={duration}']
-    return str(api.run_scenario(scenario, controller, Path(out), overwrite=True, sets=sets,
+    return str(api.run_scenario(run.scenario, run.zone, Path(out),
+                                attitude_controller=run.attitude, overwrite=True, sets=sets,
                                 progress=False).bag)
 
 
-def render(bands: dict[tuple[str, str], Band], controller: str) -> str:
-    """The Markdown report."""
-    lines = ['# Seed 001 reproduction: sliding mode attitude rectification (Yue et al. 2011)',
-             '', 'Pitch 35′ → 30′ and yaw 48′ → 43′ over 60 min, parameter variations and '
-             'disturbance of seed 001 §4 on, `smc` attitude controller (c = ε = η = 2, '
-             f'δ = 0.02 / 0.01 mm/m/s), zone controller `{controller}` in the zones mode. '
-             'Error = desired − actual, from the bags under `runs/`.', '',
-             '| mode | plane | error band (mm/m) | transient (s) | paper band (mm/m) | '
-             'width vs paper |', '|---|---|---|---|---|---|']
-    for (mode, plane), b in bands.items():
-        lo, hi = PAPER_BAND[plane]
-        lines.append(f'| {mode} | {plane} | {b.low:+.4f} … {b.high:+.4f} | '
-                     f'{b.transient:.1f} | {lo:+.3f} … {hi:+.3f} | '
-                     f'{b.width / (hi - lo):.2f}× |')
-    z = [bands['zones', p].width / (PAPER_BAND[p][1] - PAPER_BAND[p][0])
-         for p in ('pitch', 'yaw')]
-    ideal_ok = all(PAPER_BAND[p][0] <= bands['ideal-moment', p].low
-                   and bands['ideal-moment', p].high <= PAPER_BAND[p][1] for p in PAPER_BAND)
-    lines += ['', '## Reading', '',
-              f'- ideal-moment: {"inside" if ideal_ok else "**outside**"} the paper\'s bands. '
-              'Our model (docs/MODEL.md, "Attitude") is a reconstruction — the paper\'s '
-              'equations are missing — so the width of the band is ours, not a replication '
-              'of theirs.',
-              f'- zones: band width {z[0]:.2f}× (pitch) and {z[1]:.2f}× (yaw) the paper\'s; '
-              'goal ≤ 2×. ' + ('Met.' if max(z) <= 2 else
-                               '**Not met**: the moment now has to pass through the hydraulic '
-                               'lag of the zones — the speed loop of each zone (bandwidth of '
-                               'a few rad/s) and the chamber pole — while the disturbance '
-                               'w(t) = 20 sin(10 t) kN·m acts at 10 rad/s, above what the '
-                               'zones can follow; the shield integrates it almost open loop '
-                               '(w/(J ω²) ≈ 0.1 mm/m).'),
-              '', '![pitch](pitch.png)', '', '![yaw](yaw.png)', '']
+def open_loop_bound(p: AttitudeParams) -> float:
+    """Amplitude (mm/m) of the disturbance's response with no control: w / (J omega^2)."""
+    return p.w_amp / (p.J * p.w_omega**2) / MM_PER_M
+
+
+def build(out: Path, duration: float | None = None, log: Callable[[str], None] = print,
+          workers: int = 2) -> Path:
+    """Run every pair, write report.md, results.json and the two figures."""
+    out.mkdir(parents=True, exist_ok=True)
+    plan = runs()
+    jobs = [(r, str(out / 'runs' / r.label.replace(' ', '-').replace('+', '_')), duration)
+            for r in plan]
+    for r in plan:
+        log(f'run {r.scenario}: zones {r.zone}, attitude {r.attitude}')
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        bags = list(pool.map(_run, jobs))
+    results: dict[str, Any] = {}
+    records = {}
+    for r, b in zip(plan, bags, strict=True):
+        res = analysis.analyze_shield(Path(b))
+        info = json.loads((Path(b).parent / 'run.json').read_text())
+        results[r.label] = {'scenario': r.scenario, 'zone_controller': r.zone,
+                            'attitude_controller': r.attitude, 'wall_time_s':
+                            info.get('wall_time_s'), 'events': info['final_state'].get(
+                                'events', []), **res}
+        records[r.label] = analysis.load_attitude(Path(b))
+    area = json.loads((Path(bags[0]).parent / 'run.json').read_text())['parameters'][
+        'plant']['A']
+    for plane, idx, labels in (('pitch', (0, 2), ('top', 'bottom')),
+                               ('yaw', (1, 3), ('right', 'left'))):
+        series = [AttitudeSeries(label=label, t=rec.t, angle=getattr(rec, plane),
+                                 angle_sp=getattr(rec, f'{plane}_sp'),
+                                 rate=getattr(rec, f'{plane}_rate'),
+                                 forces=rec.zone_pressure[:, list(idx)] * area)
+                  for label, rec in records.items()]
+        plot_attitude(out / f'{plane}.png', plane, series, labels,
+                      f'{plane}: seed 001 Figs. {"4-6" if plane == "pitch" else "7-9"} layout',
+                      band=PAPER_BAND[plane])
+    (out / 'results.json').write_text(json.dumps(results, indent=2) + '\n')
+    report = out / 'report.md'
+    report.write_text(render(results, open_loop_bound(AttitudeParams())))
+    return report
+
+
+def render(results: dict[str, Any], bound: float) -> str:
+    """The Markdown report (bands in mm/m)."""
+    duration = max(r['duration'] for r in results.values())
+    lines = ['# Seed 001 reproduction on the coupled machine (Yue et al. 2011)', '',
+             f"Pitch 35′ → 30′ and yaw 48′ → 43′ over {duration / 60:.1f} min, parameter "
+             'variations and disturbance w = 20 sin(10 t) kN·m of seed 001 §4 on; the shield '
+             'and its four zones as one rigid machine (docs/MODEL.md). Error = desired − '
+             'actual, after the transient, from the bags under `runs/`.', '',
+             '| run | plane | band (mm/m) | p-p (mm/m) | × paper width | RMS (mm/m) | '
+             'transient (s) | peak in transient | line (Hz) | events |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    worst: dict[str, float] = {}
+    for label, r in results.items():
+        for plane, m in r['attitude'].items():
+            lo, hi = PAPER_BAND[plane]
+            ratio = m['peak_to_peak'] / MM_PER_M / (hi - lo)
+            if label.startswith('zones'):
+                worst[plane] = max(worst.get(plane, 0.0), ratio)
+            lines.append(
+                f'| {label} | {plane} | {m["low"] / MM_PER_M:+.4f} … {m["high"] / MM_PER_M:+.4f}'
+                f' | {m["peak_to_peak"] / MM_PER_M:.4f} | {ratio:.2f}× | {m["rms"] / MM_PER_M:.4f}'
+                f' | {m["transient"]:.1f} | {m["peak_initial"] / MM_PER_M:.3f} | '
+                f'{m["frequency"]:.2f}{"" if m["explained"] else " (not w)"} | '
+                f'{len(r["events"])} |')
+    lines += ['', f'Paper bands: pitch {PAPER_BAND["pitch"][0]:+.3f} … '
+              f'{PAPER_BAND["pitch"][1]:+.3f} (width 0.050), yaw {PAPER_BAND["yaw"][0]:+.3f}'
+              f' … {PAPER_BAND["yaw"][1]:+.3f} (width 0.025) mm/m. Open-loop response of the '
+              f'disturbance at the tail pivot: w/(J ω²) = {bound:.4f} mm/m amplitude, i.e. '
+              f'{2 * bound:.4f} mm/m peak to peak before any control.', '',
+              '## Reading', '']
+    for plane in ('pitch', 'yaw'):
+        if plane in worst:
+            lines.append(f'- zones, {plane}: worst pair {worst[plane]:.2f}× the paper\'s band '
+                         'width — goal ≤ 2×: ' + ('**met**.' if worst[plane] <= 2.0 else
+                                                  '**not met**.'))
+    lines += ['- The remaining error is the disturbance w(t) (its spectral line is at '
+              '10 rad/s = 1.59 Hz): the attitude loop (16 rad/s, modulus margin 1.75 over the '
+              'ring, docs/CONTROL.md) reduces its open-loop response to ~0.6×; the zones\' '
+              'pressure loops (30 rad/s) bound how far it can go.',
+              '- ideal-moment uses seed 001\'s own gains (δ = 0.02 / 0.01 mm/m/s): moments '
+              'act at once, so the paper\'s loop (~260 rad/s) is possible there.', '',
+              '![pitch](pitch.png)', '', '![yaw](yaw.png)', '']
     return '\n'.join(lines)
