@@ -112,7 +112,7 @@ def batch() -> None:
     scen = scenarios.get('speed-regulation')
     nominal = ZoneParams()
     run = runner.RunParams(duration=SIM_SECONDS)
-    plants, factors = montecarlo.members(100, {('plant', 'V0'): 0.2}, 0, nominal)
+    plants, factors = montecarlo.members(100, {('plant', 'V_dead'): 0.2}, 0, nominal)
     wall = timed(lambda: montecarlo.simulate_batch(scen, 'pid', {}, plants, factors, run,
                                                    nominal))
     print(f'{"batch of 100 speed-regulation / pid (aggregate)":52} '

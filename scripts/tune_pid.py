@@ -40,8 +40,10 @@ NAMES = ('speed_kp', 'speed_ki', 'pressure_kp', 'pressure_ki')
 ROOT = Path(__file__).resolve().parent.parent
 
 
-PERTURBED = {'omega_n': 0.7, 'omega_m': 0.7, 'V0': 1.5}
-"""Robustness case of the ITAE tuning: valves 30 % slower, 50 % more oil volume."""
+PERTURBED = {'omega_n': 0.7, 'omega_m': 0.7}
+"""Robustness case of the ITAE tuning: valves 30 % slower and 50 % more oil volume at the
+bench's mid-stroke (V_dead raised so that V_dead + A 1.2 m grows by half)."""
+MORE_OIL = 1.5
 
 
 def simulate(name: str, gains: dict[str, float], scenario: scenarios.Scenario,
@@ -57,8 +59,10 @@ def simulate(name: str, gains: dict[str, float], scenario: scenarios.Scenario,
 def itae(gains: dict[str, float]) -> float:
     """Worst of the nominal and the perturbed plant (no tuning on the edge of instability)."""
     nominal = ZoneParams()
-    perturbed = dataclasses.replace(nominal, **{k: getattr(nominal, k) * f
-                                                for k, f in PERTURBED.items()})
+    v_mid = nominal.volume(1.2)
+    perturbed = dataclasses.replace(nominal, V_dead=MORE_OIL * v_mid - nominal.A * 1.2,
+                                    **{k: getattr(nominal, k) * f
+                                       for k, f in PERTURBED.items()})
     return max(itae_on(gains, nominal), itae_on(gains, perturbed))
 
 

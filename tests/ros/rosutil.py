@@ -60,7 +60,7 @@ def _domain_id() -> Iterator[int]:
 
 
 def params(**values: Any) -> list[Parameter]:
-    """Parameter overrides; ``__`` in a keyword stands for '.' (``plant__V0=0.05``)."""
+    """Parameter overrides; ``__`` in a keyword stands for '.' (``plant__V_dead=0.05``)."""
     return [Parameter(k.replace('__', '.'), value=v) for k, v in values.items()]
 
 

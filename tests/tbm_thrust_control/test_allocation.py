@@ -24,10 +24,20 @@ def test_moments_reproduced_exactly_without_limits(m_pitch: float, m_yaw: float)
     assert res.moments == pytest.approx((m_pitch, m_yaw), abs=1e-6)
     # total thrust = sum of the zones' load-model forces at the advance speed
     assert sum(res.forces) == pytest.approx(sum(ld.a * v + ld.b for ld in LOADS))
-    # set points consistent with each zone's load model
-    for f, s, p, ld in zip(res.forces, res.speeds, res.pressures, LOADS, strict=True):
-        assert ld.a * s + ld.b == pytest.approx(f)
+    # the jacks share the advance: every zone's speed set point is v; pressures F/A + margin
+    assert res.speeds == (v, v, v, v)
+    for f, p in zip(res.forces, res.pressures, strict=True):
         assert p == pytest.approx(f / P.area + P.margin)
+    # the common base force: the pair sums are those of a v + mean(b)
+    b_mean = sum(ld.b for ld in LOADS) / 4
+    assert res.forces[0] + res.forces[2] == pytest.approx(
+        (LOADS[0].a + LOADS[2].a) * v + 2 * b_mean)
+
+
+def test_p_min_above_p_max_is_refused() -> None:
+    from tbm_thrust_control.spec import InputError
+    with pytest.raises(InputError, match='allocation.p_min'):
+        AllocationParams(p_min=200 * BAR, p_max=100 * BAR)
 
 
 def test_pressure_difference_limit_saturates_predictably() -> None:

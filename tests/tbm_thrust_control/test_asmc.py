@@ -25,7 +25,7 @@ from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
 from tbm_thrust_control.spec import InputError
 
 DT = 1e-3
-PLANT = {'A': math.pi / 4 * 0.2**2, 'M': 58_750.0, 'E': 1.7e9, 'V0': 0.04,
+PLANT = {'A': math.pi / 4 * 0.2**2, 'M': 58_750.0, 'E': 1.7e9, 'V_dead': 0.04,
          'Ctp': 0.4 * LPM / 1e6, 'K_sv': 20 * LPM, 'omega_n': 2 * math.pi * 10,
          'zeta_n': 0.7, 'K_sp': 315e5, 'omega_m': 2 * math.pi * 15, 'zeta_m': 0.7}
 NOM = Nominal.from_plant(PLANT)
@@ -58,7 +58,7 @@ class NominalModel:
     def rhs(self, y: np.ndarray, u1: float, u2: float) -> np.ndarray:
         p = self.p
         v, P, q1, q1d, P1, P1d, s = y
-        g1 = p['E'] / (p['V0'] + p['A'] * s)
+        g1 = p['E'] / (p['V_dead'] + p['A'] * s)
         wn, zn, wm, zm = p['omega_n'], p['zeta_n'], p['omega_m'], p['zeta_m']
         return np.array([(p['A'] * P - self.d) / p['M'],
                          g1 * (q1 - p['A'] * v - p['Ctp'] * P),

@@ -11,7 +11,7 @@ import pytest
 from tbm_thrust_control.attitude_smc import AttitudeSmc, AttitudeSmcParams, nominal_planes
 
 PLANT = {'m0': 235e3, 'length': 8.5, 'radius': 3.15, 'zeta0': 0.5, 'k0': 120e3,
-         'dzeta_amp': 0.15, 'dk_amp': 3e3, 'w_amp': 20e3, 'e_g': 0.02}
+         'dzeta_amp': 0.15, 'dk_amp': 3e3, 'w_amp': 20e3, 'e_g': 0.02, 'pivot': 0.0}
 DT = 1e-3
 
 

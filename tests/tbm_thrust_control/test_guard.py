@@ -10,7 +10,7 @@ import pytest
 from tbm_thrust_control import registry
 from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
 
-PLANT = {'A': math.pi / 4 * 0.2**2, 'M': 58_750.0, 'E': 1.7e9, 'V0': 0.04,
+PLANT = {'A': math.pi / 4 * 0.2**2, 'M': 58_750.0, 'E': 1.7e9, 'V_dead': 0.04,
          'Ctp': 6.667e-12, 'K_sv': 3.333e-4, 'omega_n': 62.8, 'zeta_n': 0.7, 'K_sp': 315e5,
          'omega_m': 94.2, 'zeta_m': 0.7}
 Y = ZoneMeasurement(pressure=63.7e5, speed=0.5e-3, stroke=0.1, pfcv_flow=5.8e-5,

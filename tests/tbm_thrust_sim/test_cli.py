@@ -33,10 +33,10 @@ def error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
      "unknown controller 'lqr'; allowed: asmc, pid, pid-paper"),
     (['run', 'load-step', '--set', 'plant.nope=1'], "unknown parameter 'plant.nope'"),
     (['run', 'load-step', '--set', 'gains.kp=1'], "unknown group 'gains'"),
-    (['run', 'load-step', '--set', 'plant.V0'], 'expected KEY=VALUE'),
-    (['run', 'load-step', '--set', 'plant.V0=big'], "plant.V0 = 'big' is not a number"),
-    (['run', 'load-step', '--set', 'plant.V0=-1'], 'plant.V0 = -1 is out of range; allowed: '
-                                                   '0.0001 .. 10 m^3'),
+    (['run', 'load-step', '--set', 'plant.V_dead'], 'expected KEY=VALUE'),
+    (['run', 'load-step', '--set', 'plant.V_dead=big'], "plant.V_dead = 'big' is not a number"),
+    (['run', 'load-step', '--set', 'plant.V_dead=-1'], 'plant.V_dead = -1 is out of range; allowed: '
+                                                       '1e-05 .. 1 m^3'),
     (['run', 'load-step', '--set', 'plant.E=nan'], 'plant.E = nan is not finite'),
     (['run', 'load-step', '--set', 'controller.speed_kp=inf'], 'controller.speed_kp = inf'),
     (['run', 'load-step', '--set', 'run.control_period=0.3'], 'run.control_period = 0.3 is out'),
@@ -112,7 +112,7 @@ def test_listing_commands(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(['controllers', '--params']) == 0
     out = capsys.readouterr().out
     assert 'controller.speed_kp' in out
-    assert 'plant.V0' in out
+    assert 'plant.V_dead' in out
 
 
 def test_console_script_exit_status() -> None:

@@ -17,9 +17,9 @@ from tbm_thrust_sim.trace import Trace
 def test_member_equals_single_run(controller: str) -> None:
     scen = scenarios.compressed(scenarios.get('load-step'), 5.0)
     nominal = ZoneParams()
-    vary = montecarlo.parse_vary(['plant.V0=±30%', 'plant.E=±20%', 'plant.omega_n=±20%'])
+    vary = montecarlo.parse_vary(['plant.V_dead=±30%', 'plant.E=±20%', 'plant.omega_n=±20%'])
     plants, factors = montecarlo.members(4, vary, seed=3, plant=nominal)
-    assert len({p.V0 for p in plants}) == 4  # the members really differ
+    assert len({p.V_dead for p in plants}) == 4  # the members really differ
     run = runner.RunParams()
     records = montecarlo.simulate_batch(scen, controller, {}, plants, factors, run, nominal)
     for k in (0, 2):
@@ -47,15 +47,15 @@ def test_ground_variation_and_summary() -> None:
     assert np.ptp(late) > 0.05 * 100e3 / (np.pi / 4 * 0.2**2)
 
 
-@pytest.mark.parametrize('text', ['plant.V0=20', 'plant.nope=±5%', 'ground.c=±5%',
-                                  'plant.V0=±150%'])
+@pytest.mark.parametrize('text', ['plant.V_dead=20', 'plant.nope=±5%', 'ground.c=±5%',
+                                  'plant.V_dead=±150%'])
 def test_bad_vary_is_an_input_error(text: str) -> None:
     with pytest.raises(InputError, match='--vary'):
         montecarlo.parse_vary([text])
 
 
 def test_members_are_reproducible() -> None:
-    vary = {('plant', 'V0'): 0.2}
+    vary = {('plant', 'V_dead'): 0.2}
     a, _ = montecarlo.members(3, vary, seed=9, plant=ZoneParams())
     b, _ = montecarlo.members(3, vary, seed=9, plant=ZoneParams())
     assert [dataclasses.asdict(p) for p in a] == [dataclasses.asdict(p) for p in b]

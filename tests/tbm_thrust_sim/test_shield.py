@@ -9,7 +9,7 @@ import pytest
 
 from tbm_thrust_sim import analysis, bag
 from tbm_thrust_sim.api import run_scenario
-from tbm_thrust_sim.attitude import AttitudeModel, AttitudeParams, zone_moments
+from tbm_thrust_sim.attitude import AttitudeParams, zone_moments
 
 CONTRACT = {'/tbm/attitude': 'tbm_thrust_msgs/msg/ShieldAttitude',
             '/tbm/attitude/setpoint': 'tbm_thrust_msgs/msg/AttitudeSetpoint',
@@ -50,15 +50,15 @@ def test_ideal_moment_tracks_within_the_papers_band(runs: dict[str, Path]) -> No
 
 
 def test_zones_mode_steers_with_the_zone_forces(runs: dict[str, Path]) -> None:
-    """The attitude follows from the recorded zone pressures (one-way coupling)."""
+    """The attitude is held by the recorded jack forces: at quasi-steady state the mean jack
+    moment balances the soil's spring and the weight's moment, M = K theta - m0 g e_g."""
     a = analysis.load_attitude(runs['attitude-rectification-zones'])
     assert np.all(np.isfinite(a.zone_pressure))
     p = AttitudeParams()
     forces = a.zone_pressure * (np.pi / 4 * 0.2**2)
     m_pitch = np.array([zone_moments(tuple(f), p.r_z)[0] for f in forces])
-    # the zones hold the nose up against gravity: bottom pushes harder than top
     late = a.t > 20.0
-    gravity = AttitudeModel(p).gravity(float(a.pitch[-1]))
-    assert np.mean(m_pitch[late]) == pytest.approx(-gravity, rel=0.5)
+    expected = p.k_theta * np.mean(a.pitch[late]) - p.m0 * 9.80665 * p.e_g
+    assert np.mean(m_pitch[late]) == pytest.approx(expected, rel=0.1)
     e_pitch = (a.pitch_sp - a.pitch)[late] / 1e-3
-    assert np.max(np.abs(e_pitch)) < 1.0  # bounded; the band itself is measured by the report
+    assert np.max(np.abs(e_pitch)) < 0.05  # the band itself is measured by the report

@@ -222,8 +222,9 @@ def format_shield(result: dict[str, Any]) -> str:
                      + ('  (the disturbance)' if m['explained'] else '  (NOT the disturbance)'))
     lines.append('zones: pressure (bar) mean / min / max, stroke (m) start -> end, relief open')
     for zid, z in result['zones'].items():
-        lines.append(f'  zone {zid}: {z["pressure_mean"] / 1e5:7.2f} / {z["pressure_min"] / 1e5:7.2f}'
-                     f' / {z["pressure_max"] / 1e5:7.2f}   {z["stroke_start"]:.4f} -> '
+        lines.append(f'  zone {zid}: {z["pressure_mean"] / 1e5:7.2f} / '
+                     f'{z["pressure_min"] / 1e5:7.2f} / {z["pressure_max"] / 1e5:7.2f}   '
+                     f'{z["stroke_start"]:.4f} -> '
                      f'{z["stroke_end"]:.4f}   {100 * z["relief_open_fraction"]:.0f} %')
     for ev in result['events']:
         lines.append(f'  event t = {ev["t"]:.3f} s: {ev["name"]}: {ev["message"]}')

@@ -33,7 +33,7 @@ SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation')
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
-    """``['plant.V0=0.05', ...]`` -> ``{'plant': {'V0': 0.05}, 'controller': {}, 'run': {}}``."""
+    """``['plant.V_dead=0.005', ...]`` -> ``{'plant': {'V_dead': 0.005}, 'controller': {}, 'run': {}}``."""
     groups: dict[str, dict[str, float]] = {g: {} for g in GROUPS}
     for item in items:
         key, sep, value = item.partition('=')

@@ -38,7 +38,7 @@ _VARY = re.compile(r'^(plant|ground)\.(\w+)=±?\+?-?(\d+(?:\.\d+)?)%$')
 
 
 def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
-    """``['plant.V0=±20%', 'ground.b=10%']`` -> {('plant', 'V0'): 0.2, ('ground', 'b'): 0.1}."""
+    """``['plant.V_dead=±20%', 'ground.b=10%']`` -> {('plant', 'V_dead'): 0.2, ('ground', 'b'): 0.1}."""
     out = {}
     for item in items:
         m = _VARY.match(item.replace(' ', ''))
@@ -89,7 +89,7 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     x = initial_state(plants[0], batch=n)
     x = dataclasses.replace(x, x=x.x.copy())
     x.x[:, 4] = [p.P_init for p in plants]
-    x.x[:, 6] = [p.stroke_init for p in plants]
+    x.x[:, 6] = [p.initial_stroke(scenario.stroke_init) for p in plants]
     plant_dict = dataclasses.asdict(nominal)
     entry = registry.get(controller)
     vectorised = isinstance(entry.factory(entry.defaults, h, plant_dict), PidController)

@@ -23,8 +23,9 @@ BAR = 1e5
 class ZoneParams:
     """One thrust zone: PFCV, PPRV, rodless chamber, cylinder and moving mass.
 
-    Symbols follow seed 000 §2.2: A, Ctp, E (E_K), V = V_dead + A s, M, F_f; PFCV K_sv, omega_n, zeta_n
-    (eq. 1); PPRV K_sp, omega_m, zeta_m (eq. 7); relief flow gain K_r (q2 = K_r (P - P1)+).
+    Symbols follow seed 000 §2.2: A, Ctp, E (E_K), V = V_dead + A s, M, F_f; PFCV K_sv,
+    omega_n, zeta_n (eq. 1); PPRV K_sp, omega_m, zeta_m (eq. 7); relief flow gain K_r
+    (q2 = K_r (P - P1)+).
     """
 
     A: float = param(math.pi / 4 * 0.200**2, 'm^2', 1e-4, 1.0,

@@ -54,15 +54,15 @@ class Health:
         q1 = np.array([y.pfcv_flow for y in ys])
         P = np.array([y.pressure for y in ys])
         s = np.array([y.stroke for y in ys])
-        if not (np.all(np.isfinite(x.zones.x)) and math.isfinite(x.attitude.pitch)
+        if not (np.all(np.isfinite(x.machine.Z)) and math.isfinite(x.attitude.pitch)
                 and math.isfinite(x.attitude.yaw)):
             self.non_finite += 1
         if self.prev is not None:
             t0, q0, q10, P0, s0 = self.prev
             dt = t - t0
             self.lhs += 0.5 * (q + q0) * dt
-            V_mid = p.V0 + p.A * 0.5 * (s + s0)
-            self.rhs += p.A * (s - s0) + V_mid / p.E * (P - P0)
+            V_start = p.V_dead + p.A * s0  # the plant freezes V over a step at its start
+            self.rhs += p.A * (s - s0) + V_start / p.E * (P - P0)
             self.pumped += 0.5 * (q1 + q10) * dt
         self.prev = (t, q, q1, P, s)
         self.steps += 1

@@ -38,6 +38,7 @@ from tbm_thrust_control import registry
 from tbm_thrust_control.base import ZoneController, ZoneSetpointData
 from tbm_thrust_control.spec import InputError, with_overrides
 from tbm_thrust_sim import messages as m
+from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
 
@@ -70,8 +71,20 @@ class ZoneControllerNode(Node):
             'idle_time', 2.0, c.descriptor(c.ParamInfo(
                 's', 0.0, 3600.0, 'wall time without states after which the loop counts as '
                 'idle and the controller may be changed'))).value
-        self.gain_specs = {name: c.spec_params(entry.defaults, c.param_prefix(name))
-                           for name, entry in registry.ZONE_CONTROLLERS.items()}
+        shield_names = ', '.join(sorted(scenarios.SHIELD_SCENARIOS))
+        scenario_name = self.declare_parameter(
+            'scenario', '', c.descriptor(
+                doc="a shield scenario whose zone-controller defaults apply (the zones' part "
+                    "in the machine's cascade); '' for a zone scenario", read_only=True,
+                additional_constraints=f"'' or one of: {shield_names}")).value
+        if scenario_name and scenario_name not in scenarios.SHIELD_SCENARIOS:
+            raise InputError(f"scenario = {scenario_name!r}; allowed: '' or {shield_names}")
+        defaults = (dict(scenarios.SHIELD_SCENARIOS[scenario_name].zone_defaults)
+                    if scenario_name else {})
+        self.gain_specs = {name: c.spec_params(
+            with_overrides(entry.defaults, {k: v for k, v in defaults.items()
+                                            if hasattr(entry.defaults, k)}, 'controller.'),
+            c.param_prefix(name)) for name, entry in registry.ZONE_CONTROLLERS.items()}
         self.values: dict[str, float] = {}
         for specs in self.gain_specs.values():
             self.values.update(c.declare_spec(self, specs, read_only=False))

@@ -149,7 +149,7 @@ def measurement_from(msg: Any) -> ZoneMeasurement:
 class SpecParam:
     """One ROS parameter made from a field of a :mod:`tbm_thrust_control.spec` dataclass."""
 
-    name: str       # ROS name, e.g. 'pid.speed_kp' or 'plant.V0'
+    name: str       # ROS name, e.g. 'pid.speed_kp' or 'plant.V_dead'
     field: str      # dataclass field name
     value: float
     info: ParamInfo
@@ -266,6 +266,24 @@ def fill(msg_class: Any, values: Mapping[str, Any]) -> Any:
 
     msg = msg_class()
     set_message_fields(msg, values)
+    return msg
+
+
+def diagnostic_array(values: Mapping[str, Any]) -> Any:
+    """diagnostic_msgs/DiagnosticArray from a :func:`tbm_thrust_sim.messages.diagnostic_array`
+    dict (``byte level`` is a one-byte ``bytes`` in rclpy)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    msg = DiagnosticArray()
+    set_fields = fill
+    msg.header = set_fields(type(msg.header), values['header'])
+    for st in values['status']:
+        status = DiagnosticStatus(name=st['name'], message=st['message'],
+                                  hardware_id=st['hardware_id'],
+                                  values=[KeyValue(key=kv['key'], value=kv['value'])
+                                          for kv in st['values']])
+        status.level = bytes([int(st['level'])])
+        msg.status.append(status)
     return msg
 
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -37,11 +38,12 @@ from tbm_thrust_msgs.msg import ControllerState, ShieldAttitude, ZoneCommand, Zo
 from tbm_thrust_control.spec import InputError, info, with_overrides
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim import scenarios
-from tbm_thrust_sim.attitude import AttitudeParams
+from tbm_thrust_sim.attitude import AttitudeParams, AttitudeState
+from tbm_thrust_sim.events import EventLog
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
-from tbm_thrust_sim.shield import N_ZONES, ShieldModel
+from tbm_thrust_sim.shield import N_ZONES, ShieldModel, ShieldState, ZoneBank
 
 
 class PlantNode(Node):
@@ -100,12 +102,16 @@ class PlantNode(Node):
         self.h_ns = c.period_ns(self.h)
         self.clock_every = c.check_divides(self.h, rate, 'publish_rate')
         self.n_steps = round((run.duration or self.scenario.duration) / self.h)
-        self.model = ShieldModel(self.plant, self.attitude_params, self.h,
-                                 self.scenario.uncertain if self.shield else False)
+        sc = self.scenario
+        self.model: ShieldModel | ZoneBank = (
+            ShieldModel(self.plant, self.attitude_params, self.h, sc.uncertain, sc.actuators,
+                        sc.stroke_init) if isinstance(sc, scenarios.ShieldScenario)
+            else ZoneBank(self.plant, self.h, sc.stroke_init))
         pitch0, yaw0 = ((self.scenario.pitch[0], self.scenario.yaw[0]) if self.shield
                         else (0.0, 0.0))
         self.x = self.model.initial_state(pitch0, yaw0)
         self.n = 0
+        self._events_logged = 0
         self.finished = False
         self.started = False
         self.timeouts = 0
@@ -126,6 +132,9 @@ class PlantNode(Node):
         self.state_pubs = [self.create_publisher(ZoneState, c.zone_topic(i, 'state'), qos)
                            for i in range(N_ZONES)]
         self.attitude_pub = self.create_publisher(ShieldAttitude, c.relative(m.ATTITUDE), qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
+        self.events = EventLog(lambda topic, msgtype, values, stamp: self.diag_pub.publish(
+            c.diagnostic_array(values)), list(range(N_ZONES)))
         self.command_subs = [
             self.create_subscription(ZoneCommand, c.zone_topic(i, 'command'),
                                      lambda msg, i=i: self._on_command(i, msg), qos)
@@ -195,7 +204,7 @@ class PlantNode(Node):
             self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
         for i in range(N_ZONES):
             self.state_pubs[i].publish(c.fill(ZoneState, m.zone_state(stamp, i, ys[i])))
-        a = self.x.attitude
+        a = self.x.attitude if isinstance(self.x, ShieldState) else AttitudeState(0.0, 0.0)
         self.attitude_pub.publish(c.fill(ShieldAttitude, m.shield_attitude(
             stamp, a.pitch, a.yaw, a.pitch_rate, a.yaw_rate)))
         self._waiting_since = self._now()
@@ -205,6 +214,13 @@ class PlantNode(Node):
         t = self.n * self.h
         self.x = self.model.step(self.x, self.u1, self.u2, self._grounds_at(t), t,
                                  moments=self.moments if self.ideal else None)
+        if isinstance(self.x, ShieldState) and self.x.last_events:
+            mx = self.model.machine  # type: ignore[union-attr]
+            self.events.record(t + self.h, self.x.last_events, self.x.machine.contact,
+                               mx.strokes(self.x.machine), mx.extension(self.x.machine.S))
+            for ev in self.events.log[self._events_logged:]:
+                self.get_logger().warn(f'plant event: {ev}')
+            self._events_logged = len(self.events.log)
         self.n += 1
         if self.n >= self.n_steps:
             self.finished = True
