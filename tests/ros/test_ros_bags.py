@@ -44,8 +44,9 @@ def ros_run(ros: rosutil.RosSession, scenario: str, duration: float, out: Path,
     zones = [0, 1, 2, 3] if shield else [0]
     recorder = ros.add(RecorderNode(context=ros.context, parameter_overrides=params(
         output=str(out), sample_rate=sample_rate)))
-    for i in zones:
-        ros.add(ZoneControllerNode(i, context=ros.context))
+    for i in zones:  # a shield scenario's zone-controller defaults, as the embedded runner
+        ros.add(ZoneControllerNode(i, context=ros.context, parameter_overrides=params(
+            scenario=scenario) if shield else None))
     if shield:
         ros.add(AttitudeControllerNode(context=ros.context,
                                        parameter_overrides=params(scenario=scenario)))
@@ -75,8 +76,10 @@ def embedded_run(scenario: str, duration: float, out: Path, publish_rate: float)
     with bag.BagWriter(out) as writer:
         if isinstance(sc, scenarios.ShieldScenario):
             attitude = AttitudeParams()
-            zcs = [build_controller('pid', {}, plant, run) for _ in range(4)]
-            att = registry.make_attitude('smc', {}, H, dataclasses.asdict(attitude))
+            zcs = [build_controller('pid', dict(sc.zone_defaults), plant, run)
+                   for _ in range(4)]
+            att = registry.make_attitude('smc', dict(sc.attitude_defaults), H,
+                                         dataclasses.asdict(attitude))
             simulate_shield(sc, zcs, att, plant, attitude,
                             allocation_params({}, attitude, plant), run, writer.write)
         else:

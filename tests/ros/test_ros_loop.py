@@ -57,7 +57,8 @@ def test_plant_publishes_states_attitude_and_clock() -> None:
             assert all(math.isfinite(msg.pressure) and msg.speed >= 0.0 for msg in msgs)
         first = seen.messages['/tbm/zone_0/state'][0]
         assert first.pressure == plant.plant.P_init
-        assert first.stroke == plant.plant.stroke_init
+        # stroke_init = -1 (the default) stands for the scenario's initial stroke
+        assert first.stroke == plant.plant.initial_stroke(plant.scenario.stroke_init)
         clocks = [stamp(c) for c in seen.messages['/clock']]  # 100 Hz: one per 10 ms
         assert len({s // (10 * h_ns) for s in clocks}) == len(clocks)
 

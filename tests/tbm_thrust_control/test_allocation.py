@@ -36,7 +36,7 @@ def test_moments_reproduced_exactly_without_limits(m_pitch: float, m_yaw: float)
 
 def test_p_min_above_p_max_is_refused() -> None:
     from tbm_thrust_control.spec import InputError
-    with pytest.raises(InputError, match='allocation.p_min'):
+    with pytest.raises(InputError, match=r'allocation\.p_min'):
         AllocationParams(p_min=200 * BAR, p_max=100 * BAR)
 
 

@@ -35,8 +35,8 @@ def error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     (['run', 'load-step', '--set', 'gains.kp=1'], "unknown group 'gains'"),
     (['run', 'load-step', '--set', 'plant.V_dead'], 'expected KEY=VALUE'),
     (['run', 'load-step', '--set', 'plant.V_dead=big'], "plant.V_dead = 'big' is not a number"),
-    (['run', 'load-step', '--set', 'plant.V_dead=-1'], 'plant.V_dead = -1 is out of range; allowed: '
-                                                       '1e-05 .. 1 m^3'),
+    (['run', 'load-step', '--set', 'plant.V_dead=-1'],
+     'plant.V_dead = -1 is out of range; allowed: 1e-05 .. 1 m^3'),
     (['run', 'load-step', '--set', 'plant.E=nan'], 'plant.E = nan is not finite'),
     (['run', 'load-step', '--set', 'controller.speed_kp=inf'], 'controller.speed_kp = inf'),
     (['run', 'load-step', '--set', 'run.control_period=0.3'], 'run.control_period = 0.3 is out'),

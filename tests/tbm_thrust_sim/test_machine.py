@@ -51,8 +51,9 @@ def run_open_loop(sm: ShieldModel, x: object, n: int, grounds: object, u1: list[
 def load_step_case() -> tuple[np.ndarray, np.ndarray]:
     """0.8 s from rest (reliefs opening), then 0.7 s after a 30 kN step on the bottom."""
     att = AttitudeParams()
-    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=0.1)
-    x0 = sm.initial_state(0.01, 0.012)
+    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=0.1,
+                     initial_attitude=(0.01, 0.012))
+    x0 = sm.initial_state()
     u1, u2 = [0.32] * 4, [0.21] * 4
     start = x0.machine.copy()
     x, ours_a = run_open_loop(sm, x0, 800, G0, u1, u2)
@@ -105,8 +106,9 @@ def test_load_step_sampled_every_period_within_two_percent() -> None:
 
 def test_stroke_end_is_an_event_and_matches_the_full_model() -> None:
     att = AttitudeParams()
-    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=1.9995)
-    x0 = sm.initial_state(0.01, 0.012)
+    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=1.9995,
+                     initial_attitude=(0.01, 0.012))
+    x0 = sm.initial_state()
     u1, u2 = [0.8] * 4, [0.25] * 4
     ref = simulate_machine_reference(sm.machine, x0.machine.copy(), [(u1, u2)] * 1500, G0,
                                      att.m0)
@@ -125,9 +127,10 @@ def test_stroke_end_is_an_event_and_matches_the_full_model() -> None:
 def test_kinematic_invariant_at_every_step() -> None:
     """s_top - s_bottom = 2 r (theta - theta0), s_left - s_right = -2 r (psi - psi0)."""
     att = AttitudeParams()
-    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=0.1)
+    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=0.1,
+                     initial_attitude=(0.01, 0.012))
     th0, ps0 = 0.01, 0.012
-    x = sm.initial_state(th0, ps0)
+    x = sm.initial_state()
     r = att.r_z
     worst = 0.0
     g = (Ground(), Ground(), Ground(b=130e3), Ground(b=80e3))
@@ -145,9 +148,10 @@ def test_power_balance_over_a_run() -> None:
     """int sum F_i v_i = int sum F_g,i v_pt,i + d(1/2 J w^2) + int soil and external power
     (the virtual work of the jack kinematics), to 1e-3 of the rotational work."""
     att = AttitudeParams()
-    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=0.1)
+    sm = ShieldModel(ZoneParams(), att, H, uncertain=True, stroke_init=0.1,
+                     initial_attitude=(0.01, 0.012))
     mx = sm.machine
-    x = sm.initial_state(0.01, 0.012)
+    x = sm.initial_state()
     g = (Ground(), Ground(), Ground(b=130e3), Ground(b=80e3))
     J = att.J
     rows = []

@@ -62,3 +62,20 @@ def test_zones_mode_steers_with_the_zone_forces(runs: dict[str, Path]) -> None:
     assert np.mean(m_pitch[late]) == pytest.approx(expected, rel=0.1)
     e_pitch = (a.pitch_sp - a.pitch)[late] / 1e-3
     assert np.max(np.abs(e_pitch)) < 0.05  # the band itself is measured by the report
+
+
+def test_recorded_strokes_follow_the_shield_rotation(runs: dict[str, Path]) -> None:
+    """From the bag alone: s_top - s_bottom = 2 r (theta - theta0) and s_left - s_right =
+    -2 r (psi - psi0) at every recorded sample (one rigid shield, DESIGN-level kinematics)."""
+    strokes: dict[int, list[float]] = {}
+    with bag.BagReader(runs['attitude-rectification-zones']) as r:
+        for m in r.messages([f'/tbm/zone_{i}/state' for i in range(4)]):
+            strokes.setdefault(m.msg.zone_id, []).append(m.msg.stroke)
+    a = analysis.load_attitude(runs['attitude-rectification-zones'])
+    s = {k: np.array(v)[:len(a.t)] for k, v in strokes.items()}
+    r_z = AttitudeParams().r_z
+    top_bottom = s[0] - s[2] - 2 * r_z * (a.pitch - a.pitch[0])
+    left_right = s[3] - s[1] + 2 * r_z * (a.yaw - a.yaw[0])
+    assert np.ptp(s[0]) > 1e-3  # the shield advanced
+    assert np.max(np.abs(top_bottom)) < 1e-12
+    assert np.max(np.abs(left_right)) < 1e-12

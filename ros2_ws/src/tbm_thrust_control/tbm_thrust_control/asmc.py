@@ -99,6 +99,9 @@ class AsmcParams:
                                "machine mode: PFCV flow above the jack's need (3 L/min)")
     pressure_bandwidth: float = param(30.0, 'rad/s', 0.1, 1e4,
                                       'machine mode: chamber pressure loop crossover')
+    pressure_feedforward: float = param(0.5, '1', 0.0, 1.0,
+                                        'machine mode: weight of the set point fed forward '
+                                        'to the PPRV')
 
     def __post_init__(self) -> None:
         validate(self, 'controller.')
@@ -250,11 +253,11 @@ class AsmcController:
         self.saturated = False
         self.feed: FlowFeed | None = None
         self.chamber: ChamberPressureLoop | None = None
-        self._u2_raw = 0.0
         if p.machine_mode:
             zn = ZoneNominal.from_plant(n.plant)
             self.feed = FlowFeed(zn, p.flow_margin)
-            self.chamber = ChamberPressureLoop(zn, p.flow_margin, p.pressure_bandwidth, dt)
+            self.chamber = ChamberPressureLoop(zn, p.flow_margin, p.pressure_bandwidth, dt,
+                                               p.pressure_feedforward)
             self.ref_p = Prefilter(max(p.omega_ref_p, 3.0 * p.pressure_bandwidth), dt)
 
     def _project(self, i: int, value: float) -> float:
@@ -271,7 +274,7 @@ class AsmcController:
         if self.feed is not None and self.chamber is not None:
             target = self.chamber.target(setpoint.pressure, y.pressure, y.stroke)
             u2, sat2 = self._pressure(target / MPA, y)
-            self.chamber.commit(setpoint.pressure, y.pressure, self._u2_raw)
+            self.chamber.commit(setpoint.pressure, y.pressure, target)
             self.saturated = sat2
             return ZoneCommandData(pfcv_input=self.feed.command(setpoint.speed, y.pressure),
                                    pprv_input=u2)
@@ -328,7 +331,6 @@ class AsmcController:
              - p.t3 * s2 - p.t4 * sat(s2 / p.phi2))
         u_sat = clip(u, U_MIN, U_MAX)
         saturated = u_sat != u
-        self._u2_raw = u
         if not saturated:  # adaptation (eq. 57)
             rates = pressure_tau_rates(dead_zone(s2, p.phi2), e5_dot, x5d_ddot, x5, x6, p)
             for i, rate in enumerate(rates, start=4):

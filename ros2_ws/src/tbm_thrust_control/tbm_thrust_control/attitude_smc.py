@@ -41,7 +41,7 @@ class AttitudeSmcParams:
     tau_ref: float = param(0.05, 's', 1e-4, 100.0, 'set point derivative filter')
     bandwidth: float = param(0.0, 'rad/s', 0.0, 1e4,
                              'loop bandwidth the boundary layers are widened to (0 = the '
-                             'deltas as given; through the zones: 8, docs/CONTROL.md)')
+                             'deltas as given; the zones-mode scenarios: 16, docs/CONTROL.md)')
 
     def __post_init__(self) -> None:
         validate(self, 'attitude_controller.')
@@ -60,7 +60,7 @@ class AttitudePidParams:
     tau_ref: float = param(0.05, 's', 1e-4, 100.0, 'set point derivative filter')
     bandwidth: float = param(0.0, 'rad/s', 0.0, 1e4,
                              'if > 0: kd = J b, kp = kd b/3, ki = kp b/10 from the nominal '
-                             'inertia J (replaces kp, ki, kd; through the zones: 8)')
+                             'inertia J (replaces kp, ki, kd; the zones-mode scenarios: 16)')
 
     def __post_init__(self) -> None:
         validate(self, 'attitude_controller.')

@@ -8,12 +8,21 @@ machine mode a zone controller therefore
   q1 = A v_sp + Ctp P + q_m (open loop, no speed integrator to wind up), so its relief stays
   open and the zone is in pressure control;
 - regulates its chamber pressure to the set point with the PPRV: the relief setting target
-  P1* = P_sp - q_m/K_r + kp e + ki int e, e = P_sp - P, with the gains scheduled on the
+  P1* = k_ff P_sp - q_m/K_r + kp e + ki int e, e = P_sp - P, with the gains scheduled on the
   measured stroke so the loop keeps its bandwidth over the ring. With the relief open the
   chamber answers a setting change through the pole p_c = K_r E / V(s) (V = V_dead + A s:
   ~100 1/s at the start of a ring, ~9 1/s at its end); kp = w_c / p_c, ki = w_c cancel it,
-  leaving the loop w_c / s times the PPRV's second-order lag. The integral stops while the
-  PPRV command saturates (conditional integration: no wind-up).
+  leaving the loop w_c / s times the PPRV's second-order lag. The set point is fed forward
+  with the weight k_ff = 0.5: a full feed-forward (k_ff = 1) adds a direct path that peaks the
+  pressure response by 1.2-1.75 along the ring and pushes the attitude loop's sensitivity
+  peak above 2 (docs/CONTROL.md); none at all costs disturbance rejection at 10 rad/s.
+- integrates only while the loop has authority: while the PPRV command is beyond a limit in
+  the error's direction, and while the relief is closed — judged from the controller's own
+  nominal PPRV model driven by its own commands (P less than a quarter of the margin's
+  override q_m/K_r above the modelled setting P1_hat: the chamber fills through the margin
+  flow, at most (E/V) q_m, and the PPRV has no say). Meanwhile the target is
+  the set point's (P_sp - q_m/K_r), so the relief opens where the loop can take over: no
+  wind-up at start-up or on a flow shortfall.
 
 The advance speed and the attitude are then set by the pressures, by the allocation
 (tbm_thrust_control.allocation) one level up.
@@ -23,6 +32,9 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+
+import numpy as np
+from scipy.linalg import expm
 
 from tbm_thrust_control.spec import InputError
 
@@ -40,6 +52,8 @@ class ZoneNominal:
     K_r: float
     E: float
     V_dead: float
+    omega_m: float
+    zeta_m: float
 
     @classmethod
     def from_plant(cls, p: Mapping[str, float]) -> ZoneNominal:
@@ -68,25 +82,63 @@ class FlowFeed:
         return min(max(q / n.K_sv, 0.0), 1.0)
 
 
+class ValveModel:
+    """The controller's nominal model of a second-order valve (seed 000 eq. 7), driven by its
+    own commands: y'' = w^2 (K u - y) - 2 zeta w y', exact for a held command."""
+
+    def __init__(self, K: float, omega: float, zeta: float, dt: float) -> None:
+        aug = np.zeros((3, 3))
+        aug[0, 1] = 1.0
+        aug[1, 0] = -omega**2
+        aug[1, 1] = -2.0 * zeta * omega
+        aug[1, 2] = omega**2 * K
+        self._map = expm(aug * dt)
+        self.x = np.zeros(3)
+
+    @property
+    def value(self) -> float:
+        """The modelled output y."""
+        return float(self.x[0])
+
+    def update(self, u: float) -> None:
+        """Advance one period with the (clipped) command u held."""
+        self.x[2] = u
+        self.x = self._map @ self.x
+
+
 class ChamberPressureLoop:
     """PI on the chamber pressure whose output is the PPRV setting target P1* (Pa)."""
 
-    def __init__(self, nominal: ZoneNominal, margin: float, bandwidth: float,
-                 dt: float) -> None:
+    def __init__(self, nominal: ZoneNominal, margin: float, bandwidth: float, dt: float,
+                 feedforward: float = 0.5) -> None:
         self.n, self.margin, self.w_c, self.dt = nominal, margin, bandwidth, dt
-        self.integral = 0.0
+        self.k_ff = feedforward
+        self.integral: float | None = None
         self.saturated = False
+        self.relief_open = False
+        self.pprv = ValveModel(nominal.K_sp, nominal.omega_m, nominal.zeta_m, dt)
 
     def target(self, pressure_sp: float, pressure: float, stroke: float) -> float:
-        """P1* for [t, t + dt): feed-forward P_sp - q_m/K_r plus the scheduled PI."""
+        """P1* for [t, t + dt): k_ff P_sp - q_m/K_r plus the scheduled PI while the relief is
+        open (modelled), else the set point's own setting P_sp - q_m/K_r."""
+        if self.integral is None:  # start as if at steady state: P1* = P_sp - q_m/K_r
+            self.integral = (1.0 - self.k_ff) * pressure_sp
+        # open: the margin flow passes the relief, P - P1 ~ q_m/K_r; a quarter of it decides
+        self.relief_open = pressure - self.pprv.value > 0.25 * self.margin / self.n.K_r
+        if not self.relief_open:
+            return pressure_sp - self.margin / self.n.K_r
         e = pressure_sp - pressure
         kp = self.w_c / self.n.relief_pole(stroke)
-        return pressure_sp - self.margin / self.n.K_r + kp * e + self.integral
+        return self.k_ff * pressure_sp - self.margin / self.n.K_r + kp * e + self.integral
 
-    def commit(self, pressure_sp: float, pressure: float, u: float) -> None:
-        """Integrate the error unless the PPRV command ``u`` (unclipped, fraction of the
-        rated setting) is beyond a limit in the error's direction."""
+    def commit(self, pressure_sp: float, pressure: float, target: float) -> None:
+        """Integrate the error unless the loop lacks authority (relief closed, or the target
+        beyond the PPRV's range [0, K_sp] in the error's direction); advance the PPRV model
+        with the command actually sent."""
         e = pressure_sp - pressure
+        u = target / self.n.K_sp
         self.saturated = u > 1.0 or u < 0.0
-        if not ((u > 1.0 and e > 0.0) or (u < 0.0 and e < 0.0)):
+        blocked = (u > 1.0 and e > 0.0) or (u < 0.0 and e < 0.0) or not self.relief_open
+        if not blocked and self.integral is not None:
             self.integral += self.dt * self.w_c * e
+        self.pprv.update(min(max(u, 0.0), 1.0))

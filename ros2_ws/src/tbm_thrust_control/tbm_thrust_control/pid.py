@@ -59,6 +59,9 @@ class PidParams:
                                'machine mode: PFCV flow above the jack\'s need (3 L/min)')
     pressure_bandwidth: float = param(30.0, 'rad/s', 0.1, 1e4,
                                       'machine mode: chamber pressure loop crossover')
+    pressure_feedforward: float = param(0.5, '1', 0.0, 1.0,
+                                        'machine mode: weight of the set point fed forward '
+                                        'to the PPRV')
 
     def __post_init__(self) -> None:
         validate(self, 'controller.')
@@ -119,7 +122,7 @@ class PidController:
             nominal = ZoneNominal.from_plant(plant)
             self.feed = FlowFeed(nominal, p.flow_margin)
             self.chamber = ChamberPressureLoop(nominal, p.flow_margin, p.pressure_bandwidth,
-                                               dt)
+                                               dt, p.pressure_feedforward)
             self.K_sp = nominal.K_sp
 
     def update(self, t: float, setpoint: ZoneSetpointData,
@@ -127,9 +130,10 @@ class PidController:
         """PFCV and PPRV inputs to hold over the next control period."""
         if self.feed is not None and self.chamber is not None:
             u1 = self.feed.command(setpoint.speed, y.pressure)
-            u2 = self.chamber.target(setpoint.pressure, y.pressure, y.stroke) / self.K_sp
-            self.chamber.commit(setpoint.pressure, y.pressure, u2)
-            return ZoneCommandData(pfcv_input=u1, pprv_input=min(max(u2, U_MIN), U_MAX))
+            target = self.chamber.target(setpoint.pressure, y.pressure, y.stroke)
+            self.chamber.commit(setpoint.pressure, y.pressure, target)
+            return ZoneCommandData(pfcv_input=u1,
+                                   pprv_input=min(max(target / self.K_sp, U_MIN), U_MAX))
         return ZoneCommandData(pfcv_input=self.speed.update(setpoint.speed, y.speed),
                                pprv_input=self.pressure.update(
                                    setpoint.pressure,
@@ -140,7 +144,7 @@ class PidController:
         """Integrator states (speed, pressure) as estimates; saturated if either loop is.
         Machine mode: (0, the chamber loop's integral in Pa)."""
         if self.chamber is not None:
-            return ControllerStatus(estimates=(0.0, self.chamber.integral),
+            return ControllerStatus(estimates=(0.0, self.chamber.integral or 0.0),
                                     saturated=self.chamber.saturated)
         return ControllerStatus(estimates=(self.speed.integral, self.pressure.integral),
                                 saturated=self.speed.saturated or self.pressure.saturated)

@@ -28,12 +28,14 @@ from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
 from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate
 from tbm_thrust_sim.shield_runner import allocation_params, simulate_shield
 
-GROUPS = ('plant', 'controller', 'run', 'attitude', 'attitude_controller', 'allocation')
-SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation')
+GROUPS = ('plant', 'controller', 'run', 'attitude', 'attitude_controller', 'allocation',
+          'ground')
+SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
-    """``['plant.V_dead=0.005', ...]`` -> ``{'plant': {'V_dead': 0.005}, 'controller': {}, 'run': {}}``."""
+    """``['plant.V_dead=0.005', ...]`` -> ``{'plant': {'V_dead': 0.005}, 'controller': {},
+    ...}`` (every group of GROUPS present)."""
     groups: dict[str, dict[str, float]] = {g: {} for g in GROUPS}
     for item in items:
         key, sep, value = item.partition('=')
@@ -122,6 +124,8 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     zone_over = dict(groups['controller'])
     att_over = dict(groups['attitude_controller'])
     if isinstance(scenario, scenarios.ShieldScenario):
+        ground = with_overrides(scenarios.GroundParams(), groups['ground'], 'ground.')
+        scenario = ground.apply(scenario)
         zone_over = {**dict(scenario.zone_defaults), **zone_over}
         att_over = {**dict(scenario.attitude_defaults), **att_over}
     controller = build_controller(controller_name, zone_over, plant, run)
@@ -151,6 +155,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
             'plant': dataclasses.asdict(plant), 'run': dataclasses.asdict(run),
             'controller': _params_dict(ctrl_params)},
         'versions': versions(),
+        'scenario_data': dataclasses.asdict(scenario),
     }
     if shield:
         info['attitude_controller'] = attitude_controller

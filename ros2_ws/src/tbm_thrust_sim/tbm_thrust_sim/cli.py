@@ -56,6 +56,25 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         print('runner parameters (--set run.<name>=...)')
         for key, default, unit, doc in describe(RunParams, 'run.'):
             print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+        from tbm_thrust_control.allocation import AllocationParams
+        from tbm_thrust_sim.attitude import AttitudeParams
+        from tbm_thrust_sim.shield_runner import LoadEstimateParams
+        groups = (('shield body and soil (shield scenarios; --set attitude.<name>=...)',
+                   AttitudeParams, 'attitude.'),
+                  ('allocation (--set allocation.<name>=...)', AllocationParams, 'allocation.'),
+                  ('load estimate (--set allocation.<name>=...)', LoadEstimateParams,
+                   'allocation.'),
+                  ('stratified ground (shield scenarios; --set ground.<name>=...)',
+                   scenarios.GroundParams, 'ground.'))
+        for title, cls, prefix in groups:
+            print(title)
+            for key, default, unit, doc in describe(cls, prefix):
+                print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+    for name, entry in sorted(registry.ATTITUDE_CONTROLLERS.items()):
+        print(f'attitude {name:8} {entry.summary}')
+        if args.params:
+            for key, default, unit, doc in describe(entry.defaults, 'attitude_controller.'):
+                print(f'    {key:28} {default:<12g} {unit:28} {doc}')
     return 0
 
 

@@ -27,6 +27,7 @@ class EventLog:
         self.zone_ids = zone_ids
         self.log: list[dict[str, Any]] = []
         self._newton = 0
+        self._retracted = [False] * len(zone_ids)
 
     def record(self, t: float, bits: int, contact: np.ndarray, strokes: np.ndarray,
                extension: np.ndarray) -> None:
@@ -38,8 +39,10 @@ class EventLog:
                 found.append(('stroke-end', zid, float(strokes[k])))
             if bits & kernel.EVENT_CONTACT and contact[k] > 0.0:
                 found.append(('contact', zid, float(strokes[k])))
-            if bits & kernel.EVENT_STROKE_START and extension[k] < 0.0:
+            retracted = extension[k] < 0.0
+            if bits & kernel.EVENT_STROKE_START and retracted and not self._retracted[k]:
                 found.append(('stroke-start', zid, float(extension[k])))
+            self._retracted[k] = retracted
         if bits & kernel.EVENT_NEWTON:
             self._newton += 1
             if self._newton == 1:

@@ -84,7 +84,10 @@ def stage(P_r: np.ndarray, om_r: np.ndarray, th_r: np.ndarray, c: float, g: np.n
     """One implicit stage Y = Y_r + c f(Y) of the machine, solved exactly.
 
     Unknowns: the chamber pressures P_i and (unless the rotation is locked) the rates
-    omega = (theta', psi'). Algebraic: the advance speed
+    omega = (theta', psi'). While the shield stands (x' = 0) the ground's static reaction
+    equals the jacks' total push and is shared among the sectors in proportion to b_i + dF_i,
+    so a stratified face makes no moment the standing ground cannot supply. Algebraic: the
+    advance speed
     x' = max(0, (sum_i contact_i (A_i P_i - F_f,i) - sum_i dg_i) / sum_i a_i), dg_i = b_i +
     dF_i(t) (quasi-static axial balance). For a fixed active set (which reliefs are open,
     whether the shield moves) the stage equations are linear; the semi-smooth Newton
@@ -100,11 +103,17 @@ def stage(P_r: np.ndarray, om_r: np.ndarray, th_r: np.ndarray, c: float, g: np.n
     za = 0.0
     ya = 0.0
     D0 = 0.0
+    sum_dg = 0.0
+    zdg = 0.0
+    ydg = 0.0
     for i in range(N):
         sum_a += gr[i, 0]
         za += geo[i, 1] * gr[i, 0]
         ya += geo[i, 0] * gr[i, 0]
         D0 += dg[i] + contact[i] * zp[i, 4]
+        sum_dg += dg[i]
+        zdg += geo[i, 1] * dg[i]
+        ydg += geo[i, 0] * dg[i]
     for i in range(N):
         P[i] = P_r[i]
     om[0] = om_r[0] if rot else 0.0
@@ -147,21 +156,31 @@ def stage(P_r: np.ndarray, om_r: np.ndarray, th_r: np.ndarray, c: float, g: np.n
             cj = c / J
             m_th = m_ext[0]
             m_ps = m_ext[1]
+            # sector grounds: a_i x' + dg_i while moving; at rest the static reaction equals
+            # the jacks' total and is shared in proportion to dg_i (lam = total / sum dg)
+            lam = 1.0
             if mode == 1:
+                jt = 0.0
                 for i in range(N):
-                    f = contact[i] * (zp[i, 0] * P[i] - zp[i, 4]) - dg[i]
+                    f = contact[i] * (zp[i, 0] * P[i] - zp[i, 4])
+                    jt += f
                     m_th += geo[i, 1] * f
                     m_ps -= geo[i, 0] * f
-                m_th -= za * xd
-                m_ps += ya * xd
+                if not moving and sum_dg > 0.0:
+                    lam = jt / sum_dg
+                m_th -= lam * zdg + za * xd
+                m_ps += lam * ydg + ya * xd
             r[N] = om[0] - om_r[0] - cj * (m_th - C[0] * om[0] - K[0] * (th_r[0] + c * om[0]))
             r[N + 1] = om[1] - om_r[1] - cj * (m_ps - C[1] * om[1]
                                                - K[1] * (th_r[1] + c * om[1]))
+            rest = (not moving) and sum_dg > 0.0
             for j in range(N):
                 if mode == 1:
                     dA = contact[j] * zp[j, 0]
-                    Jm[N, j] = -cj * (geo[j, 1] * dA - za * dxd * dA)
-                    Jm[N + 1, j] = -cj * (-geo[j, 0] * dA + ya * dxd * dA)
+                    gz = zdg / sum_dg if rest else za * dxd
+                    gy = ydg / sum_dg if rest else ya * dxd
+                    Jm[N, j] = -cj * (geo[j, 1] * dA - gz * dA)
+                    Jm[N + 1, j] = -cj * (-geo[j, 0] * dA + gy * dA)
                 else:
                     Jm[N, j] = 0.0
                     Jm[N + 1, j] = 0.0
@@ -175,6 +194,11 @@ def stage(P_r: np.ndarray, om_r: np.ndarray, th_r: np.ndarray, c: float, g: np.n
         if rot:
             om[0] -= r[N]
             om[1] -= r[N + 1]
+    if not converged:  # keep x' consistent with the pressures written (reported as an event)
+        F = -D0
+        for i in range(N):
+            F += contact[i] * zp[i, 0] * P[i]
+        xd = F / sum_a if F > 0.0 else 0.0
     return xd, converged
 
 

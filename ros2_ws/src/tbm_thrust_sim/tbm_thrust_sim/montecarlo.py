@@ -38,7 +38,8 @@ _VARY = re.compile(r'^(plant|ground)\.(\w+)=±?\+?-?(\d+(?:\.\d+)?)%$')
 
 
 def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
-    """``['plant.V_dead=±20%', 'ground.b=10%']`` -> {('plant', 'V_dead'): 0.2, ('ground', 'b'): 0.1}."""
+    """``['plant.V_dead=±20%', 'ground.b=10%']`` -> {('plant', 'V_dead'): 0.2,
+    ('ground', 'b'): 0.1}."""
     out = {}
     for item in items:
         m = _VARY.match(item.replace(' ', ''))

@@ -39,8 +39,9 @@ def machine_rhs(t: float, y: np.ndarray, u1: np.ndarray, u2: np.ndarray,
     Z = y[:5 * n].reshape(n, 5)
     X, Xd, th, om, ps, omp = y[5 * n:]
     dy = np.zeros_like(y)
-    F_net = 0.0
-    m_th = m_ps = 0.0
+    jack = np.zeros(n)
+    ground = np.zeros(n)
+    dg = np.zeros(n)
     for i, (p, g) in enumerate(zip(model.params, grounds, strict=True)):
         yi, zi, s0 = model.geo[i]
         e = s0 + X + zi * th - yi * ps
@@ -52,13 +53,18 @@ def machine_rhs(t: float, y: np.ndarray, u1: np.ndarray, u2: np.ndarray,
             q1d, p.omega_n**2 * (p.K_sv * u1[i] - q1) - 2 * p.zeta_n * p.omega_n * q1d,
             P1d, p.omega_m**2 * (p.K_sp * u2[i] - P1) - 2 * p.zeta_m * p.omega_m * P1d,
             p.E / (p.V_dead + p.A * s) * (max(q1, 0.0) - q2 - p.A * v - p.Ctp * P))
-        f = contact[i] * (p.A * P - p.F_f) - (g.a * Xd + g.b + float(g.delta_f(t)))
-        F_net += f
-        m_th += zi * f
-        m_ps -= yi * f
+        jack[i] = contact[i] * (p.A * P - p.F_f)
+        dg[i] = g.b + float(g.delta_f(t))
+        ground[i] = g.a * Xd + dg[i]
+    F_net = float(np.sum(jack - ground))
     acc = F_net / mass
     if Xd <= 0.0 and acc < 0.0:
         acc = 0.0  # static reaction: the shield does not move backwards
+        if np.sum(dg) > 0.0:  # ... equal to the jacks' total, shared like the loads
+            ground = dg * np.sum(jack) / np.sum(dg)
+    f_net = jack - ground
+    m_th = float(np.sum(model.geo[:, 1] * f_net))
+    m_ps = float(-np.sum(model.geo[:, 0] * f_net))
     dy[5 * n:5 * n + 2] = (Xd, acc)
     if model.mode != ROTATION_LOCKED:
         b = model.body

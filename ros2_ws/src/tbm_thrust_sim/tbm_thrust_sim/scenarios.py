@@ -17,7 +17,7 @@ import math
 from collections.abc import Sequence
 from typing import TypeVar
 
-from tbm_thrust_control.spec import InputError
+from tbm_thrust_control.spec import InputError, param, validate
 from tbm_thrust_sim.zone import Ground
 
 MM_S = 1e-3
@@ -178,6 +178,43 @@ SHIELD_SCENARIOS: dict[str, ShieldScenario] = {s.name: s for s in (
                                 _table_ground(130), _table_ground(80)))),
         actuators='zones'),
 )}
+
+
+SECTORS = ('top', 'right', 'bottom', 'left')
+
+
+@dataclasses.dataclass(frozen=True)
+class GroundParams:
+    """Stratified ground on a shield scenario (``--set ground.<name>``): per-sector offsets of
+    the constant load b and a factor on every sector's stratigraphic coefficient a."""
+
+    b_top: float = param(0.0, 'N', -1e7, 1e7, 'added to the top sector\'s b (e.g. a stiffer '
+                         'layer in the crown)')
+    b_right: float = param(0.0, 'N', -1e7, 1e7, 'added to the right sector\'s b')
+    b_bottom: float = param(0.0, 'N', -1e7, 1e7, 'added to the bottom sector\'s b')
+    b_left: float = param(0.0, 'N', -1e7, 1e7, 'added to the left sector\'s b')
+    a_scale: float = param(1.0, '1', 0.01, 100.0, 'factor on every sector\'s a')
+
+    def __post_init__(self) -> None:
+        validate(self, 'ground.')
+
+    def apply(self, scenario: ShieldScenario) -> ShieldScenario:
+        """The scenario with this ground; a sector's b below 0 is an InputError."""
+        if self == GroundParams():
+            return scenario
+        offsets = [getattr(self, f'b_{s}') for s in SECTORS]
+        segs = []
+        for seg in scenario.segments:
+            grounds = []
+            for sector, g, db in zip(SECTORS, seg.grounds, offsets, strict=True):
+                if g.b + db < 0.0:
+                    raise InputError(f'ground.b_{sector} = {db:g} N makes the {sector} '
+                                     f'sector\'s load {g.b + db:g} N from t = {seg.t_start:g} '
+                                     f's; allowed: >= {-g.b:g} N')
+                grounds.append(dataclasses.replace(g, a=g.a * self.a_scale, b=g.b + db))
+            segs.append(ShieldSegment(seg.t_start, (grounds[0], grounds[1], grounds[2],
+                                                    grounds[3])))
+        return dataclasses.replace(scenario, segments=tuple(segs))
 
 
 def get_any(name: str) -> Scenario | ShieldScenario:

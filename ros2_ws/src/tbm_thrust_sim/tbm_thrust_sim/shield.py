@@ -71,7 +71,8 @@ class ShieldModel:
 
     def __init__(self, zone_params: ZoneParams | Sequence[ZoneParams],
                  attitude: AttitudeParams, h: float, uncertain: bool = True,
-                 actuators: str = 'zones', stroke_init: float = 0.1) -> None:
+                 actuators: str = 'zones', stroke_init: float = 0.1,
+                 initial_attitude: tuple[float, float] = (0.0, 0.0)) -> None:
         if actuators not in ACTUATORS:
             raise ValueError(f'actuators {actuators!r}; allowed: {", ".join(ACTUATORS)}')
         plist = _zone_list(zone_params)
@@ -79,21 +80,28 @@ class ShieldModel:
         self.attitude_params = attitude
         r = attitude.r_z
         mode = ROTATION_ZONES if actuators == 'zones' else ROTATION_IDEAL
-        self.machine = MachineModel(plist, [(y * r, z * r) for y, z in RING],
-                                    [p.initial_stroke(stroke_init) for p in plist], h,
-                                    attitude, mode, uncertain)
+        # the last ring was built square to the shield at its initial attitude: every jack
+        # starts at its initial stroke, s0_i = s_init - z_i theta0 + y_i psi0
+        th0, ps0 = initial_attitude
+        self.initial_attitude = (float(th0), float(ps0))
+        positions = [(y * r, z * r) for y, z in RING]
+        s0 = [p.initial_stroke(stroke_init) - z * th0 + y * ps0
+              for p, (y, z) in zip(plist, positions, strict=True)]
+        self.machine = MachineModel(plist, positions, s0, h, attitude, mode, uncertain)
         self.area = self.machine.area
         self.h = h
         self.stroke_init = stroke_init
 
-    def initial_state(self, pitch: float, yaw: float) -> ShieldState:
-        """Zones at rest (each zone's P_init), shield at (pitch, yaw), no rates. The last ring
-        was built square to the shield: every jack starts at its initial stroke, so
-        s_top - s_bottom = 2 r_z (theta - pitch) and s_left - s_right = -2 r_z (psi - yaw)."""
-        g = self.machine.geo
-        g[:, 2] = ([p.initial_stroke(self.stroke_init) for p in self.zone_params]
-                   - g[:, 1] * pitch + g[:, 0] * yaw)
-        return ShieldState(machine=self.machine.initial_state(pitch, yaw))
+    def initial_state(self, pitch: float | None = None,
+                      yaw: float | None = None) -> ShieldState:
+        """Zones at rest (each zone's P_init), shield at the model's initial attitude, no
+        rates: s_top - s_bottom = 2 r_z (theta - theta0), s_left - s_right = -2 r_z
+        (psi - psi0). ``pitch``, ``yaw``, if given, must be that attitude."""
+        th0, ps0 = self.initial_attitude
+        if (pitch is not None and pitch != th0) or (yaw is not None and yaw != ps0):
+            raise ValueError(f'the model was built for the initial attitude ({th0}, {ps0}), '
+                             f'not ({pitch}, {yaw})')
+        return ShieldState(machine=self.machine.initial_state(th0, ps0))
 
     def forces(self, x: ShieldState) -> tuple[float, float, float, float]:
         """Jack forces on the shield, N."""

@@ -132,7 +132,7 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     h = run.control_period
     h_ns = round(h * 1e9)
     model = ShieldModel(plant, attitude, h, scenario.uncertain, scenario.actuators,
-                        scenario.stroke_init)
+                        scenario.stroke_init, (scenario.pitch[0], scenario.yaw[0]))
     zcs = list(zone_controllers)
     alloc_p, est_p = allocation
     estimators = [LoadEstimator(est_p, plant.A, h) for _ in range(N_ZONES)]

@@ -105,7 +105,8 @@ class PlantNode(Node):
         sc = self.scenario
         self.model: ShieldModel | ZoneBank = (
             ShieldModel(self.plant, self.attitude_params, self.h, sc.uncertain, sc.actuators,
-                        sc.stroke_init) if isinstance(sc, scenarios.ShieldScenario)
+                        sc.stroke_init, (sc.pitch[0], sc.yaw[0]))
+            if isinstance(sc, scenarios.ShieldScenario)
             else ZoneBank(self.plant, self.h, sc.stroke_init))
         pitch0, yaw0 = ((self.scenario.pitch[0], self.scenario.yaw[0]) if self.shield
                         else (0.0, 0.0))
