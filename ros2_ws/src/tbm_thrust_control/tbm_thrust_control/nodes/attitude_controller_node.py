@@ -91,8 +91,9 @@ class AttitudeControllerNode(Node):
         gain_spec = c.spec_params(  # the scenario's defaults (a loop designed for the zones)
             with_overrides(entry.defaults, dict(self.scenario.attitude_defaults),
                            'attitude_controller.'), c.param_prefix(self.controller_name))
-        self.gains = c.overrides_of(gain_spec,
-                                    c.declare_spec(self, gain_spec, read_only=True))
+        self.gains = {**dict(self.scenario.attitude_defaults),
+                      **c.overrides_of(gain_spec, c.declare_spec(self, gain_spec,
+                                                                 read_only=True))}
         self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
                                                  dataclasses.asdict(self.attitude_params))
         self.zones_mode = self.scenario.actuators == 'zones'

@@ -81,9 +81,11 @@ class ZoneControllerNode(Node):
             raise InputError(f"scenario = {scenario_name!r}; allowed: '' or {shield_names}")
         defaults = (dict(scenarios.SHIELD_SCENARIOS[scenario_name].zone_defaults)
                     if scenario_name else {})
+        self.scenario_defaults = {
+            name: {k: v for k, v in defaults.items() if hasattr(entry.defaults, k)}
+            for name, entry in registry.ZONE_CONTROLLERS.items()}
         self.gain_specs = {name: c.spec_params(
-            with_overrides(entry.defaults, {k: v for k, v in defaults.items()
-                                            if hasattr(entry.defaults, k)}, 'controller.'),
+            with_overrides(entry.defaults, self.scenario_defaults[name], 'controller.'),
             c.param_prefix(name)) for name, entry in registry.ZONE_CONTROLLERS.items()}
         self.values: dict[str, float] = {}
         for specs in self.gain_specs.values():
@@ -126,7 +128,8 @@ class ZoneControllerNode(Node):
     def _build(self, name: str, values: dict[str, float]) -> ZoneController:
         """Controller ``name`` with the gains in ``values`` (InputError if invalid)."""
         registry.get(name)
-        return registry.make(name, c.overrides_of(self.gain_specs[name], values), self.h,
+        return registry.make(name, {**self.scenario_defaults[name],
+                                    **c.overrides_of(self.gain_specs[name], values)}, self.h,
                              dataclasses.asdict(self.plant))
 
     def running(self) -> bool:
