@@ -3,7 +3,7 @@
 Importing this module
 
 * points Cyclone DDS at the loopback-only config next to this file and limits discovery to
-  localhost, unless the environment already says otherwise (DESIGN §8: LOCALHOST alone still
+  localhost, unless the environment already says otherwise (docs/ROS.md: LOCALHOST alone still
   lets Cyclone advertise other interfaces) — right for a single-machine test run, harmless
   elsewhere;
 * skips the importing test module unless rclpy and the built tbm_thrust_msgs are available

@@ -83,7 +83,7 @@ def test_lyapunov_functions_decrease_on_the_nominal_model() -> None:
     """V4 (eq. 39) and V5 (eq. 54) decrease with the estimates at their true values.
 
     Weighted V4 = e1^2/2 + d~^2/(2 lambda_f) + e2^2/(2 k2) + e3^2/(2 k3) + s1^2/(2 a1 k3),
-    k2 = kappa/As, k3 = rho k2/g1 (DESIGN §9): the cross terms cancel exactly. The gains suit
+    k2 = kappa/As, k3 = rho k2/g1 (docs/CONTROL.md): the cross terms cancel exactly. The gains suit
     this integrator-type nominal model (no load damping); the paper's unweighted kappa = As
     puts a ~530 rad/s loop around a 63 rad/s valve and diverges (docs/CONTROL.md).
     """

@@ -1,4 +1,4 @@
-"""MCAP bags: round trips, the rosbag2/Foxglove layout (DESIGN section 4), broken files."""
+"""MCAP bags: round trips, the rosbag2/Foxglove layout (docs/INTERFACE.md), broken files."""
 
 from __future__ import annotations
 

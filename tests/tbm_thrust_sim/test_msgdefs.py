@@ -1,4 +1,4 @@
-"""Message definitions: the .msg contract (DESIGN section 2) and the ros2msg schema layout."""
+"""Message definitions: the .msg contract (docs/INTERFACE.md) and the ros2msg schema layout."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from tbm_thrust_sim.msgdefs import MsgDefError
 MSGS = Path(__file__).resolve().parents[2] / 'ros2_ws' / 'src' / 'tbm_thrust_msgs'
 HEADER = ('std_msgs/Header', 'header')
 
-# DESIGN section 2, in order (more fields may only be added at the end).
+# docs/INTERFACE.md, in order (more fields may only be added at the end).
 EXPECTED_FIELDS = {
     'ZoneState': [('uint8', 'zone_id'), ('float64', 'pressure'), ('float64', 'speed'),
                   ('float64', 'stroke'), ('float64', 'pfcv_flow'), ('float64', 'pprv_flow'),

@@ -77,7 +77,7 @@ def test_speed_within_2_percent_over_last_10_s_of_each_segment(
         # the chamber pressure settles on the load line P = (a v + b)/A, not on the set point
         p_load = p.load_pressure(seg.speed, seg.ground.a, seg.ground.b)
         assert np.max(np.abs(P[last] - p_load)) < 0.05e5
-        assert p_load < seg.pressure  # relief closed at steady state (DESIGN §5)
+        assert p_load < seg.pressure  # relief closed at steady state (docs/MODEL.md)
 
 
 @pytest.mark.parametrize('scenario', ['load-step', 'load-disturbance'])

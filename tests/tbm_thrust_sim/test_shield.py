@@ -66,7 +66,7 @@ def test_zones_mode_steers_with_the_zone_forces(runs: dict[str, Path]) -> None:
 
 def test_recorded_strokes_follow_the_shield_rotation(runs: dict[str, Path]) -> None:
     """From the bag alone: s_top - s_bottom = 2 r (theta - theta0) and s_left - s_right =
-    -2 r (psi - psi0) at every recorded sample (one rigid shield, DESIGN-level kinematics)."""
+    -2 r (psi - psi0) at every recorded sample (one rigid shield)."""
     strokes: dict[int, list[float]] = {}
     with bag.BagReader(runs['attitude-rectification-zones']) as r:
         for m in r.messages([f'/tbm/zone_{i}/state' for i in range(4)]):

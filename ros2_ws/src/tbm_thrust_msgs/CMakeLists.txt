@@ -6,7 +6,7 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 
-# The .msg files are the interface contract (docs: DESIGN section 2). tbm_thrust_sim's
+# The .msg files are the interface contract (docs: docs/INTERFACE.md). tbm_thrust_sim's
 # msgdefs.py reads the same files to write MCAP schemas, so keep this list and msg/ in step.
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ZoneState.msg"

@@ -1,10 +1,10 @@
-"""Speed-pressure adaptive sliding mode controller (seed 000 §3, eqs. 9-57; DESIGN §9).
+"""Speed-pressure adaptive sliding mode controller (seed 000 §3, eqs. 9-57; docs/CONTROL.md).
 
 Speed (PFCV): backstepping on x = (v, P, q1, q1') with an adaptive load estimate d_hat,
 a sliding surface on the flow errors and adaptive valve parameters tau_hat_1..4.
 Pressure (PPRV): sliding mode on x5 = P1 with adaptive tau_hat_5..8.
 
-Coordinates (the laws are wildly out of scale in SI, DESIGN §9): speed in mm/s, pressure in
+Coordinates (the laws are wildly out of scale in SI, docs/CONTROL.md): speed in mm/s, pressure in
 MPa, flow in L/min, time in s. With these, the laws read (e = error, z' = filtered derivative)
 
     e1 = x1 - x1d;  alpha1 = (d_hat + x1d' - h1 e1) / As                 (eq. 16, As = A/M)
@@ -19,7 +19,7 @@ MPa, flow in L/min, time in s. With these, the laws read (e = error, z' = filter
     tau5' = l5 sD x5, tau6' = l6 sD x6, tau7' = l7 sD, tau8' = l8 sD (c_s2 e5' - x5d'')  (eq. 57)
 
 kappa and rho are the cross-term weights of the weighted Lyapunov functions
-V2 = V11 + e2^2/(2 k2), V3 = V2 + e3^2/(2 k3) (DESIGN §9); kappa = As, rho = g1 are the
+V2 = V11 + e2^2/(2 k2), V3 = V2 + e3^2/(2 k3) (docs/CONTROL.md); kappa = As, rho = g1 are the
 paper's unweighted values. Deviations from the paper (docs/CONTROL.md explains each):
 - set points pass a critically damped 2nd-order prefilter (x1d, x1d', x5d', x5d'');
 - alpha1', alpha2', alpha3' are first-order filtered ("dirty") derivatives of the virtual
@@ -109,7 +109,7 @@ class AsmcParams:
 
 
 def check_q1(p: AsmcParams) -> None:
-    """Q1 > 0 (eq. 43, DESIGN §9): h1, h2, t1 > 0 and t1 (h3 + c_s) > 1/4, else InputError."""
+    """Q1 > 0 (eq. 43, docs/CONTROL.md): h1, h2, t1 > 0 and t1 (h3 + c_s) > 1/4, else InputError."""
     if not (p.h1 > 0 and p.h2 > 0 and p.t1 > 0):
         raise InputError('controller.h1, h2 and t1 must be > 0 for Q1 > 0 (seed 000 eq. 43)')
     if p.t1 * (p.h3 + p.c_s) <= 0.25:

@@ -1,6 +1,6 @@
 """The interface every zone controller implements, and the plain data it exchanges.
 
-The data classes mirror the messages of DESIGN §2 (tbm_thrust_msgs ZoneSetpoint, ZoneState,
+The data classes mirror the messages of docs/INTERFACE.md (tbm_thrust_msgs ZoneSetpoint, ZoneState,
 ZoneCommand, ControllerState) without depending on ROS: nodes and the embedded runner convert.
 All values SI; valve commands are dimensionless in [0, 1].
 """

@@ -1,8 +1,8 @@
-"""Step-response metrics per set-point segment (DESIGN §7).
+"""Step-response metrics per set-point segment (docs/INTERFACE.md, "Metrics").
 
 Plain numpy, SI units in and out: times in s, signals and set points in the signal's own unit
 (m/s for speed, Pa for pressure). The tracking error is ``e = y - r`` (actual minus desired, the
-sign of DESIGN §9's ``e1 = x1 - x1d``).
+sign of seed 000's ``e1 = x1 - x1d``).
 
 A *segment* is a maximal run of samples ``[i0, i1)`` over which the set point ``r`` is constant,
 further split at ``extra_boundaries`` (e.g. a load step, or the other loop's set-point change).
@@ -181,7 +181,7 @@ def segment_metrics(
         t: sample times (s), 1-D, finite, strictly increasing, at least 2 samples.
         y: measured signal (any SI unit), same length as ``t``.
         r: set point (same unit as ``y``), same length as ``t``, piecewise constant.
-        band: settling band as a fraction of ``|setpoint|``, in (0, 1); DESIGN §7 uses 2 %.
+        band: settling band as a fraction of ``|setpoint|``, in (0, 1); docs/INTERFACE.md uses 2 %.
         ss_fraction: trailing fraction of each segment's duration for ``rms_ss``, in (0, 1].
         extra_boundaries: additional segment boundary times (s), see :func:`segment_bounds`.
         abs_band: settling band half-width (signal unit, > 0) used when a set point is ~0;

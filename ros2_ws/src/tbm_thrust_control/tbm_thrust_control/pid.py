@@ -12,7 +12,7 @@ relief setting P1 (Pa, ZoneState.pprv_pressure) and drives the PPRV — or, with
 ``pressure_feedback = 1``, the chamber pressure P (the paper's pressure sensor): that loop
 then winds the relief shut whenever the load pressure sits below the set point, and the
 relief acts only when P rises above it. The chamber pressure is
-not a free variable at steady state: it follows the load, P = (a v + b)/A (DESIGN §5), so the
+not a free variable at steady state: it follows the load, P = (a v + b)/A (docs/MODEL.md), so the
 PPRV acts as the pressure limit of the compound control (seed 000 §2.1).
 """
 

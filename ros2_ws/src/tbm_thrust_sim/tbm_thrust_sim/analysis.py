@@ -1,4 +1,5 @@
-"""Metrics from a bag (DESIGN §7): any bag with the zone topics of DESIGN §3 can be analysed.
+"""Metrics from a bag (docs/INTERFACE.md, "Metrics"): any bag with the zone topics of
+docs/INTERFACE.md can be analysed.
 
 Signals are taken from ``/tbm/zone_<i>/state`` and ``/tbm/zone_<i>/setpoint`` by their header
 stamps (simulation time). Set points are held (zero-order) onto the state samples, so a bag

@@ -1,4 +1,4 @@
-"""MCAP bags in the rosbag2 layout (DESIGN section 4), written and read without ROS.
+"""MCAP bags in the rosbag2 layout (docs/INTERFACE.md), written and read without ROS.
 
 Writing: :class:`BagWriter` takes messages as dicts of fields (``header`` a nested dict, see
 :func:`header`) and CDR-encodes them with the schema text from :mod:`tbm_thrust_sim.msgdefs`.

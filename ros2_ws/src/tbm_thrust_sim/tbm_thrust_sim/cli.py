@@ -149,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     co = sub.add_parser('controllers', help='list zone controllers')
     co.add_argument('--params', action='store_true', help='also list every parameter')
     co.set_defaults(func=_cmd_controllers)
-    an = sub.add_parser('analyze', help='DESIGN §7 metrics of a bag (file or run directory)')
+    an = sub.add_parser('analyze', help='metrics of a bag (file or run directory)')
     an.add_argument('bag')
     an.add_argument('--json', action='store_true', help='print JSON instead of a table')
     an.add_argument('--allow-truncated', action='store_true',

@@ -1,4 +1,5 @@
-"""The whole machine: N thrust zones pushing one rigid shield against the lining (DESIGN §10).
+"""The whole machine: N thrust zones pushing one rigid shield against the lining
+(docs/MODEL.md, "The machine").
 
 Frame REP-103 (x forward, y left, z up), small angles; pitch theta positive nose down (about
 +y), yaw psi positive nose left (about +z). Generalised coordinates (x, theta, psi) about the
@@ -45,7 +46,7 @@ from tbm_thrust_sim.valves import ValveMap
 Array = np.ndarray
 
 RING = ((0.0, 1.0), (-1.0, 0.0), (0.0, -1.0), (1.0, 0.0))
-"""(y, z) / r_z of the jack resultants of zones 0 top, 1 right, 2 bottom, 3 left (DESIGN §2)."""
+"""(y, z) / r_z of the jack resultants of zones 0 top, 1 right, 2 bottom, 3 left."""
 
 ROTATION_LOCKED, ROTATION_ZONES, ROTATION_IDEAL = 0, 1, 2
 """Rotation modes: no rotation (single-zone bench); moments of the zones and the ground;

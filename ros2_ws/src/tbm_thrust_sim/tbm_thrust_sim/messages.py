@@ -1,4 +1,4 @@
-"""Topic names (DESIGN §3) and core data -> message dicts (DESIGN §2), shared by the embedded
+"""Topic names and core data -> message dicts (docs/INTERFACE.md), shared by the embedded
 runner and the ROS nodes. A dict has the message's field names; the header is a nested dict.
 The bag module encodes these dicts to CDR; the nodes fill message classes from them.
 """

@@ -7,7 +7,8 @@ controller); other controllers step one instance per member. Member k is the sin
 member k's parameters: ``tests/tbm_thrust_sim/test_montecarlo.py`` checks it sample by sample.
 
 Variations: ``--vary plant.<p>=±20%`` or ``ground.a``/``ground.b``/``ground.df_amplitude``
-``=±20%`` — uniform in [1 - f, 1 + f] times the nominal, seeded. Metrics (DESIGN §7) come
+``=±20%`` — uniform in [1 - f, 1 + f] times the nominal, seeded. Metrics (docs/INTERFACE.md)
+come
 from the in-memory samples at the publish rate (writing N bags would dominate); ``summary``
 gives their distribution.
 """

@@ -2,7 +2,7 @@
 
 All values SI. Every default that Table 1 does not give is chosen and justified in
 ``docs/MODEL.md`` (one line each, with a reference); the effective piston area follows
-DESIGN §5: the set points of Tables 2-4 are consistent with A = pi/4 (0.200 m)^2, not the
+docs/MODEL.md: the set points of Tables 2-4 are consistent with A = pi/4 (0.200 m)^2, not the
 220 mm bore.
 """
 
@@ -29,7 +29,7 @@ class ZoneParams:
     """
 
     A: float = param(math.pi / 4 * 0.200**2, 'm^2', 1e-4, 1.0,
-                     'effective piston area (DESIGN §5: 200 mm equivalent bore)')
+                     'effective piston area (docs/MODEL.md: 200 mm equivalent bore)')
     Ctp: float = param(0.4 * LPM / 1e6, 'm^3/(s*Pa)', 0.0, 1e-9,
                        'cylinder leakage coefficient (Table 1: 0.4 L/min/MPa)')
     E: float = param(1700e6, 'Pa', 1e7, 1e10, 'effective bulk modulus (Table 1: 1700 MPa)')

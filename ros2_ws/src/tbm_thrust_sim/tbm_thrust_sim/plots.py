@@ -2,7 +2,7 @@
 
 Four panels: (a) actual speed with the desired speed, (b) speed tracking error, (c) actual
 pressure with the desired pressure (and the PPRV relief setting P1, dashed, when given),
-(d) pressure tracking error. Tracking error is actual minus desired (DESIGN §9: e1 = x1 - x1d).
+(d) pressure tracking error. Tracking error is actual minus desired (seed 000: e1 = x1 - x1d).
 
 Inputs are SI (s, m/s, Pa); units are converted only here, for display: speed in mm/s,
 pressure in bar, time in s. Rendering uses ``matplotlib.figure.Figure`` with the Agg canvas

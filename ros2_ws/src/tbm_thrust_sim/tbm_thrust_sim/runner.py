@@ -3,7 +3,7 @@
 Per control step n (t = n h): the plant's outputs at t and the scenario's set point go to the
 controller, whose command is held over [t, t + h) while the plant integrates — the same
 sample-and-hold order as a lockstep ROS run. Every ``publish_rate`` tick the four zone topics
-(state, setpoint, command, controller_state; DESIGN §3) go to a sink, normally the MCAP bag.
+(state, setpoint, command, controller_state; docs/INTERFACE.md) go to a sink, normally the MCAP bag.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ Per step n (t = n h), in the order a lockstep ROS run uses: plant outputs at t -
 controller (moments) -> allocation (zones mode) or the scenario's advance set points
 (ideal-moment) -> four zone controllers -> commands held over [t, t + h) while the plant
 integrates. Every publish tick: the four zones' topics, /tbm/attitude,
-/tbm/attitude/setpoint and /tbm/attitude/controller_state (DESIGN §3).
+/tbm/attitude/setpoint and /tbm/attitude/controller_state (docs/INTERFACE.md).
 """
 
 from __future__ import annotations

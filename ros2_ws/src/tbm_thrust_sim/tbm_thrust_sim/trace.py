@@ -1,6 +1,6 @@
 """In-memory sink for the runner: keeps one zone's signals as arrays (tuning, sweeps).
 
-Reports and tests compute their metrics from bags (DESIGN §7); a Trace is for the inner loop
+Reports and tests compute their metrics from bags (docs/INTERFACE.md); a Trace is for the inner loop
 of an optimiser or a sweep, where writing and re-reading a bag per evaluation would dominate.
 """
 

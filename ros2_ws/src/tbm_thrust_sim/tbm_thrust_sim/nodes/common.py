@@ -27,7 +27,7 @@ from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.shield_runner import AttitudeStepResult, attitude_step  # noqa: F401
 
 NAMESPACE = '/tbm'
-"""Default node namespace; the topics of DESIGN §3 are relative to it."""
+"""Default node namespace; the topics of docs/INTERFACE.md are relative to it."""
 
 MODES = ('lockstep', 'realtime')
 
@@ -37,7 +37,8 @@ MODES = ('lockstep', 'realtime')
 
 
 def relative(topic: str) -> str:
-    """A DESIGN §3 topic relative to the node namespace: '/tbm/zone_0/state' -> 'zone_0/state'.
+    """An interface topic relative to the node namespace: '/tbm/zone_0/state' ->
+    'zone_0/state'.
 
     Nodes live in the namespace /tbm by default, so a second machine runs under
     ``--ros-args -r __ns:=/tbm2``.

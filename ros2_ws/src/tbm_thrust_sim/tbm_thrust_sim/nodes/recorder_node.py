@@ -1,6 +1,6 @@
 """``ros2 run tbm_thrust_sim recorder --ros-args -p output:=run.mcap``: record to an MCAP bag.
 
-Raw (serialized CDR) subscriptions, written unchanged into a bag of DESIGN §4 through
+Raw (serialized CDR) subscriptions, written unchanged into a bag of docs/INTERFACE.md through
 :class:`tbm_thrust_sim.bag.BagWriter` (schemas from the .msg files, ``offered_qos_profiles``
 channel metadata with the QoS each publisher offers, Statistics in the summary), so
 ``ros2 bag info``/``play`` and Foxglove open it, as they open the embedded runner's bags.
@@ -39,7 +39,7 @@ DEFAULT_TOPICS = [c.zone_topic(i, leaf) for i in range(N_ZONES)
                   for leaf in ('state', 'setpoint', 'command', 'controller_state')] + [
     c.relative(m.ATTITUDE), c.relative(m.ATTITUDE_SETPOINT_TOPIC),
     c.relative(m.ATTITUDE_CONTROLLER_STATE)]
-"""Every topic of DESIGN §3 but /clock, relative to the node namespace."""
+"""Every topic of docs/INTERFACE.md but /clock, relative to the node namespace."""
 
 
 def offered_qos(profile: QoSProfile) -> bag.QosProfile:

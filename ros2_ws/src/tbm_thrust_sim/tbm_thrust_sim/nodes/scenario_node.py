@@ -8,7 +8,7 @@ runner uses at t (:mod:`tbm_thrust_sim.scenarios`):
   zones' advance set points (in the ``zones`` mode the attitude controller's allocation
   publishes those).
 
-The ground is not a topic (DESIGN §3 has none): the plant takes it from its own ``scenario``
+The ground is not a topic (the interface has none): the plant takes it from its own ``scenario``
 parameter, the same name. This node logs each ground change as the scenario reaches it.
 In lockstep the plant publishes /clock every control period, so the set points arrive every
 step; in realtime at the plant's publish_rate, and the controllers hold the newest.
