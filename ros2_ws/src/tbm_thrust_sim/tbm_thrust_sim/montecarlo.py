@@ -8,8 +8,7 @@ member k's parameters: ``tests/tbm_thrust_sim/test_montecarlo.py`` checks it sam
 
 Variations: ``--vary plant.<p>=±20%`` or ``ground.a``/``ground.b``/``ground.df_amplitude``
 ``=±20%`` — uniform in [1 - f, 1 + f] times the nominal, seeded. Metrics (docs/INTERFACE.md)
-come
-from the in-memory samples at the publish rate (writing N bags would dominate); ``summary``
+come from the in-memory samples at the publish rate (writing N bags would dominate); ``summary``
 gives their distribution.
 """
 

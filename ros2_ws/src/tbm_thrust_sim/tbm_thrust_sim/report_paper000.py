@@ -1,8 +1,7 @@
 """``tbm-sim report paper-000``: seed 000's three conditions x {asmc, pid, pid-paper}, from bags.
 
 Every number in the report is computed from a bag this module records (docs/INTERFACE.md),
-set
-beside the paper's §4.1-4.3 text, with the physical bounds the paper's numbers run against:
+set beside the paper's §4.1-4.3 text, with the physical bounds the paper's numbers run against:
 a load step dips the speed by db/a at once (M/a ~ 0.3 ms), and under the sinusoidal load
 A dP - a dv = dF, so pressure ripple trades against speed ripple (gain sweep, trade-off plot).
 """
