@@ -185,11 +185,37 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     return RunResult(bag=bag_path, run_json=run_json, status=status)
 
 
+def plot_shield_bag(bag_file: Path, folder: Path, *, allow_truncated: bool = False,
+                    area: float = ZoneParams.A) -> list[Path]:
+    """Seed 001-style figures of a shield bag, one per plane (error envelopes over the run,
+    a zoom of its end, the steering zones' thrusts); returns the paths written."""
+    from tbm_thrust_sim.plots import AttitudeSeries, plot_attitude
+    from tbm_thrust_sim.report_paper001 import PAPER_BAND
+    rec = analysis.load_attitude(bag_file, allow_truncated=allow_truncated)
+    written = []
+    for plane, idx, labels in (('pitch', (0, 2), ('top', 'bottom')),
+                               ('yaw', (1, 3), ('right', 'left'))):
+        series = [AttitudeSeries(label=bag_file.stem, t=rec.t, angle=getattr(rec, plane),
+                                 angle_sp=getattr(rec, f'{plane}_sp'),
+                                 rate=getattr(rec, f'{plane}_rate'),
+                                 forces=rec.zone_pressure[:, list(idx)] * area)]
+        written.append(plot_attitude(folder / f'{bag_file.stem}_{plane}.png', plane, series,
+                                     labels, f'{bag_file.stem}: {plane}',
+                                     band=PAPER_BAND[plane]))
+    return written
+
+
 def plot_bag(path: Path, out: Path | None = None, *,
              allow_truncated: bool = False) -> list[Path]:
-    """One Fig. 5-style PNG per zone in the bag; returns the paths written."""
-    zones, truncated = analysis.load_zones(path, allow_truncated=allow_truncated)
+    """One Fig. 5-style PNG per zone in the bag (zone runs), or one per plane (shield
+    runs); returns the paths written."""
     bag_file = bag.bag_file(path)
+    if analysis.is_shield_bag(bag_file, allow_truncated=allow_truncated):
+        folder = bag_file.parent if out is None else (out.parent if out.suffix == '.png'
+                                                      else out)
+        folder.mkdir(parents=True, exist_ok=True)
+        return plot_shield_bag(bag_file, folder, allow_truncated=allow_truncated)
+    zones, truncated = analysis.load_zones(path, allow_truncated=allow_truncated)
     written = []
     for zid, z in zones.items():
         if out is not None and out.suffix == '.png' and len(zones) == 1:
