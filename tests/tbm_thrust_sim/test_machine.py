@@ -19,6 +19,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from tbm_thrust_control.metrics import trapezoid
 from tbm_thrust_sim import bag
 from tbm_thrust_sim.api import run_scenario
 from tbm_thrust_sim.attitude import AttitudeParams
@@ -174,12 +175,9 @@ def test_power_balance_over_a_run() -> None:
     a = np.array(rows)[500:]  # from 0.5 s: the shield advances (x' > 0 throughout)
     assert np.all(a[:, 5] > 0.0)
     t = a[:, 0]
-    jack = np.trapezoid(a[:, 1], t) if hasattr(np, 'trapezoid') else np.trapz(a[:, 1], t)
-    ground = np.trapezoid(a[:, 2], t) if hasattr(np, 'trapezoid') else np.trapz(a[:, 2], t)
-    soil = np.trapezoid(a[:, 3], t) if hasattr(np, 'trapezoid') else np.trapz(a[:, 3], t)
+    jack, ground, soil = (trapezoid(a[:, k], t) for k in (1, 2, 3))
     kinetic = a[-1, 4] - a[0, 4]
-    rotational = np.trapezoid(np.abs(a[:, 3]), t) if hasattr(np, 'trapezoid') else \
-        np.trapz(np.abs(a[:, 3]), t)
+    rotational = trapezoid(np.abs(a[:, 3]), t)
     assert rotational > 0.0
     assert abs(jack - ground - kinetic - soil) < 1e-3 * rotational
 

@@ -45,7 +45,12 @@ from tbm_thrust_control.base import (
     ZoneMeasurement,
     ZoneSetpointData,
 )
-from tbm_thrust_control.machine_mode import ChamberPressureLoop, FlowFeed, ZoneNominal
+from tbm_thrust_control.machine_mode import (
+    ChamberPressureLoop,
+    FlowFeed,
+    MachineModeParams,
+    machine_mode_parts,
+)
 from tbm_thrust_control.spec import InputError, param, validate
 
 MM_S = 1e-3  # m/s per mm/s
@@ -55,7 +60,7 @@ U_MIN, U_MAX = 0.0, 1.0
 
 
 @dataclasses.dataclass(frozen=True)
-class AsmcParams:
+class AsmcParams(MachineModeParams):
     """ASMC gains in the scaled coordinates of the module docstring (mm/s, MPa, L/min, s)."""
 
     h1: float = param(1000.0, '1/s', 1e-6, 1e9, 'speed error gain (eq. 16)')
@@ -91,17 +96,6 @@ class AsmcParams:
     estimate_box: float = param(4.0, '1', 1.0, 1e3,
                                 'tau_hat projection box: nominal/box .. nominal*box')
     include_q2: float = param(0, '1', 0, 1, '1 = keep the +q2 term of alpha2 (eq. 23)')
-    machine_mode: float = param(0, '1', 0, 1,
-                                "1: the zone's part in the machine's cascade (PFCV flow feed; "
-                                'the pressure law sets the PPRV to the target of a chamber '
-                                'pressure PI; shield scenarios), 0: seed 000')
-    flow_margin: float = param(3.0 * LPM, 'm^3/s', 0.0, 1.0,
-                               "machine mode: PFCV flow above the jack's need (3 L/min)")
-    pressure_bandwidth: float = param(30.0, 'rad/s', 0.1, 1e4,
-                                      'machine mode: chamber pressure loop crossover')
-    pressure_feedforward: float = param(0.5, '1', 0.0, 1.0,
-                                        'machine mode: weight of the set point fed forward '
-                                        'to the PPRV')
 
     def __post_init__(self) -> None:
         validate(self, 'controller.')
@@ -251,13 +245,10 @@ class AsmcController:
         self.errors = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         """(e1 .. e4, e5, e5') after the last update, scaled units (tests, diagnostics)."""
         self.saturated = False
-        self.feed: FlowFeed | None = None
-        self.chamber: ChamberPressureLoop | None = None
-        if p.machine_mode:
-            zn = ZoneNominal.from_plant(n.plant)
-            self.feed = FlowFeed(zn, p.flow_margin)
-            self.chamber = ChamberPressureLoop(zn, p.flow_margin, p.pressure_bandwidth, dt,
-                                               p.pressure_feedforward)
+        parts = machine_mode_parts(p, n.plant, dt)
+        self.feed: FlowFeed | None = parts[0] if parts else None
+        self.chamber: ChamberPressureLoop | None = parts[1] if parts else None
+        if parts:
             self.ref_p = Prefilter(max(p.omega_ref_p, 3.0 * p.pressure_bandwidth), dt)
 
     def _project(self, i: int, value: float) -> float:

@@ -36,9 +36,25 @@ from collections.abc import Mapping
 import numpy as np
 from scipy.linalg import expm
 
-from tbm_thrust_control.spec import InputError
+from tbm_thrust_control.spec import InputError, param
 
 LPM = 1e-3 / 60.0
+
+
+@dataclasses.dataclass(frozen=True)
+class MachineModeParams:
+    """The machine-mode settings every zone controller carries (``--set controller.<name>``)."""
+
+    machine_mode: float = param(0, '1', 0, 1,
+                                "1: the zone's part in the machine's cascade (PFCV flow feed, "
+                                'PPRV on chamber pressure; shield scenarios), 0: seed 000')
+    flow_margin: float = param(3.0 * LPM, 'm^3/s', 0.0, 1.0,
+                               "machine mode: PFCV flow above the jack's need (3 L/min)")
+    pressure_bandwidth: float = param(30.0, 'rad/s', 0.1, 1e4,
+                                      'machine mode: chamber pressure loop crossover')
+    pressure_feedforward: float = param(0.5, '1', 0.0, 1.0,
+                                        'machine mode: weight of the set point fed forward '
+                                        'to the PPRV')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,17 +98,23 @@ class FlowFeed:
         return min(max(q / n.K_sv, 0.0), 1.0)
 
 
+def valve_zoh(K: float, omega: float, zeta: float, tau: float) -> np.ndarray:
+    """Exact zero-order-hold map of y'' = w^2 (K u - y) - 2 zeta w y' over tau (seed 000
+    eqs. 1, 7): the 3x3 expm of the augmented system, (y, y', u) -> (y, y', u) after tau."""
+    aug = np.zeros((3, 3))
+    aug[0, 1] = 1.0
+    aug[1, 0] = -omega**2
+    aug[1, 1] = -2.0 * zeta * omega
+    aug[1, 2] = omega**2 * K
+    return np.asarray(expm(aug * tau))
+
+
 class ValveModel:
     """The controller's nominal model of a second-order valve (seed 000 eq. 7), driven by its
     own commands: y'' = w^2 (K u - y) - 2 zeta w y', exact for a held command."""
 
     def __init__(self, K: float, omega: float, zeta: float, dt: float) -> None:
-        aug = np.zeros((3, 3))
-        aug[0, 1] = 1.0
-        aug[1, 0] = -omega**2
-        aug[1, 1] = -2.0 * zeta * omega
-        aug[1, 2] = omega**2 * K
-        self._map = expm(aug * dt)
+        self._map = valve_zoh(K, omega, zeta, dt)
         self.x = np.zeros(3)
 
     @property
@@ -142,3 +164,17 @@ class ChamberPressureLoop:
         if not blocked and self.integral is not None:
             self.integral += self.dt * self.w_c * e
         self.pprv.update(min(max(u, 0.0), 1.0))
+
+
+def machine_mode_parts(p: MachineModeParams, plant: Mapping[str, float] | None,
+                       dt: float) -> tuple[FlowFeed, ChamberPressureLoop] | None:
+    """The flow feed and the chamber-pressure loop of a controller with ``p.machine_mode``
+    set (None otherwise), from the nominal plant."""
+    if not p.machine_mode:
+        return None
+    if plant is None:
+        raise InputError('controller.machine_mode = 1 needs the nominal plant')
+    nominal = ZoneNominal.from_plant(plant)
+    return (FlowFeed(nominal, p.flow_margin),
+            ChamberPressureLoop(nominal, p.flow_margin, p.pressure_bandwidth, dt,
+                                p.pressure_feedforward))

@@ -29,15 +29,20 @@ from tbm_thrust_control.base import (
     ZoneMeasurement,
     ZoneSetpointData,
 )
-from tbm_thrust_control.machine_mode import ChamberPressureLoop, FlowFeed, ZoneNominal
-from tbm_thrust_control.spec import InputError, param, validate
+from tbm_thrust_control.machine_mode import (
+    ChamberPressureLoop,
+    FlowFeed,
+    MachineModeParams,
+    machine_mode_parts,
+)
+from tbm_thrust_control.spec import param, validate
 
 U_MIN, U_MAX = 0.0, 1.0
 LPM = 1e-3 / 60.0
 
 
 @dataclasses.dataclass(frozen=True)
-class PidParams:
+class PidParams(MachineModeParams):
     """Gains of both loops (SI). Defaults: the ITAE tuning of scripts/tune_pid.py
     (docs/tuning/itae.json, docs/CONTROL.md)."""
 
@@ -52,16 +57,6 @@ class PidParams:
     kaw: float = param(10.0, '1/s', 0.0, 1e6, 'back-calculation anti-windup gain')
     pressure_feedback: float = param(0, '1', 0, 1,
                                      '0: relief setting P1 (default), 1: chamber pressure P')
-    machine_mode: float = param(0, '1', 0, 1,
-                                "1: the zone's part in the machine's cascade (PFCV flow feed, "
-                                'PPRV on chamber pressure; shield scenarios), 0: seed 000')
-    flow_margin: float = param(3.0 * LPM, 'm^3/s', 0.0, 1.0,
-                               'machine mode: PFCV flow above the jack\'s need (3 L/min)')
-    pressure_bandwidth: float = param(30.0, 'rad/s', 0.1, 1e4,
-                                      'machine mode: chamber pressure loop crossover')
-    pressure_feedforward: float = param(0.5, '1', 0.0, 1.0,
-                                        'machine mode: weight of the set point fed forward '
-                                        'to the PPRV')
 
     def __post_init__(self) -> None:
         validate(self, 'controller.')
@@ -114,16 +109,9 @@ class PidController:
         self.speed = PidLoop(p.speed_kp, p.speed_ki, p.speed_kd, p.speed_tf, p.kaw, dt)
         self.pressure = PidLoop(p.pressure_kp, p.pressure_ki, p.pressure_kd, p.pressure_tf,
                                 p.kaw, dt)
-        self.feed: FlowFeed | None = None
-        self.chamber: ChamberPressureLoop | None = None
-        if p.machine_mode:
-            if plant is None:
-                raise InputError('controller.machine_mode = 1 needs the nominal plant')
-            nominal = ZoneNominal.from_plant(plant)
-            self.feed = FlowFeed(nominal, p.flow_margin)
-            self.chamber = ChamberPressureLoop(nominal, p.flow_margin, p.pressure_bandwidth,
-                                               dt, p.pressure_feedforward)
-            self.K_sp = nominal.K_sp
+        parts = machine_mode_parts(p, plant, dt)
+        self.feed: FlowFeed | None = parts[0] if parts else None
+        self.chamber: ChamberPressureLoop | None = parts[1] if parts else None
 
     def update(self, t: float, setpoint: ZoneSetpointData,
                y: ZoneMeasurement) -> ZoneCommandData:
@@ -132,8 +120,8 @@ class PidController:
             u1 = self.feed.command(setpoint.speed, y.pressure)
             target = self.chamber.target(setpoint.pressure, y.pressure, y.stroke)
             self.chamber.commit(setpoint.pressure, y.pressure, target)
-            return ZoneCommandData(pfcv_input=u1,
-                                   pprv_input=min(max(target / self.K_sp, U_MIN), U_MAX))
+            return ZoneCommandData(pfcv_input=u1, pprv_input=min(max(
+                target / self.chamber.n.K_sp, U_MIN), U_MAX))
         return ZoneCommandData(pfcv_input=self.speed.update(setpoint.speed, y.speed),
                                pprv_input=self.pressure.update(
                                    setpoint.pressure,

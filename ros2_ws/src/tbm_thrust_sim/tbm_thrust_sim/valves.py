@@ -15,7 +15,8 @@ import dataclasses
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import expm
+
+from tbm_thrust_control.machine_mode import valve_zoh
 
 U_MIN = 0.0
 U_MAX = 1.0
@@ -32,13 +33,9 @@ class ValveMap:
 
     @classmethod
     def build(cls, K: float, omega: float, zeta: float, tau: float) -> ValveMap:
-        """Phi = expm(Ac tau), Gamma = int_0^tau expm(Ac s) ds Bc, via one augmented expm."""
-        aug = np.zeros((3, 3))
-        aug[0, 1] = 1.0
-        aug[1, 0] = -omega**2
-        aug[1, 1] = -2.0 * zeta * omega
-        aug[1, 2] = omega**2 * K
-        e = expm(aug * tau)
+        """Phi = expm(Ac tau), Gamma = int_0^tau expm(Ac s) ds Bc, via one augmented expm
+        (the same map the controllers' nominal valve models use)."""
+        e = valve_zoh(K, omega, zeta, tau)
         return cls(tau=tau,
                    phi=((float(e[0, 0]), float(e[0, 1])), (float(e[1, 0]), float(e[1, 1]))),
                    gamma=(float(e[0, 2]), float(e[1, 2])))
