@@ -34,7 +34,7 @@ from tbm_thrust_sim.bag import BagWriter
 from tbm_thrust_sim.messages import ZONE_STATE, zone_state
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.reference import simulate_reference
-from tbm_thrust_sim.shield_runner import allocation_params, simulate_shield
+from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
 from tbm_thrust_sim.zone import ZoneModel, initial_state
 
 SIM_SECONDS = 20.0
@@ -100,8 +100,7 @@ def shield_runs() -> None:
     for name in ('attitude-rectification', 'attitude-rectification-zones'):
         scen = scenarios.SHIELD_SCENARIOS[name]
         for ctrl in ('pid', 'asmc'):
-            zcs = [runner.build_controller(ctrl, {}, plant, run) for _ in range(4)]
-            ac = registry.make_attitude('smc', {}, run.control_period, dataclasses.asdict(att))
+            zcs, ac = shield_controllers(scen, ctrl, 'smc', plant, att, run)
             alloc = allocation_params({}, att, plant)
             wall = timed(simulate_shield, scen, zcs, ac, plant, att, alloc, run, ignore)
             row(f'4 zones + attitude {name} / {ctrl}', SIM_SECONDS, wall,

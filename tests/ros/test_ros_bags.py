@@ -3,7 +3,6 @@ run against the embedded runner (same messages, bit for bit)."""
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 from typing import Any
@@ -20,7 +19,6 @@ from rosgraph_msgs.msg import Clock
 from rosidl_runtime_py.convert import message_to_ordereddict
 from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSetpoint, ZoneState
 
-from tbm_thrust_control import registry
 from tbm_thrust_control.nodes.attitude_controller_node import AttitudeControllerNode
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
 from tbm_thrust_sim import bag, scenarios
@@ -31,7 +29,7 @@ from tbm_thrust_sim.nodes.replay_node import ReplayNode
 from tbm_thrust_sim.nodes.scenario_node import ScenarioNode
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams, build_controller, simulate
-from tbm_thrust_sim.shield_runner import allocation_params, simulate_shield
+from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
 
 H = 1e-3
 
@@ -76,10 +74,7 @@ def embedded_run(scenario: str, duration: float, out: Path, publish_rate: float)
     with bag.BagWriter(out) as writer:
         if isinstance(sc, scenarios.ShieldScenario):
             attitude = AttitudeParams()
-            zcs = [build_controller('pid', dict(sc.zone_defaults), plant, run)
-                   for _ in range(4)]
-            att = registry.make_attitude('smc', dict(sc.attitude_defaults), H,
-                                         dataclasses.asdict(attitude))
+            zcs, att = shield_controllers(sc, 'pid', 'smc', plant, attitude, run)
             simulate_shield(sc, zcs, att, plant, attitude,
                             allocation_params({}, attitude, plant), run, writer.write)
         else:

@@ -16,8 +16,13 @@ from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.runner import RunParams, build_controller
-from tbm_thrust_sim.shield_runner import LoadEstimator, allocation_params, simulate_shield
+from tbm_thrust_sim.runner import RunParams
+from tbm_thrust_sim.shield_runner import (
+    LoadEstimator,
+    allocation_params,
+    shield_controllers,
+    simulate_shield,
+)
 
 
 def test_topics_are_relative_to_the_namespace() -> None:
@@ -91,12 +96,12 @@ def test_attitude_step_reproduces_the_embedded_shield_loop(scenario: str) -> Non
     h = 1e-3
     run = RunParams(control_period=h, publish_rate=1000.0, duration=0.05)
     recorded: dict[tuple[str, int], dict] = {}
-    simulate_shield(sc, [build_controller('pid', {}, plant, run) for _ in range(4)],
-                    registry.make_attitude('smc', {}, h, dataclasses.asdict(attitude)),
-                    plant, attitude, allocation_params({}, attitude, plant), run,
+    zcs, att = shield_controllers(sc, 'pid', 'smc', plant, attitude, run)
+    simulate_shield(sc, zcs, att, plant, attitude, allocation_params({}, attitude, plant), run,
                     lambda topic, _t, msg, stamp: recorded.__setitem__((topic, stamp), msg))
     alloc_p, est_p = allocation_params({}, attitude, plant)
-    ctrl = registry.make_attitude('smc', {}, h, dataclasses.asdict(attitude))
+    ctrl = registry.make_attitude('smc', dict(sc.attitude_defaults), h,
+                                  dataclasses.asdict(attitude))
     zones_mode = sc.actuators == 'zones'
     estimators = [LoadEstimator(est_p, plant.A, h) for _ in range(4)] if zones_mode else None
 

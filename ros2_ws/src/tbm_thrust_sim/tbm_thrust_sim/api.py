@@ -19,14 +19,13 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, parse_number, with_overrides
 from tbm_thrust_sim import analysis, bag, scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
 from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate
-from tbm_thrust_sim.shield_runner import allocation_params, simulate_shield
+from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
 
 GROUPS = ('plant', 'controller', 'run', 'attitude', 'attitude_controller', 'allocation',
           'ground')
@@ -121,26 +120,21 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
         run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
     run = with_overrides(run_defaults, groups['run'], 'run.')
     shield = isinstance(scenario, scenarios.ShieldScenario)
-    zone_over = dict(groups['controller'])
-    att_over = dict(groups['attitude_controller'])
     if isinstance(scenario, scenarios.ShieldScenario):
         ground = with_overrides(scenarios.GroundParams(), groups['ground'], 'ground.')
         scenario = ground.apply(scenario)
-        zone_over = {**dict(scenario.zone_defaults), **zone_over}
-        att_over = {**dict(scenario.attitude_defaults), **att_over}
-    controller = build_controller(controller_name, zone_over, plant, run)
-    if not shield:
+        attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
+        allocation = allocation_params(groups['allocation'], attitude, plant)
+        zone_ctrls, att_ctrl = shield_controllers(scenario, controller_name, attitude_controller,
+                                                  plant, attitude, run, groups['controller'],
+                                                  groups['attitude_controller'])
+        controller = zone_ctrls[0]
+    else:
         for g in SHIELD_ONLY:
             if groups[g]:
                 raise InputError(f'--set {g}.*: only for shield scenarios ('
                                  + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
-    else:
-        attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
-        att_ctrl = registry.make_attitude(attitude_controller, att_over,
-                                          run.control_period, dataclasses.asdict(attitude))
-        allocation = allocation_params(groups['allocation'], attitude, plant)
-        zone_ctrls = [controller] + [build_controller(controller_name, zone_over, plant, run)
-                                     for _ in range(3)]
+        controller = build_controller(controller_name, groups['controller'], plant, run)
     prepare_out_dir(out, overwrite)
     bag_path = out / f'{scenario.name}.mcap'
     run_json = out / 'run.json'

@@ -14,6 +14,7 @@ import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from tbm_thrust_control import registry
 from tbm_thrust_control.allocation import AllocationParams, ZoneLoad, allocate
 from tbm_thrust_control.base import ControllerStatus, ZoneController, ZoneSetpointData
 from tbm_thrust_control.spec import InputError, param, validate, with_overrides
@@ -21,7 +22,14 @@ from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.events import EventLog
 from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.runner import Progress, RunParams, Sink, measurement, publish_zone
+from tbm_thrust_sim.runner import (
+    Progress,
+    RunParams,
+    Sink,
+    build_controller,
+    measurement,
+    publish_zone,
+)
 from tbm_thrust_sim.scenarios import ShieldScenario
 from tbm_thrust_sim.shield import N_ZONES, ShieldModel, ShieldState
 from tbm_thrust_sim.zone import ZoneOutputs
@@ -117,6 +125,22 @@ def allocation_params(overrides: Mapping[str, float], attitude: AttitudeParams,
                            {k: v for k, v in overrides.items() if k in alloc_names},
                            'allocation.')
     return alloc, est
+
+
+def shield_controllers(scenario: ShieldScenario, zone_controller: str, attitude_controller: str,
+                       plant: ZoneParams, attitude: AttitudeParams, run: RunParams,
+                       zone_overrides: Mapping[str, float] | None = None,
+                       attitude_overrides: Mapping[str, float] | None = None
+                       ) -> tuple[list[ZoneController], Any]:
+    """The four zone controllers and the attitude controller of a shield run, with the
+    scenario's defaults beneath the overrides (the zones' machine mode, the attitude loop's
+    bandwidth; docs/CONTROL.md)."""
+    zone_over = {**dict(scenario.zone_defaults), **dict(zone_overrides or {})}
+    att_over = {**dict(scenario.attitude_defaults), **dict(attitude_overrides or {})}
+    zcs = [build_controller(zone_controller, zone_over, plant, run) for _ in range(N_ZONES)]
+    att = registry.make_attitude(attitude_controller, att_over, run.control_period,
+                                 dataclasses.asdict(attitude))
+    return zcs, att
 
 
 def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneController],

@@ -14,13 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from tbm_thrust_control import registry
 from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
 from tbm_thrust_sim.shield import ShieldState
-from tbm_thrust_sim.shield_runner import allocation_params, simulate_shield
+from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
 from tbm_thrust_sim.zone import ZoneOutputs
 
 
@@ -74,9 +73,7 @@ def run_soak(duration: float, controller: str = 'asmc', period: float = 300.0,
     plant, att = ZoneParams(), AttitudeParams()
     run = RunParams(control_period=control_period, duration=duration)
     scen = cycled_combined(duration, period)
-    zcs = [registry.make(controller, {}, control_period, dataclasses.asdict(plant))
-           for _ in range(4)]
-    ac = registry.make_attitude('smc', {}, control_period, dataclasses.asdict(att))
+    zcs, ac = shield_controllers(scen, controller, 'smc', plant, att, run)
     health = Health(plant)
     final = simulate_shield(scen, zcs, ac, plant, att, allocation_params({}, att, plant), run,
                             lambda *a: None, observer=health)
