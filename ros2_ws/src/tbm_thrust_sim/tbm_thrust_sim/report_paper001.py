@@ -96,45 +96,65 @@ def build(out: Path, duration: float | None = None, log: Callable[[str], None] =
 
 
 def render(results: dict[str, Any], bound: float) -> str:
-    """The Markdown report (bands in mm/m)."""
+    """The Markdown report (bands in mm/m); ``bound``: the open-loop amplitude w/(J w^2)."""
     duration = max(r['duration'] for r in results.values())
     lines = ['# Seed 001 reproduction on the coupled machine (Yue et al. 2011)', '',
              f"Pitch 35′ → 30′ and yaw 48′ → 43′ over {duration / 60:.1f} min, parameter "
              'variations and disturbance w = 20 sin(10 t) kN·m of seed 001 §4 on; the shield '
-             'and its four zones as one rigid machine (docs/MODEL.md). Error = desired − '
-             'actual, after the transient, from the bags under `runs/`.', '',
-             '| run | plane | band (mm/m) | p-p (mm/m) | × paper width | RMS (mm/m) | '
-             'transient (s) | peak in transient | line (Hz) | events |',
-             '|---|---|---|---|---|---|---|---|---|---|']
+             'and its four zones as one rigid machine (docs/MODEL.md), the cascade of '
+             'docs/CONTROL.md. Error = desired − actual, after the transient, from the bags '
+             'under `runs/` (`tbm-sim report paper-001 --out DIR` makes them again, ~35 min on '
+             '2 cores; `results.json` holds every metric).', '',
+             '| run | plane | band (mm/m) | p-p (mm/m) | × paper width | ÷ open loop | '
+             'RMS (mm/m) | transient (s) | peak in transient | line (Hz) | events |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     worst: dict[str, float] = {}
+    inside: dict[str, bool] = {}
+    explained = True
     for label, r in results.items():
         for plane, m in r['attitude'].items():
             lo, hi = PAPER_BAND[plane]
             ratio = m['peak_to_peak'] / MM_PER_M / (hi - lo)
             if label.startswith('zones'):
                 worst[plane] = max(worst.get(plane, 0.0), ratio)
+                inside[plane] = inside.get(plane, True) and (
+                    lo <= m['low'] / MM_PER_M and m['high'] / MM_PER_M <= hi)
+                explained = explained and bool(m['explained'])
             lines.append(
                 f'| {label} | {plane} | {m["low"] / MM_PER_M:+.4f} … {m["high"] / MM_PER_M:+.4f}'
-                f' | {m["peak_to_peak"] / MM_PER_M:.4f} | {ratio:.2f}× | {m["rms"] / MM_PER_M:.4f}'
+                f' | {m["peak_to_peak"] / MM_PER_M:.4f} | {ratio:.2f}× | '
+                f'{m["peak_to_peak"] / MM_PER_M / (2 * bound):.2f} | {m["rms"] / MM_PER_M:.4f}'
                 f' | {m["transient"]:.1f} | {m["peak_initial"] / MM_PER_M:.3f} | '
                 f'{m["frequency"]:.2f}{"" if m["explained"] else " (not w)"} | '
                 f'{len(r["events"])} |')
     lines += ['', f'Paper bands: pitch {PAPER_BAND["pitch"][0]:+.3f} … '
               f'{PAPER_BAND["pitch"][1]:+.3f} (width 0.050), yaw {PAPER_BAND["yaw"][0]:+.3f}'
-              f' … {PAPER_BAND["yaw"][1]:+.3f} (width 0.025) mm/m. Open-loop response of the '
-              f'disturbance at the tail pivot: w/(J ω²) = {bound:.4f} mm/m amplitude, i.e. '
-              f'{2 * bound:.4f} mm/m peak to peak before any control.', '',
-              '## Reading', '']
+              f' … {PAPER_BAND["yaw"][1]:+.3f} (width 0.025) mm/m. "÷ open loop": the '
+              'peak to peak against the disturbance\'s response with no control about the tail '
+              f'pivot, w/(J ω²) = {bound:.4f} mm/m amplitude ({2 * bound:.4f} mm/m peak to '
+              'peak).', '', '## Reading', '']
     for plane in ('pitch', 'yaw'):
         if plane in worst:
-            lines.append(f'- zones, {plane}: worst pair {worst[plane]:.2f}× the paper\'s band '
-                         'width — goal ≤ 2×: ' + ('**met**.' if worst[plane] <= 2.0 else
-                                                  '**not met**.'))
-    lines += ['- The remaining error is the disturbance w(t) (its spectral line is at '
-              '10 rad/s = 1.59 Hz): the attitude loop (16 rad/s, modulus margin 1.75 over the '
-              'ring, docs/CONTROL.md) reduces its open-loop response to ~0.6×; the zones\' '
-              'pressure loops (30 rad/s) bound how far it can go.',
-              '- ideal-moment uses seed 001\'s own gains (δ = 0.02 / 0.01 mm/m/s): moments '
-              'act at once, so the paper\'s loop (~260 rad/s) is possible there.', '',
-              '![pitch](pitch.png)', '', '![yaw](yaw.png)', '']
+            lines.append(
+                f'- zones, {plane}: worst pair {worst[plane]:.2f}× the paper\'s band width — '
+                'goal ≤ 2×: ' + ('**met**' if worst[plane] <= 2.0 else '**not met**')
+                + '; inside the paper\'s band itself: '
+                + ('yes.' if inside[plane] else '**no**.'))
+    lines += [
+        '- No limit cycle: after the transient the one spectral line of every error is the '
+        'disturbance\'s 10 rad/s (1.59 Hz)' + ('' if explained else ' — **except where marked '
+                                                 '"not w"**') + '. Its peak to peak is above '
+        'the paper\'s yaw band width: that is the physics bound, not a cycle. The shield '
+        'answers w(t) with 0.064 mm/m peak to peak with no control; the attitude loop through '
+        'the zones can only be as fast as the modulus-margin limit allows (16 rad/s, max|S| ≤ '
+        '1.84 over the ring behind the 30 rad/s pressure loops), where |S(10 rad/s)| is '
+        '0.57–0.65 (smc) and 0.73–0.85 (pid) on the linear design (docs/CONTROL.md) — the '
+        'measured ratios above. Going lower needs a faster pressure loop (faster PPRVs) or an '
+        'internal model of the 10 rad/s tone (not built).',
+        '- Zone controllers `pid` and `asmc` give the same bands: in the machine mode both '
+        'feed the PFCV and close the same chamber-pressure loop; they differ only in how the '
+        'PPRV is driven to its setting.',
+        '- ideal-moment uses seed 001\'s own gains (δ = 0.02 / 0.01 mm/m/s): the moments act '
+        'at once, so the paper\'s ~260 rad/s loop is possible there.', '',
+        '![pitch](pitch.png)', '', '![yaw](yaw.png)', '']
     return '\n'.join(lines)
