@@ -37,7 +37,8 @@ PLANT = {'A': math.pi / 4 * 0.2**2, 'E': 1.7e9, 'V_dead': 2.5e-3, 'Ctp': 0.4 * L
 BODY = {'m0': 235e3, 'length': 8.5, 'radius': 3.15, 'zeta0': 0.5, 'k0': 120e3,
         'dzeta_amp': 0.15, 'dk_amp': 3e3, 'w_amp': 20e3, 'e_g': 0.02, 'pivot': 4.25}
 R_Z = 0.9 * 3.15
-BANDWIDTH = 16.0  # the zones-mode scenarios' default
+BANDWIDTH = 16.0  # the zones-mode scenarios' defaults
+C_I = 1.0
 
 
 def pitch_loop(stroke: float, attitude_gains: tuple[float, float, float], w_c: float,
@@ -90,16 +91,17 @@ def pitch_loop(stroke: float, attitude_gains: tuple[float, float, float], w_c: f
 
 
 def smc_gains() -> tuple[float, float, float]:
-    """The SMC's linear gains inside its (widened) boundary layer, from the controller:
-    M = -(kd theta' + kp theta) with kd = J (c + eps) + G/delta - C, kp = c (J eps + G/delta)
-    - K, G = J eta + w_max (the nominal model's C and K cancelled)."""
-    p = dataclasses.replace(AttitudeSmcParams(), bandwidth=BANDWIDTH)
+    """The SMC's linear gains inside its (widened) boundary layer, from the controller, with
+    the integral of its sliding surface: M = -(kd theta' + kp theta + ki int theta) with
+    kd = J (c + eps) + G/delta - C, kp = c (J eps + G/delta) + J c_i - K,
+    ki = c_i (J eps + G/delta), G = J eta + w_max (the nominal C and K cancelled)."""
+    p = dataclasses.replace(AttitudeSmcParams(), bandwidth=BANDWIDTH, c_i=C_I)
     planes = nominal_planes(BODY)
     ctrl = AttitudeSmc(p, H, planes)
     n = planes[0]
     G = n.J * p.eta + n.w_max
-    gain = G / ctrl.delta[0]
-    return p.c * (n.J * p.eps + gain) - n.k, 0.0, n.J * (p.c + p.eps) + gain - n.c
+    lin = n.J * p.eps + G / ctrl.delta[0]
+    return p.c * lin + n.J * p.c_i - n.k, p.c_i * lin, n.J * (p.c + p.eps) + G / ctrl.delta[0] - n.c
 
 
 def pid_gains() -> tuple[float, float, float]:

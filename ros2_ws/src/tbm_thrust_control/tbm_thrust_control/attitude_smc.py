@@ -3,9 +3,9 @@
 Seed 001 (Yue et al. 2011) eqs. 7 and 10, reconstructed (its equations are missing from our
 copy; docs/CONTROL.md "Attitude"). Per plane, nominal model J0 x'' + c0 x' + k0 x = M + f0 + w:
 
-    e = x_d - x,  s = e' + c e
+    e = x_d - x,  s = e' + c e (+ c_i int e)
     K(t) = dc_max |x'| + dk_max |x| + w_max                 (time-varying gain, upper bounds)
-    M = J0 (x_d'' + c e' + eps s) + c0 x' + k0 x - f0 + (J0 eta + K(t)) sat(s / delta)
+    M = J0 (x_d'' + c e' + c_i e + eps s) + c0 x' + k0 x - f0 + (J0 eta + K(t)) sat(s / delta)
 
 so that s s' <= -eps s^2 - eta |s| outside the boundary layer. Seed 001: c = eps = eta = 2
 and delta = 0.02 (pitch), 0.01 (yaw), in its units of mm/m (1 mm/m = 1e-3 rad): here
@@ -39,6 +39,9 @@ class AttitudeSmcParams:
     delta_yaw: float = param(0.01 * MM_PER_M, 'rad/s', 1e-9, 1.0,
                              'yaw boundary layer (seed 001: 0.01 mm/m/s)')
     tau_ref: float = param(0.05, 's', 1e-4, 100.0, 'set point derivative filter')
+    c_i: float = param(0.0, '1/s^2', 0.0, 1e4,
+                       'integral weight of the sliding surface s = e\' + c e + c_i int e (0 = '
+                       "seed 001's; the zones-mode scenarios: 1, for the stratified face)")
     bandwidth: float = param(0.0, 'rad/s', 0.0, 1e4,
                              'loop bandwidth the boundary layers are widened to (0 = the '
                              'deltas as given; the zones-mode scenarios: 16, docs/CONTROL.md)')
@@ -129,6 +132,7 @@ class AttitudeSmc:
         self.d = tuple(_SetpointDerivatives(params.tau_ref, dt) for _ in range(2))
         self.s = [0.0, 0.0]
         self.K = [0.0, 0.0]
+        self.integral = [0.0, 0.0]
         self.delta = tuple(self._layer(d, n) for d, n in zip(
             (params.delta_pitch, params.delta_yaw), nominal, strict=True))
 
@@ -145,12 +149,13 @@ class AttitudeSmc:
         xd_rate, xd_acc = self.d[i].update(x_d)
         e = x_d - x
         e_rate = xd_rate - x_rate
-        s = e_rate + p.c * e
+        self.integral[i] += self.dt * e
+        s = e_rate + p.c * e + p.c_i * self.integral[i]
         K = n.dc_max * abs(x_rate) + n.dk_max * abs(x) + n.w_max
         sat = max(-1.0, min(1.0, s / delta))
         self.s[i], self.K[i] = s, K
-        return (n.J * (xd_acc + p.c * e_rate + p.eps * s) + n.c * x_rate + n.k * x - n.f0
-                + (n.J * p.eta + K) * sat)
+        return (n.J * (xd_acc + p.c * e_rate + p.c_i * e + p.eps * s) + n.c * x_rate + n.k * x
+                - n.f0 + (n.J * p.eta + K) * sat)
 
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
                pitch_rate: float, yaw_rate: float) -> tuple[float, float]:

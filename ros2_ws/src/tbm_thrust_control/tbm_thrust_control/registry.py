@@ -91,13 +91,18 @@ ATTITUDE_CONTROLLERS: dict[str, ControllerEntry] = {
 }
 
 
-def make_attitude(name: str, overrides: Mapping[str, float], dt: float,
-                  plant: Mapping[str, float]) -> Any:
-    """Attitude controller ``name`` (AttitudeSmc or AttitudePid) with validated overrides."""
+def attitude_entry(name: str) -> ControllerEntry:
+    """The attitude controller registered as ``name``, or :class:`InputError`."""
     try:
-        entry = ATTITUDE_CONTROLLERS[name]
+        return ATTITUDE_CONTROLLERS[name]
     except KeyError:
         raise InputError(f'unknown attitude controller {name!r}; allowed: '
                          + ', '.join(sorted(ATTITUDE_CONTROLLERS))) from None
+
+
+def make_attitude(name: str, overrides: Mapping[str, float], dt: float,
+                  plant: Mapping[str, float]) -> Any:
+    """Attitude controller ``name`` (AttitudeSmc or AttitudePid) with validated overrides."""
+    entry = attitude_entry(name)
     return entry.factory(with_overrides(entry.defaults, overrides, 'attitude_controller.'),
                          dt, plant)

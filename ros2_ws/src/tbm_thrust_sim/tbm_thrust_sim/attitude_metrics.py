@@ -10,7 +10,8 @@ publish rate, so the step metrics of :mod:`tbm_thrust_control.metrics` do not ap
 - ``low``, ``high``: the band of e after the transient; ``peak_to_peak`` = high - low;
 - ``rms``: RMS of e after the transient; ``peak_initial``: max |e| during the transient;
 - ``frequency`` (Hz) and ``amplitude``: the strongest spectral line of e after the
-  transient (Hann-windowed FFT, mean removed), i.e. the oscillation if there is one —
+  transient above 0.05 Hz (Hann-windowed FFT, mean removed; slower content is drift), i.e.
+  the oscillation if there is one —
   reported with ``explained`` true when it lies within 5 % of a frequency the caller says the
   disturbance has (seed 001: w = 20 sin(10 t), 1.59 Hz).
 """
@@ -49,8 +50,13 @@ def settle_index(t: np.ndarray, e: np.ndarray, fraction: float = 0.5) -> int:
     return 0 if outside.size == 0 else int(min(outside[-1] + 1, len(t) - 1))
 
 
+LINE_FLOOR_HZ = 0.05
+"""Spectral lines below this are drift (a set point ramp, a ground change), not oscillation."""
+
+
 def dominant_line(t: np.ndarray, e: np.ndarray) -> tuple[float, float]:
-    """(frequency Hz, amplitude) of the strongest spectral line of e (uniform samples)."""
+    """(frequency Hz, amplitude) of the strongest spectral line of e above LINE_FLOOR_HZ
+    (uniform samples); (0, 0) when there is none."""
     if len(e) < 8:
         return 0.0, 0.0
     dt = float(np.median(np.diff(t)))
@@ -58,7 +64,10 @@ def dominant_line(t: np.ndarray, e: np.ndarray) -> tuple[float, float]:
     win = np.hanning(len(x))
     spec = np.abs(np.fft.rfft(x * win)) * 2.0 / np.sum(win)
     freqs = np.fft.rfftfreq(len(x), dt)
-    k = int(np.argmax(spec[1:]) + 1)
+    band = freqs >= LINE_FLOOR_HZ
+    if not np.any(band):
+        return 0.0, 0.0
+    k = int(np.flatnonzero(band)[np.argmax(spec[band])])
     return float(freqs[k]), float(spec[k])
 
 

@@ -129,7 +129,7 @@ class ShieldScenario:
     zone_defaults: tuple[tuple[str, float], ...] = (('machine_mode', 1.0),)
     """Zone controller parameters these scenarios default (``--set controller.*`` wins): the
     zones' part in the machine's cascade (docs/CONTROL.md)."""
-    attitude_defaults: tuple[tuple[str, float], ...] = (('bandwidth', 16.0),)
+    attitude_defaults: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), ('c_i', 1.0))
     """Attitude controller parameters they default: a loop designed for the zones' lag."""
     stroke_init: float = 0.1
     """Initial stroke (m) of every jack unless ``plant.stroke_init`` is set: the start of a

@@ -127,6 +127,11 @@ def allocation_params(overrides: Mapping[str, float], attitude: AttitudeParams,
     return alloc, est
 
 
+def scenario_defaults(defaults: Sequence[tuple[str, float]], params: Any) -> dict[str, float]:
+    """The scenario defaults a controller's parameter set has (the others are not its)."""
+    return {k: v for k, v in defaults if hasattr(params, k)}
+
+
 def shield_controllers(scenario: ShieldScenario, zone_controller: str, attitude_controller: str,
                        plant: ZoneParams, attitude: AttitudeParams, run: RunParams,
                        zone_overrides: Mapping[str, float] | None = None,
@@ -135,8 +140,12 @@ def shield_controllers(scenario: ShieldScenario, zone_controller: str, attitude_
     """The four zone controllers and the attitude controller of a shield run, with the
     scenario's defaults beneath the overrides (the zones' machine mode, the attitude loop's
     bandwidth; docs/CONTROL.md)."""
-    zone_over = {**dict(scenario.zone_defaults), **dict(zone_overrides or {})}
-    att_over = {**dict(scenario.attitude_defaults), **dict(attitude_overrides or {})}
+    zone_over = {**scenario_defaults(scenario.zone_defaults,
+                                     registry.get(zone_controller).defaults),
+                 **dict(zone_overrides or {})}
+    att_over = {**scenario_defaults(scenario.attitude_defaults,
+                                    registry.attitude_entry(attitude_controller).defaults),
+                **dict(attitude_overrides or {})}
     zcs = [build_controller(zone_controller, zone_over, plant, run) for _ in range(N_ZONES)]
     att = registry.make_attitude(attitude_controller, att_over, run.control_period,
                                  dataclasses.asdict(attitude))

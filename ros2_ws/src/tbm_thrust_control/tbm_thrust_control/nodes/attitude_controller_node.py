@@ -88,10 +88,11 @@ class AttitudeControllerNode(Node):
         if self.controller_name not in registry.ATTITUDE_CONTROLLERS:
             raise InputError(f'controller = {self.controller_name!r}; allowed: {ctrl_names}')
         entry = registry.ATTITUDE_CONTROLLERS[self.controller_name]
+        own = {k: v for k, v in self.scenario.attitude_defaults if hasattr(entry.defaults, k)}
         gain_spec = c.spec_params(  # the scenario's defaults (a loop designed for the zones)
-            with_overrides(entry.defaults, dict(self.scenario.attitude_defaults),
-                           'attitude_controller.'), c.param_prefix(self.controller_name))
-        self.gains = {**dict(self.scenario.attitude_defaults),
+            with_overrides(entry.defaults, own, 'attitude_controller.'),
+            c.param_prefix(self.controller_name))
+        self.gains = {**own,
                       **c.overrides_of(gain_spec, c.declare_spec(self, gain_spec,
                                                                  read_only=True))}
         self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
