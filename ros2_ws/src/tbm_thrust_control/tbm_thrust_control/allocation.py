@@ -72,15 +72,14 @@ class Allocation:
     saturated: tuple[bool, bool]
 
 
-def _pair_interval(fb_plus: float, fb_minus: float, load_plus: ZoneLoad, load_minus: ZoneLoad,
+def _pair_interval(fb_plus: float, fb_minus: float,
                    p: AllocationParams) -> tuple[float, float]:
     """Interval of d with F+ = fb_plus + d and F- = fb_minus - d inside every limit."""
     A = p.area
-    f_lo_plus = p.p_min * A
-    f_lo_minus = p.p_min * A
-    lo = max(f_lo_plus - fb_plus, fb_minus - p.p_max * A,
+    f_lo = p.p_min * A
+    lo = max(f_lo - fb_plus, fb_minus - p.p_max * A,
              (fb_minus - fb_plus - p.dp_max * A) / 2)
-    hi = min(p.p_max * A - fb_plus, fb_minus - f_lo_minus,
+    hi = min(p.p_max * A - fb_plus, fb_minus - f_lo,
              (fb_minus - fb_plus + p.dp_max * A) / 2)
     return lo, hi
 
@@ -95,7 +94,7 @@ def allocate(m_pitch: float, m_yaw: float, speed: float, loads: Sequence[ZoneLoa
     moments = []
     for plus, minus, m in ((0, 2, m_pitch), (1, 3, m_yaw)):
         d = (m / p.r_z - (fb[plus] - fb[minus])) / 2
-        lo, hi = _pair_interval(fb[plus], fb[minus], loads[plus], loads[minus], p)
+        lo, hi = _pair_interval(fb[plus], fb[minus], p)
         if lo > hi:  # no feasible split: keep the base forces, report saturation
             d_c = 0.0
             saturated.append(True)

@@ -15,6 +15,7 @@ import numpy as np
 
 from tbm_thrust_sim import machine_kernel as kernel
 from tbm_thrust_sim import messages as m
+from tbm_thrust_sim.machine import MachineModel, MachineState
 
 Sink = Callable[[str, str, dict, int], None]
 
@@ -65,6 +66,11 @@ class EventLog:
         if statuses:
             self.sink(m.DIAGNOSTICS, m.DIAGNOSTIC_ARRAY, m.diagnostic_array(stamp, statuses),
                       stamp)
+
+    def record_step(self, t: float, bits: int, model: MachineModel,
+                    state: MachineState) -> None:
+        """:meth:`record` for the machine state after a step that raised ``bits``."""
+        self.record(t, bits, state.contact, model.strokes(state), model.extension(state.S))
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready: the events and how many steps had an unsettled stage solve."""

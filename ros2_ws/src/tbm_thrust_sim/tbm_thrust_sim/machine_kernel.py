@@ -221,26 +221,14 @@ def advance(Z: np.ndarray, S: np.ndarray, contact: np.ndarray, u1: np.ndarray,
     J = body[0]
     unc = body[10] > 0.0
     events = 0
-    e = np.empty(N)
-    g = np.empty(N)
-    q1a = np.empty(N)
-    q1b = np.empty(N)
-    q1db = np.empty(N)
-    P1a = np.empty(N)
-    P1b = np.empty(N)
-    P1db = np.empty(N)
-    dga = np.empty(N)
-    dgb = np.empty(N)
-    Pa = np.empty(N)
-    Pb = np.empty(N)
-    Pr = np.empty(N)
-    oma = np.empty(2)
-    omb = np.empty(2)
-    omr = np.empty(2)
-    thr = np.empty(2)
-    C = np.empty(2)
-    K = np.empty(2)
-    mext = np.empty(2)
+    # scratch rows: extension, E/V, valve values at the stages (clipped for the stage
+    # solves), the valves' end-of-step state, ground at both stages, stage pressures
+    w = np.empty((15, N))
+    e, g, qa, pa, qb, pb, q1n, q1dn, P1n, P1dn, dga, dgb, Pa, Pb, Pr = (
+        w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12],
+        w[13], w[14])
+    v2 = np.empty((7, 2))
+    oma, omb, omr, thr, C, K, mext = v2[0], v2[1], v2[2], v2[3], v2[4], v2[5], v2[6]
     c = GAMMA * hs
     for k in range(n_sub):
         tk = t + k * hs
@@ -256,23 +244,23 @@ def advance(Z: np.ndarray, S: np.ndarray, contact: np.ndarray, u1: np.ndarray,
                 events |= EVENT_STROKE_START
             s = min(max(e[i], 0.0), zp[i, 6])
             g[i] = zp[i, 2] / (zp[i, 3] + zp[i, 0] * s)
-            q1a[i], _ = _valve(maps, i, 0, Z[i, 0], Z[i, 1], u1[i])
-            q1b[i], q1db[i] = _valve(maps, i, 6, Z[i, 0], Z[i, 1], u1[i])
-            P1a[i], _ = _valve(maps, i, 12, Z[i, 2], Z[i, 3], u2[i])
-            P1b[i], P1db[i] = _valve(maps, i, 18, Z[i, 2], Z[i, 3], u2[i])
-            w = 2.0 * math.pi * gr[i, 3]
-            dga[i] = gr[i, 1] + gr[i, 2] * math.sin(w * (tk + c) + gr[i, 4])
-            dgb[i] = gr[i, 1] + gr[i, 2] * math.sin(w * (tk + hs) + gr[i, 4])
-        for i in range(N):  # check valve (PFCV) and no negative relief setting
-            q1a[i] = max(q1a[i], 0.0)
-            P1a[i] = max(P1a[i], 0.0)
+            q, _ = _valve(maps, i, 0, Z[i, 0], Z[i, 1], u1[i])
+            p, _ = _valve(maps, i, 12, Z[i, 2], Z[i, 3], u2[i])
+            q1n[i], q1dn[i] = _valve(maps, i, 6, Z[i, 0], Z[i, 1], u1[i])
+            P1n[i], P1dn[i] = _valve(maps, i, 18, Z[i, 2], Z[i, 3], u2[i])
+            # check valve (PFCV) and no negative relief setting
+            qa[i], pa[i] = max(q, 0.0), max(p, 0.0)
+            qb[i], pb[i] = max(q1n[i], 0.0), max(P1n[i], 0.0)
+            wf = 2.0 * math.pi * gr[i, 3]
+            dga[i] = gr[i, 1] + gr[i, 2] * math.sin(wf * (tk + c) + gr[i, 4])
+            dgb[i] = gr[i, 1] + gr[i, 2] * math.sin(wf * (tk + hs) + gr[i, 4])
         # ---- stage a over gamma hs from y_n
         _body_terms(body, tk + c, S[2], unc, mode, m_ideal, C, K, mext)
         omr[0], omr[1] = S[3], S[5]
         thr[0], thr[1] = S[2], S[4]
         for i in range(N):
             Pr[i] = Z[i, 4]
-        xda, ok_a = stage(Pr, omr, thr, c, g, q1a, P1a, dga, zp, gr, geo, contact, mode,
+        xda, ok_a = stage(Pr, omr, thr, c, g, qa, pa, dga, zp, gr, geo, contact, mode,
                           J, C, K, mext, Pa, oma)
         # ---- stage b over gamma hs from y_n + (1 - gamma) hs k_a
         f = (1.0 - GAMMA) / GAMMA
@@ -282,11 +270,8 @@ def advance(Z: np.ndarray, S: np.ndarray, contact: np.ndarray, u1: np.ndarray,
         omr[1] = S[5] + f * (oma[1] - S[5])
         thr[0] = S[2] + (1.0 - GAMMA) * hs * oma[0]
         thr[1] = S[4] + (1.0 - GAMMA) * hs * oma[1]
-        for i in range(N):
-            q1b[i] = max(q1b[i], 0.0)
-            P1b[i] = max(P1b[i], 0.0)
         _body_terms(body, tk + hs, S[2], unc, mode, m_ideal, C, K, mext)
-        xdb, ok_b = stage(Pr, omr, thr, c, g, q1b, P1b, dgb, zp, gr, geo, contact, mode,
+        xdb, ok_b = stage(Pr, omr, thr, c, g, qb, pb, dgb, zp, gr, geo, contact, mode,
                           J, C, K, mext, Pb, omb)
         if not (ok_a and ok_b):
             events |= EVENT_NEWTON
@@ -298,8 +283,7 @@ def advance(Z: np.ndarray, S: np.ndarray, contact: np.ndarray, u1: np.ndarray,
         S[4] += hs * ((1.0 - GAMMA) * oma[1] + GAMMA * omb[1])
         S[5] = omb[1]
         for i in range(N):
-            Z[i, 0], Z[i, 1] = _valve(maps, i, 6, Z[i, 0], Z[i, 1], u1[i])
-            Z[i, 2], Z[i, 3] = _valve(maps, i, 18, Z[i, 2], Z[i, 3], u2[i])
+            Z[i, 0], Z[i, 1], Z[i, 2], Z[i, 3] = q1n[i], q1dn[i], P1n[i], P1dn[i]
             Z[i, 4] = Pb[i]
     return events
 

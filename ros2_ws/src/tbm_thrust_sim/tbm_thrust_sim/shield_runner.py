@@ -209,9 +209,7 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
         x = model.step(x, [c.pfcv_input for c in cmds], [c.pprv_input for c in cmds],
                        grounds, t, moments=None if zones_mode else moments)
         if x.last_events:
-            mx = model.machine
-            events.record(t + h, x.last_events, x.machine.contact, mx.strokes(x.machine),
-                          mx.extension(x.machine.S))
+            events.record_step(t + h, x.last_events, model.machine, x.machine)
     if progress is not None:
         progress.done()
     a = x.attitude

@@ -41,7 +41,12 @@ from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.shield import N_ZONES
-from tbm_thrust_sim.shield_runner import LoadEstimateParams, LoadEstimator, allocation_params
+from tbm_thrust_sim.shield_runner import (
+    LoadEstimateParams,
+    LoadEstimator,
+    allocation_params,
+    scenario_defaults,
+)
 
 
 class AttitudeControllerNode(Node):
@@ -88,7 +93,7 @@ class AttitudeControllerNode(Node):
         if self.controller_name not in registry.ATTITUDE_CONTROLLERS:
             raise InputError(f'controller = {self.controller_name!r}; allowed: {ctrl_names}')
         entry = registry.ATTITUDE_CONTROLLERS[self.controller_name]
-        own = {k: v for k, v in self.scenario.attitude_defaults if hasattr(entry.defaults, k)}
+        own = scenario_defaults(self.scenario.attitude_defaults, entry.defaults)
         gain_spec = c.spec_params(  # the scenario's defaults (a loop designed for the zones)
             with_overrides(entry.defaults, own, 'attitude_controller.'),
             c.param_prefix(self.controller_name))

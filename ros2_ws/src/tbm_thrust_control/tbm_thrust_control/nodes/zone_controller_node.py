@@ -41,6 +41,7 @@ from tbm_thrust_sim import messages as m
 from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.shield_runner import scenario_defaults
 
 
 class ZoneControllerNode(Node):
@@ -79,11 +80,10 @@ class ZoneControllerNode(Node):
                 additional_constraints=f"'' or one of: {shield_names}")).value
         if scenario_name and scenario_name not in scenarios.SHIELD_SCENARIOS:
             raise InputError(f"scenario = {scenario_name!r}; allowed: '' or {shield_names}")
-        defaults = (dict(scenarios.SHIELD_SCENARIOS[scenario_name].zone_defaults)
-                    if scenario_name else {})
-        self.scenario_defaults = {
-            name: {k: v for k, v in defaults.items() if hasattr(entry.defaults, k)}
-            for name, entry in registry.ZONE_CONTROLLERS.items()}
+        defaults = (scenarios.SHIELD_SCENARIOS[scenario_name].zone_defaults
+                    if scenario_name else ())
+        self.scenario_defaults = {name: scenario_defaults(defaults, entry.defaults)
+                                  for name, entry in registry.ZONE_CONTROLLERS.items()}
         self.gain_specs = {name: c.spec_params(
             with_overrides(entry.defaults, self.scenario_defaults[name], 'controller.'),
             c.param_prefix(name)) for name, entry in registry.ZONE_CONTROLLERS.items()}

@@ -216,9 +216,9 @@ class PlantNode(Node):
         self.x = self.model.step(self.x, self.u1, self.u2, self._grounds_at(t), t,
                                  moments=self.moments if self.ideal else None)
         if isinstance(self.x, ShieldState) and self.x.last_events:
-            mx = self.model.machine  # type: ignore[union-attr]
-            self.events.record(t + self.h, self.x.last_events, self.x.machine.contact,
-                               mx.strokes(self.x.machine), mx.extension(self.x.machine.S))
+            self.events.record_step(t + self.h, self.x.last_events,
+                                    self.model.machine,  # type: ignore[union-attr]
+                                    self.x.machine)
             for ev in self.events.log[self._events_logged:]:
                 self.get_logger().warn(f'plant event: {ev}')
             self._events_logged = len(self.events.log)
