@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ZoneState.msg"
   "msg/ZoneSetpoint.msg"
   "msg/ZoneCommand.msg"
+  "msg/ZoneSensors.msg"
   "msg/ShieldAttitude.msg"
   "msg/AttitudeSetpoint.msg"
   "msg/ControllerState.msg"

@@ -42,9 +42,10 @@ from collections.abc import Mapping
 from tbm_thrust_control.base import (
     ControllerStatus,
     ZoneCommandData,
-    ZoneMeasurement,
+    ZoneEstimate,
     ZoneSetpointData,
 )
+from tbm_thrust_control.estimation import EstimatorParams
 from tbm_thrust_control.machine_mode import (
     ChamberPressureLoop,
     FlowFeed,
@@ -60,7 +61,7 @@ U_MIN, U_MAX = 0.0, 1.0
 
 
 @dataclasses.dataclass(frozen=True)
-class AsmcParams(MachineModeParams):
+class AsmcParams(MachineModeParams, EstimatorParams):
     """ASMC gains in the scaled coordinates of the module docstring (mm/s, MPa, L/min, s)."""
 
     h1: float = param(1000.0, '1/s', 1e-6, 1e9, 'speed error gain (eq. 16)')
@@ -88,7 +89,10 @@ class AsmcParams(MachineModeParams):
     lambda_6: float = param(0.0, '', 0.0, 1e3, 'tau_hat_6 adaptation rate (eq. 57)')
     lambda_7: float = param(1e-4, '', 0.0, 1e3, 'tau_hat_7 adaptation rate (eq. 57)')
     lambda_8: float = param(0.0, '', 0.0, 1e3, 'tau_hat_8 adaptation rate (eq. 57)')
-    tau_f: float = param(0.01, 's', 1e-4, 1.0, 'virtual-control derivative filter (DSC)')
+    tau_f: float = param(0.05, 's', 1e-4, 1.0, 'virtual-control derivative filter (DSC)')
+    pressure_filter_bandwidth: float = param(
+        30.0, 'rad/s', 0.0, 1e5,
+        'first-order low-pass of the measured pressure (0: none; the chain differentiates it)')
     omega_ref: float = param(4.0, 'rad/s', 0.01, 1e4, 'speed set point prefilter')
     omega_ref_p: float = param(12.0, 'rad/s', 0.01, 1e4, 'pressure set point prefilter')
     relief_margin: float = param(0.02, 'MPa', 0.0, 10.0,
@@ -260,7 +264,7 @@ class AsmcController:
         return clip(value, lo, hi)
 
     def update(self, t: float, setpoint: ZoneSetpointData,
-               y: ZoneMeasurement) -> ZoneCommandData:
+               y: ZoneEstimate) -> ZoneCommandData:
         """PFCV and PPRV inputs for [t, t + dt)."""
         if self.feed is not None and self.chamber is not None:
             target = self.chamber.target(setpoint.pressure, y.pressure, y.stroke)
@@ -274,7 +278,7 @@ class AsmcController:
         self.saturated = sat1 or sat2
         return ZoneCommandData(pfcv_input=u1, pprv_input=u2)
 
-    def _speed(self, v_set: float, y: ZoneMeasurement) -> tuple[float, bool]:
+    def _speed(self, v_set: float, y: ZoneEstimate) -> tuple[float, bool]:
         p, n, dt, th = self.params, self.nom, self.dt, self.tau_hat
         x1, x2 = y.speed / MM_S, y.pressure / MPA
         x3, x4 = y.pfcv_flow / LPM, y.pfcv_flow_rate / LPM
@@ -311,7 +315,7 @@ class AsmcController:
         self.errors = (e1, e2, e3, e4, *self.errors[4:])
         return u_sat, saturated
 
-    def _pressure(self, p_set: float, y: ZoneMeasurement) -> tuple[float, bool]:
+    def _pressure(self, p_set: float, y: ZoneEstimate) -> tuple[float, bool]:
         p, dt, th = self.params, self.dt, self.tau_hat
         x5, x6 = y.pprv_pressure / MPA, y.pprv_pressure_rate / MPA
         x5d, x5d_dot, x5d_ddot = self.ref_p.update(p_set, x5)

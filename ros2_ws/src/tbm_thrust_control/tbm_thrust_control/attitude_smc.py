@@ -21,13 +21,14 @@ import math
 from collections.abc import Mapping
 
 from tbm_thrust_control.asmc import DirtyDerivative
+from tbm_thrust_control.estimation import AttitudeObserverParams
 from tbm_thrust_control.spec import InputError, param, validate
 
 MM_PER_M = 1e-3  # rad per mm/m
 
 
 @dataclasses.dataclass(frozen=True)
-class AttitudeSmcParams:
+class AttitudeSmcParams(AttitudeObserverParams):
     """Seed 001 §4 gains (SI; the paper's mm/m converted)."""
 
     c: float = param(2.0, '1/s', 1e-6, 1e4, 'sliding surface slope (seed 001: 2)')
@@ -54,7 +55,7 @@ class AttitudeSmcParams:
 
 
 @dataclasses.dataclass(frozen=True)
-class AttitudePidParams:
+class AttitudePidParams(AttitudeObserverParams):
     """PD(+I) per plane on the angle error, moment output (N m)."""
 
     kp: float = param(2e8, 'N m/rad', 0.0, 1e14, 'proportional gain')

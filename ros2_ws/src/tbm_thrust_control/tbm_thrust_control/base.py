@@ -21,9 +21,23 @@ class ZoneSetpointData:
     pressure: float
 
 
+@dataclasses.dataclass(frozen=True, slots=True)
+class ZoneSensorsData:
+    """What a real machine measures of one zone (the ZoneSensors message), SI: the chamber
+    pressure transducer (Pa) and the cylinder's stroke transducer (m). A zone controller
+    gets nothing else of the plant."""
+
+    pressure: float
+    stroke: float
+
+
 @dataclasses.dataclass(frozen=True)
-class ZoneMeasurement:
-    """What the plant publishes for one zone (ZoneState fields), SI."""
+class ZoneEstimate:
+    """A zone controller's picture of its zone (SI), built by its estimator
+    (tbm_thrust_control.estimation) from the sensors and its own commands: the measured
+    pressure and stroke, the speed estimated from the stroke, the valve states (PFCV flow q1
+    and its rate, PPRV setting P1 and its rate, relief flow q2) from its nominal valve
+    models. With the plant's truth in these fields (tests) the laws are seed 000's."""
 
     pressure: float
     speed: float
@@ -31,7 +45,6 @@ class ZoneMeasurement:
     pfcv_flow: float
     pprv_flow: float
     pprv_pressure: float
-    load_force: float
     pfcv_flow_rate: float = 0.0
     pprv_pressure_rate: float = 0.0
 
@@ -54,14 +67,14 @@ class ControllerStatus:
     rejected: int = 0
 
 
-class ZoneController(Protocol):
-    """A speed-pressure controller of one thrust zone, stepped once per control period."""
+class ZoneLaw(Protocol):
+    """A control law of one zone on its estimate of the zone (pid.py, asmc.py)."""
 
     name: str
 
     def update(self, t: float, setpoint: ZoneSetpointData,
-               y: ZoneMeasurement) -> ZoneCommandData:
-        """Command to hold over [t, t + dt) given the set point and the measurement at t."""
+               y: ZoneEstimate) -> ZoneCommandData:
+        """Command to hold over [t, t + dt) given the set point and the estimate at t."""
         ...
 
     def status(self) -> ControllerStatus:
@@ -69,11 +82,27 @@ class ZoneController(Protocol):
         ...
 
 
-_MEASURED = operator.attrgetter(*(f.name for f in dataclasses.fields(ZoneMeasurement)))
+class ZoneController(Protocol):
+    """A speed-pressure controller of one thrust zone as the runner and the nodes see it:
+    stepped once per control period with the zone's sensor readings only."""
+
+    name: str
+
+    def update(self, t: float, setpoint: ZoneSetpointData,
+               y: ZoneSensorsData) -> ZoneCommandData:
+        """Command to hold over [t, t + dt) given the set point and the readings at t."""
+        ...
+
+    def status(self) -> ControllerStatus:
+        """Internal state after the last update, for ControllerState."""
+        ...
+
+
+_MEASURED = operator.attrgetter(*(f.name for f in dataclasses.fields(ZoneSensorsData)))
 
 
 class GuardedController:
-    """Wraps a zone controller: a non-finite set point or measurement never reaches it.
+    """Wraps a zone controller: a non-finite set point or sensor reading never reaches it.
 
     The last finite set point is held; a non-finite measurement holds the last command
     (a zero command before the first valid one). Each rejection is counted and reported in
@@ -93,8 +122,14 @@ class GuardedController:
         return getattr(self.inner, 'params', None)
 
     def update(self, t: float, setpoint: ZoneSetpointData,
-               y: ZoneMeasurement) -> ZoneCommandData:
-        """The inner controller's command, or the held one when the inputs are bad."""
+               y: ZoneSensorsData) -> ZoneCommandData:
+        """The inner controller's command, or the held one when the inputs are bad.
+
+        Only :class:`ZoneSensorsData` is accepted: a controller handed anything else (the
+        plant's state, say) raises TypeError rather than read what no machine measures."""
+        if type(y) is not ZoneSensorsData:
+            raise TypeError(f'a zone controller reads ZoneSensorsData only, not '
+                            f'{type(y).__name__}')
         if math.isfinite(setpoint.speed) and math.isfinite(setpoint.pressure):
             self._setpoint = setpoint
         else:
@@ -102,6 +137,9 @@ class GuardedController:
         if self._setpoint is None or not all(map(math.isfinite, _MEASURED(y))):
             if self._setpoint is not None:
                 self.rejected += 1
+            hold = getattr(self.inner, 'hold', None)
+            if hold is not None:  # the held command still drives the estimator's models
+                hold(self._command)
             return self._command
         self._command = self.inner.update(t, self._setpoint, y)
         return self._command

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -64,6 +65,8 @@ class ZoneNominal:
     A: float
     Ctp: float
     K_sv: float
+    omega_n: float
+    zeta_n: float
     K_sp: float
     K_r: float
     E: float
@@ -111,18 +114,26 @@ def valve_zoh(K: float, omega: float, zeta: float, tau: float) -> np.ndarray:
 
 class ValveModel:
     """The controller's nominal model of a second-order valve (seed 000 eq. 7), driven by its
-    own commands: y'' = w^2 (K u - y) - 2 zeta w y', exact for a held command."""
+    own commands: y'' = w^2 (K u - y) - 2 zeta w y', exact for a held command. ``batch``
+    members step side by side (arrays of that length in and out)."""
 
-    def __init__(self, K: float, omega: float, zeta: float, dt: float) -> None:
+    def __init__(self, K: float, omega: float, zeta: float, dt: float,
+                 batch: int | None = None) -> None:
         self._map = valve_zoh(K, omega, zeta, dt)
-        self.x = np.zeros(3)
+        self.x = np.zeros(3 if batch is None else (3, batch))
+        self._scalar = batch is None
 
     @property
-    def value(self) -> float:
-        """The modelled output y."""
-        return float(self.x[0])
+    def value(self) -> Any:
+        """The modelled output y (a float, or an array for a batch)."""
+        return float(self.x[0]) if self._scalar else self.x[0]
 
-    def update(self, u: float) -> None:
+    @property
+    def rate(self) -> Any:
+        """The modelled rate y'."""
+        return float(self.x[1]) if self._scalar else self.x[1]
+
+    def update(self, u: Any) -> None:
         """Advance one period with the (clipped) command u held."""
         self.x[2] = u
         self.x = self._map @ self.x

@@ -26,9 +26,10 @@ import numpy as np
 from tbm_thrust_control.base import (
     ControllerStatus,
     ZoneCommandData,
-    ZoneMeasurement,
+    ZoneEstimate,
     ZoneSetpointData,
 )
+from tbm_thrust_control.estimation import EstimatorParams
 from tbm_thrust_control.machine_mode import (
     ChamberPressureLoop,
     FlowFeed,
@@ -42,7 +43,7 @@ LPM = 1e-3 / 60.0
 
 
 @dataclasses.dataclass(frozen=True)
-class PidParams(MachineModeParams):
+class PidParams(MachineModeParams, EstimatorParams):
     """Gains of both loops (SI). Defaults: the ITAE tuning of scripts/tune_pid.py
     (docs/tuning/itae.json, docs/CONTROL.md)."""
 
@@ -114,7 +115,7 @@ class PidController:
         self.chamber: ChamberPressureLoop | None = parts[1] if parts else None
 
     def update(self, t: float, setpoint: ZoneSetpointData,
-               y: ZoneMeasurement) -> ZoneCommandData:
+               y: ZoneEstimate) -> ZoneCommandData:
         """PFCV and PPRV inputs to hold over the next control period."""
         if self.feed is not None and self.chamber is not None:
             u1 = self.feed.command(setpoint.speed, y.pressure)

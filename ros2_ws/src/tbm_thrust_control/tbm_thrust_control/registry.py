@@ -21,6 +21,12 @@ from tbm_thrust_control.attitude_smc import (
     nominal_planes,
 )
 from tbm_thrust_control.base import GuardedController, ZoneController
+from tbm_thrust_control.estimation import (
+    EstimatingController,
+    MeasuredAttitudeController,
+    ZoneEstimator,
+)
+from tbm_thrust_control.machine_mode import ZoneNominal
 from tbm_thrust_control.pid import PAPER_LIKE, PidController, PidParams
 from tbm_thrust_control.spec import InputError, describe, with_overrides
 
@@ -70,11 +76,18 @@ def get(name: str) -> ControllerEntry:
 
 def make(name: str, overrides: Mapping[str, float], dt: float,
          plant: Mapping[str, float]) -> ZoneController:
-    """Build controller ``name`` with validated parameter overrides."""
+    """Build controller ``name`` with validated parameter overrides: its law on the estimate
+    of its zone, from the sensor readings and the nominal model ``plant``
+    (tbm_thrust_control.estimation), behind the input guard."""
     entry = get(name)
-    controller: ZoneController = entry.factory(
-        with_overrides(entry.defaults, overrides, 'controller.'), dt, plant)
-    return GuardedController(controller)
+    params = with_overrides(entry.defaults, overrides, 'controller.')
+    law = entry.factory(params, dt, plant)
+    estimator = ZoneEstimator(ZoneNominal.from_plant(plant), dt,
+                              params.speed_observer_bandwidth,
+                              load_line_a=(params.load_a if params.speed_observer_load_line
+                                           else None),
+                              pressure_bandwidth=params.pressure_filter_bandwidth)
+    return GuardedController(EstimatingController(law, estimator))
 
 
 def parameters(name: str) -> list[tuple[str, Any, str, str]]:
@@ -102,7 +115,9 @@ def attitude_entry(name: str) -> ControllerEntry:
 
 def make_attitude(name: str, overrides: Mapping[str, float], dt: float,
                   plant: Mapping[str, float]) -> Any:
-    """Attitude controller ``name`` (AttitudeSmc or AttitudePid) with validated overrides."""
+    """Attitude controller ``name`` (AttitudeSmc or AttitudePid) with validated overrides,
+    fed the measured pitch and yaw through its rate observer."""
     entry = attitude_entry(name)
-    return entry.factory(with_overrides(entry.defaults, overrides, 'attitude_controller.'),
-                         dt, plant)
+    params = with_overrides(entry.defaults, overrides, 'attitude_controller.')
+    return MeasuredAttitudeController(entry.factory(params, dt, plant),
+                                      params.observer_bandwidth, dt)

@@ -19,8 +19,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, parse_number, with_overrides
 from tbm_thrust_sim import analysis, bag, scenarios
+from tbm_thrust_sim import sensors as sensor_models
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
@@ -28,7 +30,7 @@ from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulat
 from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
 
 GROUPS = ('plant', 'controller', 'run', 'attitude', 'attitude_controller', 'allocation',
-          'ground')
+          'ground', 'sensors', 'nominal')
 SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
 
 
@@ -105,36 +107,50 @@ def _params_dict(obj: Any) -> dict[str, Any] | None:
 def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  attitude_controller: str = 'smc', sets: Sequence[str] = (),
                  overwrite: bool = False, argv: Sequence[str] = (),
-                 progress: bool = True) -> RunResult:
+                 progress: bool = True, sensors: str = 'ideal',
+                 seed: int = 0) -> RunResult:
     """Validate, run one scenario on the embedded runner and record it to ``out``.
 
     Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
-    zones with it plus ``attitude_controller``. Everything is validated before ``out`` is
-    touched.
+    zones with it plus ``attitude_controller``. The controllers read the sensors of preset
+    ``sensors`` (noise seeded by ``seed``) and model the plant by the ``nominal.*`` values
+    (default: the plant's). Everything is validated before ``out`` is touched.
     """
     scenario = scenarios.get_any(scenario_name)
     groups = parse_sets(sets)
+    if not 0 <= seed < 2**63:
+        raise InputError(f'--seed {seed}: allowed 0 .. 2^63 - 1')
     plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
+    nominal = with_overrides(plant, groups['nominal'], 'nominal.')
+    preset = sensor_models.preset(sensors)
+    sensor_p = sensor_models.sensor_params(sensors, groups['sensors'])
     run_defaults = RunParams()
     if isinstance(scenario, scenarios.ShieldScenario):
         run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
     run = with_overrides(run_defaults, groups['run'], 'run.')
+    for channel in sensor_models.CHANNELS:
+        sensor_p.steps(channel, run.control_period)
     shield = isinstance(scenario, scenarios.ShieldScenario)
     if isinstance(scenario, scenarios.ShieldScenario):
         ground = with_overrides(scenarios.GroundParams(), groups['ground'], 'ground.')
         scenario = ground.apply(scenario)
         attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
-        allocation = allocation_params(groups['allocation'], attitude, plant)
+        allocation = allocation_params({**dict(preset.allocation), **groups['allocation']},
+                                       attitude, nominal)
         zone_ctrls, att_ctrl = shield_controllers(scenario, controller_name, attitude_controller,
-                                                  plant, attitude, run, groups['controller'],
-                                                  groups['attitude_controller'])
+                                                  nominal, attitude, run, groups['controller'],
+                                                  groups['attitude_controller'],
+                                                  preset.controller, preset.attitude_controller)
         controller = zone_ctrls[0]
     else:
         for g in SHIELD_ONLY:
             if groups[g]:
                 raise InputError(f'--set {g}.*: only for shield scenarios ('
                                  + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
-        controller = build_controller(controller_name, groups['controller'], plant, run)
+        defaults = registry.get(controller_name).defaults
+        zone_over = {**{k: v for k, v in preset.controller if hasattr(defaults, k)},
+                     **groups['controller']}
+        controller = build_controller(controller_name, zone_over, nominal, run)
     prepare_out_dir(out, overwrite)
     bag_path = out / f'{scenario.name}.mcap'
     run_json = out / 'run.json'
@@ -144,10 +160,11 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
         'scenario': scenario.name, 'scenario_source': scenario.source,
         'controller': controller_name, 'bag': bag_path.name, 'status': 'running',
         'started': datetime.datetime.now(datetime.UTC).isoformat(),
-        'command': list(argv), 'seed': None, 'overrides': groups,
+        'command': list(argv), 'seed': seed, 'overrides': groups,
+        'sensors': sensor_models.describe_sensors(sensors, sensor_p, seed),
         'parameters': {
-            'plant': dataclasses.asdict(plant), 'run': dataclasses.asdict(run),
-            'controller': _params_dict(ctrl_params)},
+            'plant': dataclasses.asdict(plant), 'nominal': dataclasses.asdict(nominal),
+            'run': dataclasses.asdict(run), 'controller': _params_dict(ctrl_params)},
         'versions': versions(),
         'scenario_data': dataclasses.asdict(scenario),
     }
@@ -167,10 +184,12 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
             if isinstance(scenario, scenarios.ShieldScenario):
                 info['final_state'] = simulate_shield(scenario, zone_ctrls, att_ctrl, plant,
                                                       attitude, allocation, run,
-                                                      writer.write, prog)
+                                                      writer.write, prog, sensors=sensor_p,
+                                                      seed=seed)
             else:
                 info['final_state'] = simulate(scenario, controller, plant, run,
-                                               writer.write, prog)
+                                               writer.write, prog, sensors=sensor_p,
+                                               seed=seed)
         except KeyboardInterrupt:
             status = 'interrupted'
     info['status'] = status

@@ -29,7 +29,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = api.run_scenario(args.scenario, args.controller, out,
                               attitude_controller=args.attitude_controller, sets=args.set or [],
                               overwrite=args.overwrite, argv=sys.argv,
-                              progress=not args.quiet)
+                              progress=not args.quiet, sensors=args.sensors, seed=args.seed)
     print(f'bag:      {result.bag}')
     print(f'run.json: {result.run_json}')
     return 0 if result.status == 'complete' else 130
@@ -139,7 +139,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help='attitude controller of shield scenarios (default: smc)')
     run.add_argument('--out', help='run directory (default: runs/SCENARIO-CONTROLLER)')
     run.add_argument('--set', action='append', metavar='KEY=VALUE',
-                     help='override plant.<p>, controller.<p> or run.<p> (repeatable)')
+                     help='override plant.<p>, controller.<p>, run.<p>, sensors.<p> (the '
+                     "sensor models) or nominal.<p> (the controllers' model of the plant; "
+                     'default: the plant) (repeatable)')
+    run.add_argument('--sensors', default='ideal',
+                     help='sensor preset: ideal (exact readings every step, the papers) or '
+                     'realistic (datasheet noise, resolution, delay, rates; docs/MODEL.md)')
+    run.add_argument('--seed', type=int, default=0,
+                     help='seed of the sensor noise (recorded in run.json; default 0)')
     run.add_argument('--overwrite', action='store_true',
                      help='replace a run already in --out')
     run.add_argument('--quiet', action='store_true', help='no progress line')

@@ -7,13 +7,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from tbm_thrust_control.base import ControllerStatus, ZoneCommandData, ZoneSetpointData
+from tbm_thrust_control.base import (
+    ControllerStatus,
+    ZoneCommandData,
+    ZoneSensorsData,
+    ZoneSetpointData,
+)
 from tbm_thrust_sim.bag import header
 from tbm_thrust_sim.zone import ZoneOutputs
 
 ZONE_STATE = 'tbm_thrust_msgs/msg/ZoneState'
 ZONE_SETPOINT = 'tbm_thrust_msgs/msg/ZoneSetpoint'
 ZONE_COMMAND = 'tbm_thrust_msgs/msg/ZoneCommand'
+ZONE_SENSORS = 'tbm_thrust_msgs/msg/ZoneSensors'
 CONTROLLER_STATE = 'tbm_thrust_msgs/msg/ControllerState'
 SHIELD_ATTITUDE = 'tbm_thrust_msgs/msg/ShieldAttitude'
 ATTITUDE_SETPOINT = 'tbm_thrust_msgs/msg/AttitudeSetpoint'
@@ -23,7 +29,8 @@ ATTITUDE_CONTROLLER_ID = 255
 
 
 def zone_topic(zone_id: int, leaf: str, namespace: str = '/tbm') -> str:
-    """``/tbm/zone_<i>/<leaf>``; leaf is state, setpoint, command or controller_state."""
+    """``/tbm/zone_<i>/<leaf>``; leaf is state, sensors, setpoint, command or
+    controller_state."""
     return f'{namespace}/zone_{zone_id}/{leaf}'
 
 
@@ -36,6 +43,12 @@ def zone_state(stamp_ns: int, zone_id: int, y: ZoneOutputs) -> dict[str, Any]:
             'pfcv_flow_rate': float(y.pfcv_flow_rate),
             'pprv_pressure_rate': float(y.pprv_pressure_rate),
             'rejected_commands': int(y.rejected_commands)}
+
+
+def zone_sensors(stamp_ns: int, zone_id: int, y: ZoneSensorsData) -> dict[str, Any]:
+    """ZoneSensors: the pressure (Pa) and stroke (m) readings."""
+    return {'header': header(stamp_ns), 'zone_id': zone_id, 'pressure': float(y.pressure),
+            'stroke': float(y.stroke)}
 
 
 def zone_setpoint(stamp_ns: int, zone_id: int, sp: ZoneSetpointData) -> dict[str, Any]:
@@ -72,6 +85,8 @@ def attitude_setpoint(stamp_ns: int, pitch: float, yaw: float) -> dict[str, Any]
 
 
 ATTITUDE = '/tbm/attitude'
+ATTITUDE_MEASURED = '/tbm/attitude/measured'
+"""The guidance system's reading (ShieldAttitude; rates = its trend over one update)."""
 ATTITUDE_SETPOINT_TOPIC = '/tbm/attitude/setpoint'
 ATTITUDE_CONTROLLER_STATE = '/tbm/attitude/controller_state'
 

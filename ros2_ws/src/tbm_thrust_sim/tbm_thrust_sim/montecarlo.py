@@ -1,9 +1,11 @@
 """Monte Carlo: N runs of a zone scenario at once, plant parameters and ground varied.
 
 The plant steps all N runs as one batch (leading axis, per-member parameters and ground;
-:class:`tbm_thrust_sim.zone.ZoneModel`). The controller is given the *nominal* plant — the
-spread is model uncertainty to it. ``pid`` steps the batch as arrays (one vectorised
-controller); other controllers step one instance per member. Member k is the single run with
+:class:`tbm_thrust_sim.zone.ZoneModel`). Only the plant is varied: the controllers keep their
+nominal model (the configured plant, or ``--set nominal.<name>``) — the spread is model
+uncertainty to them. Sensors are ideal (exact readings every step). ``pid`` steps the batch
+as arrays (one vectorised controller and estimator); other controllers step one instance per
+member. Member k is the single run with
 member k's parameters: ``tests/tbm_thrust_sim/test_montecarlo.py`` checks it sample by sample.
 
 Variations: ``--vary plant.<p>=±20%`` or ``ground.a``/``ground.b``/``ground.df_amplitude``
@@ -24,7 +26,9 @@ from typing import Any
 import numpy as np
 
 from tbm_thrust_control import registry
-from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
+from tbm_thrust_control.base import ZoneSensorsData, ZoneSetpointData
+from tbm_thrust_control.estimation import ZoneEstimator
+from tbm_thrust_control.machine_mode import ZoneNominal
 from tbm_thrust_control.pid import PidController
 from tbm_thrust_control.spec import InputError, with_overrides
 from tbm_thrust_sim.analysis import ZoneRecord, analyze_zone
@@ -94,9 +98,11 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     plant_dict = dataclasses.asdict(nominal)
     entry = registry.get(controller)
     vectorised = isinstance(entry.factory(entry.defaults, h, plant_dict), PidController)
-    if vectorised:  # one controller on arrays
-        ctrls: list[Any] = [entry.factory(with_overrides(entry.defaults, overrides,
-                                                         'controller.'), h, plant_dict)]
+    if vectorised:  # one controller and one estimator on arrays
+        params = with_overrides(entry.defaults, overrides, 'controller.')
+        ctrls: list[Any] = [entry.factory(params, h, plant_dict)]
+        estimator = ZoneEstimator(ZoneNominal.from_plant(plant_dict), h,
+                                  params.speed_observer_bandwidth, batch=n)
     else:
         ctrls = [registry.make(controller, overrides, h, plant_dict) for _ in range(n)]
     seg_grounds = {id(s): _grounds(s.ground, ground_factors) for s in scenario.segments}
@@ -110,13 +116,14 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
         y = model.outputs(x, BatchGround(grounds), t)
         sp = ZoneSetpointData(speed=seg.speed, pressure=seg.pressure)
         if vectorised:
-            arrays: Any = (np.asarray(getattr(y, f.name), dtype=float)
-                           for f in dataclasses.fields(ZoneMeasurement))
-            meas = ZoneMeasurement(*arrays)
-            cmd = ctrls[0].update(t, sp, meas)
+            est = estimator.estimate(ZoneSensorsData(
+                pressure=np.asarray(y.pressure, dtype=float),  # type: ignore[arg-type]
+                stroke=np.asarray(y.stroke, dtype=float)))  # type: ignore[arg-type]
+            cmd = ctrls[0].update(t, sp, est)
+            estimator.commit(cmd)
             u1, u2 = cmd.pfcv_input, cmd.pprv_input
         else:
-            cmds = [c.update(t, sp, _member_measurement(y, k)) for k, c in enumerate(ctrls)]
+            cmds = [c.update(t, sp, _member_sensors(y, k)) for k, c in enumerate(ctrls)]
             u1 = np.array([c.pfcv_input for c in cmds])
             u2 = np.array([c.pprv_input for c in cmds])
         if step % dec == 0:
@@ -131,10 +138,9 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
                        speed_sp=vs, pressure_sp=ps) for k in range(n)]
 
 
-def _member_measurement(y: Any, k: int) -> ZoneMeasurement:
+def _member_sensors(y: Any, k: int) -> ZoneSensorsData:
     m = member_outputs(y, k)
-    return ZoneMeasurement(*(float(getattr(m, f.name))
-                             for f in dataclasses.fields(ZoneMeasurement)))
+    return ZoneSensorsData(pressure=float(m.pressure), stroke=float(m.stroke))
 
 
 def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:

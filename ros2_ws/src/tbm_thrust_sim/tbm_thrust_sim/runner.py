@@ -1,9 +1,10 @@
 """Embedded runner: plant and zone controller in one process at a fixed control period.
 
-Per control step n (t = n h): the plant's outputs at t and the scenario's set point go to the
-controller, whose command is held over [t, t + h) while the plant integrates — the same
-sample-and-hold order as a lockstep ROS run. Every ``publish_rate`` tick the four zone topics
-(state, setpoint, command, controller_state; docs/INTERFACE.md) go to a sink, normally the MCAP bag.
+Per control step n (t = n h): the zone's sensor readings at t (tbm_thrust_sim.sensors) and
+the scenario's set point go to the controller, whose command is held over [t, t + h) while
+the plant integrates — the same sample-and-hold order as a lockstep ROS run. Every
+``publish_rate`` tick the five zone topics (state, sensors, setpoint, command,
+controller_state; docs/INTERFACE.md) go to a sink, normally the MCAP bag.
 """
 
 from __future__ import annotations
@@ -12,20 +13,22 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable, Mapping
-from typing import TextIO
+from typing import Any, TextIO
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.base import (
     ControllerStatus,
     ZoneCommandData,
     ZoneController,
-    ZoneMeasurement,
+    ZoneSensorsData,
     ZoneSetpointData,
 )
 from tbm_thrust_control.spec import InputError, param, validate
 from tbm_thrust_sim import messages as m
+from tbm_thrust_sim.effort import EffortMeter
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.scenarios import Scenario
+from tbm_thrust_sim.sensors import SensorBank, SensorParams
 from tbm_thrust_sim.zone import ZoneModel, ZoneOutputs, initial_state
 
 
@@ -59,20 +62,14 @@ Sink = Callable[[str, str, dict, int], None]
 """(topic, message type, message dict, stamp ns) -> None."""
 
 
-_MEASURED = tuple(f.name for f in dataclasses.fields(ZoneMeasurement))
-
-
-def measurement(y: ZoneOutputs) -> ZoneMeasurement:
-    """Plant outputs as the controller's measurement (floats)."""
-    return ZoneMeasurement(*[float(getattr(y, name)) for name in _MEASURED])
-
-
 def publish_zone(sink: Sink, stamp_ns: int, zone_id: int, y: ZoneOutputs,
-                 sp: ZoneSetpointData, cmd: ZoneCommandData, controller: str,
-                 st: ControllerStatus) -> None:
-    """The four zone topics of one sample."""
+                 sensed: ZoneSensorsData, sp: ZoneSetpointData, cmd: ZoneCommandData,
+                 controller: str, st: ControllerStatus) -> None:
+    """The five zone topics of one sample (truth, sensors, set point, command, status)."""
     sink(m.zone_topic(zone_id, 'state'), m.ZONE_STATE, m.zone_state(stamp_ns, zone_id, y),
          stamp_ns)
+    sink(m.zone_topic(zone_id, 'sensors'), m.ZONE_SENSORS,
+         m.zone_sensors(stamp_ns, zone_id, sensed), stamp_ns)
     sink(m.zone_topic(zone_id, 'setpoint'), m.ZONE_SETPOINT,
          m.zone_setpoint(stamp_ns, zone_id, sp), stamp_ns)
     sink(m.zone_topic(zone_id, 'command'), m.ZONE_COMMAND,
@@ -115,8 +112,13 @@ class Progress:
 
 
 def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
-             run: RunParams, sink: Sink, progress: Progress | None = None) -> dict[str, float]:
-    """Run the closed loop of one zone; returns a few end-of-run figures (SI)."""
+             run: RunParams, sink: Sink, progress: Progress | None = None,
+             sensors: SensorParams | None = None, seed: int | None = None
+             ) -> dict[str, Any]:
+    """Run the closed loop of one zone; returns a few end-of-run figures (SI).
+
+    The controller reads the zone's sensors (``sensors``, ideal when None; noise from
+    ``seed``), never the plant's state."""
     h = run.control_period
     h_ns = round(h * 1e9)
     zone_id = int(run.zone_id)
@@ -125,14 +127,19 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
     model = ZoneModel(plant, h)
     x = initial_state(plant, stroke=scenario.stroke_init)
     dec = run.decimation
+    bank = SensorBank(sensors or SensorParams(), h, 1, False, seed)
+    effort = EffortMeter(1, h)
     for n in range(n_steps):
         t = n * h
         seg = scenario.segment_at(t)
         y = model.outputs(x, seg.ground, t)
+        bank.read(n, (float(y.pressure), float(y.stroke)))
+        sensed = bank.zones()[0]
         sp = ZoneSetpointData(speed=seg.speed, pressure=seg.pressure)
-        cmd = controller.update(t, sp, measurement(y))
+        cmd = controller.update(t, sp, sensed)
+        effort.add((cmd,))
         if n % dec == 0:
-            publish_zone(sink, n * h_ns, zone_id, y, sp, cmd, controller.name,
+            publish_zone(sink, n * h_ns, zone_id, y, sensed, sp, cmd, controller.name,
                          controller.status())
             if progress is not None:
                 progress.update(t)
@@ -140,10 +147,12 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
     if progress is not None:
         progress.done()
     return {'t_end': n_steps * h, 'pressure': float(x.P), 'speed': float(x.v),
-            'stroke': float(x.stroke), 'rejected_commands': float(x.rejected)}
+            'stroke': float(x.stroke), 'rejected_commands': float(x.rejected),
+            'valve_effort': effort.summary()[0]}
 
 
-def build_controller(name: str, overrides: Mapping[str, float], plant: ZoneParams,
+def build_controller(name: str, overrides: Mapping[str, float], nominal: ZoneParams,
                      run: RunParams) -> ZoneController:
-    """Controller ``name`` from the registry, given the plant's nominal parameters."""
-    return registry.make(name, overrides, run.control_period, dataclasses.asdict(plant))
+    """Controller ``name`` from the registry, given its nominal model of the zone (the
+    plant's values unless the user set ``nominal.<name>``)."""
+    return registry.make(name, overrides, run.control_period, dataclasses.asdict(nominal))

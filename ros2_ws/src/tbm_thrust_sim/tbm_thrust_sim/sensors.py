@@ -1,0 +1,196 @@
+"""The machine's sensors, part of the plant: what the controllers get instead of the truth.
+
+Per zone a chamber pressure transducer and a stroke transducer; for the shield the guidance
+system's pitch and yaw (docs/INTERFACE.md, "Truth and measurement"; presets and their
+sources in docs/MODEL.md, "Sensors"). Each channel is
+
+    reading_k = q(x(t_k) + sigma n_k),   q(x) = resolution * round(x / resolution),
+
+sampled every 1/rate s (rate 0: every control step), n_k standard normal from a seeded
+generator, and available ``delay`` s after it was taken; between readings the last one is
+held. With sigma = resolution = delay = 0 and rate 0 (the ``ideal`` preset, the papers'
+setting) a reading is the true value, bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from tbm_thrust_control.base import ZoneSensorsData
+from tbm_thrust_control.spec import InputError, param, validate, with_overrides
+
+BAR = 1e5
+MM_M = 1e-3  # rad per mm/m (small angles)
+CHANNELS = ('pressure', 'stroke', 'attitude')
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorParams:
+    """Noise sigma, resolution, delay and sample rate of each sensor (``--set sensors.…``)."""
+
+    pressure_sigma: float = param(0.0, 'Pa', 0.0, 1e7, 'chamber pressure noise (1 sigma)')
+    pressure_resolution: float = param(0.0, 'Pa', 0.0, 1e7,
+                                       'chamber pressure resolution (0: continuous)')
+    pressure_delay: float = param(0.0, 's', 0.0, 10.0, 'chamber pressure reading delay')
+    pressure_rate: float = param(0.0, 'Hz', 0.0, 1e6,
+                                 'chamber pressure sample rate (0: every control step)')
+    stroke_sigma: float = param(0.0, 'm', 0.0, 0.1, 'stroke noise (1 sigma)')
+    stroke_resolution: float = param(0.0, 'm', 0.0, 0.1, 'stroke resolution (0: continuous)')
+    stroke_delay: float = param(0.0, 's', 0.0, 10.0, 'stroke reading delay')
+    stroke_rate: float = param(0.0, 'Hz', 0.0, 1e6,
+                               'stroke sample rate (0: every control step)')
+    attitude_sigma: float = param(0.0, 'rad', 0.0, 0.1, 'guidance pitch/yaw noise (1 sigma)')
+    attitude_resolution: float = param(0.0, 'rad', 0.0, 0.1,
+                                       'guidance pitch/yaw resolution (0: continuous)')
+    attitude_delay: float = param(0.0, 's', 0.0, 100.0, 'guidance reading delay')
+    attitude_rate: float = param(0.0, 'Hz', 0.0, 1e6,
+                                 'guidance update rate (0: every control step)')
+
+    def __post_init__(self) -> None:
+        validate(self, 'sensors.')
+
+    @property
+    def ideal(self) -> bool:
+        """True when every reading is the true value at its step."""
+        return not any(dataclasses.astuple(self))
+
+    def steps(self, channel: str, h: float) -> tuple[int, int]:
+        """(sample period, delay) of ``channel`` in control steps of h seconds, or InputError
+        when either is not a whole number of steps."""
+        rate = getattr(self, f'{channel}_rate')
+        delay = getattr(self, f'{channel}_delay')
+        period = 1 if rate == 0.0 else 1.0 / (rate * h)
+        if rate and (abs(period - round(period)) > 1e-6 or round(period) < 1):
+            raise InputError(f'sensors.{channel}_rate = {rate:g} Hz must divide the control '
+                             f'rate {1 / h:g} Hz into whole steps')
+        lag = delay / h
+        if abs(lag - round(lag)) > 1e-6:
+            raise InputError(f'sensors.{channel}_delay = {delay:g} s must be a whole number '
+                             f'of control periods ({h:g} s)')
+        return round(period), round(lag)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorPreset:
+    """A sensor set and the estimator settings tuned for it (applied beneath the user's
+    ``--set``, like a scenario's defaults): ``controller``, ``attitude_controller`` and
+    ``allocation`` parameter defaults by name."""
+
+    sensors: SensorParams
+    description: str
+    controller: tuple[tuple[str, float], ...] = ()
+    attitude_controller: tuple[tuple[str, float], ...] = ()
+    allocation: tuple[tuple[str, float], ...] = ()
+
+
+PRESETS: dict[str, SensorPreset] = {
+    'ideal': SensorPreset(SensorParams(), "exact readings every step (the papers' setting)"),
+    'realistic': SensorPreset(
+        SensorParams(pressure_sigma=0.1 * BAR, pressure_resolution=0.1 * BAR,
+                     pressure_delay=1e-3, pressure_rate=1000.0,
+                     stroke_sigma=1e-6, stroke_resolution=2e-6, stroke_delay=1e-3,
+                     stroke_rate=1000.0,
+                     attitude_sigma=0.05 * MM_M, attitude_resolution=0.01 * MM_M,
+                     attitude_delay=1.0, attitude_rate=1.0),
+        '0-400 bar transducer, 12-bit input; magnetostrictive stroke sensor (SSI, 2 um); '
+        'laser guidance at 1 Hz, 1 s late (docs/MODEL.md)',
+        attitude_controller=(('observer_bandwidth', 0.5), ('bandwidth', 0.2)),
+        allocation=(('advance_observer_bandwidth', 2.0),)),
+}
+
+
+def preset(name: str) -> SensorPreset:
+    """The preset ``name``, or InputError listing the known ones."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise InputError(f'unknown sensor preset {name!r}; allowed: '
+                         + ', '.join(sorted(PRESETS))) from None
+
+
+def sensor_params(name: str, overrides: Mapping[str, float]) -> SensorParams:
+    """The preset's sensors with ``--set sensors.<name>`` overrides, validated."""
+    return with_overrides(preset(name).sensors, overrides, 'sensors.')
+
+
+class SensorBank:
+    """All sensors of a run: ``n_zones`` pressure and stroke channels, optionally the guidance
+    system's pitch and yaw, stepped once per control step (module docstring)."""
+
+    BLOCK = 4096
+
+    def __init__(self, params: SensorParams, h: float, n_zones: int, attitude: bool,
+                 seed: int | None) -> None:
+        self.params, self.h, self.n_zones = params, h, n_zones
+        kinds = ['pressure', 'stroke'] * n_zones + (['attitude'] * 2 if attitude else [])
+        self.n_ch = len(kinds)
+        self.ideal = params.ideal
+        steps = [params.steps(k, h) for k in kinds]
+        self.period = np.array([s[0] for s in steps])
+        self.delay = np.array([s[1] for s in steps])
+        self.sigma = np.array([getattr(params, f'{k}_sigma') for k in kinds])
+        self.res = np.array([getattr(params, f'{k}_resolution') for k in kinds])
+        self.depth = int((self.delay + self.period).max()) + 1 if self.n_ch else 1
+        self.history = np.zeros((self.depth, self.n_ch))
+        self.held = np.zeros(self.n_ch)
+        self.rng = np.random.Generator(np.random.PCG64(seed))
+        self.noise = np.zeros((0, self.n_ch))
+        self.out = np.zeros(self.n_ch)
+        self.out_rate = np.zeros(self.n_ch)
+        self._n = -1
+
+    def _noise(self, n: int) -> np.ndarray:
+        k = n % self.BLOCK
+        if k == 0 or len(self.noise) == 0:
+            self.noise = self.rng.standard_normal((self.BLOCK, self.n_ch))
+        return self.noise[k]
+
+    def read(self, n: int, truth: Sequence[float]) -> np.ndarray:
+        """The readings at step n (n = 0, 1, 2, ... in order) of the true values ``truth``
+        (zone 0 pressure, zone 0 stroke, zone 1 pressure, ..., then pitch, yaw)."""
+        x = np.asarray(truth, dtype=float)
+        if self.ideal:
+            prev = self.out if self._n >= 0 else x
+            self.out_rate = (x - prev) / self.h
+            self.out = x
+            self._n = n
+            return x
+        noise = self._noise(n)
+        due = n % self.period == 0
+        sample = x + self.sigma * noise
+        quant = self.res > 0.0
+        sample[quant] = self.res[quant] * np.round(sample[quant] / self.res[quant])
+        if n == 0:  # the machine was measuring before t = 0: every delay line starts full
+            self.history[:] = sample
+            self.held = sample.copy()
+        self.held = np.where(due, sample, self.held)
+        self.history[n % self.depth] = self.held
+        cols = np.arange(self.n_ch)
+        out = self.history[(n - np.minimum(self.delay, n)) % self.depth, cols]
+        # the trend (ShieldAttitude rates): change over the sensor's own update interval
+        lagged = self.history[(n - np.minimum(self.delay + self.period, n)) % self.depth, cols]
+        self.out_rate = (out - lagged) / (self.period * self.h)
+        self.out = out
+        self._n = n
+        return out
+
+    def zones(self) -> list[ZoneSensorsData]:
+        """The zones' readings of the last step."""
+        o = self.out
+        return [ZoneSensorsData(pressure=float(o[2 * i]), stroke=float(o[2 * i + 1]))
+                for i in range(self.n_zones)]
+
+    def attitude(self) -> tuple[float, float, float, float]:
+        """(pitch, yaw, pitch trend, yaw trend) of the guidance system at the last step."""
+        k = 2 * self.n_zones
+        o, r = self.out, self.out_rate
+        return float(o[k]), float(o[k + 1]), float(r[k]), float(r[k + 1])
+
+
+def describe_sensors(name: str, params: SensorParams, seed: int | None) -> dict[str, Any]:
+    """What run.json records of the sensors."""
+    return {'preset': name, 'seed': seed, **dataclasses.asdict(params)}
