@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tbm_thrust_control import registry
-from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
+from tbm_thrust_control.base import ZoneSensorsData, ZoneSetpointData
 from tbm_thrust_sim import montecarlo, runner, scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.bag import BagWriter
@@ -85,8 +85,7 @@ def recording() -> None:
 
 def controller_costs() -> None:
     plant = dataclasses.asdict(ZoneParams())
-    y = ZoneMeasurement(pressure=63.7e5, speed=0.5e-3, stroke=0.1, pfcv_flow=5.8e-5,
-                        pprv_flow=0.0, pprv_pressure=64e5, load_force=2e5)
+    y = ZoneSensorsData(pressure=63.7e5, stroke=0.1)
     sp = ZoneSetpointData(speed=0.5e-3, pressure=64e5)
     for name in registry.ZONE_CONTROLLERS:
         c = registry.make(name, {}, 1e-3, plant)

@@ -18,7 +18,7 @@ from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
 from tbm_thrust_sim.shield_runner import (
-    LoadEstimator,
+    AllocationEstimator,
     allocation_params,
     shield_controllers,
     simulate_shield,
@@ -103,7 +103,7 @@ def test_attitude_step_reproduces_the_embedded_shield_loop(scenario: str) -> Non
     ctrl = registry.make_attitude('smc', dict(sc.attitude_defaults), h,
                                   dataclasses.asdict(attitude))
     zones_mode = sc.actuators == 'zones'
-    estimators = [LoadEstimator(est_p, plant.A, h) for _ in range(4)] if zones_mode else None
+    estimator = AllocationEstimator(est_p, alloc_p.area, h, 4) if zones_mode else None
 
     class Fields:
         def __init__(self, d: dict) -> None:
@@ -111,11 +111,12 @@ def test_attitude_step_reproduces_the_embedded_shield_loop(scenario: str) -> Non
 
     for n in range(50):
         stamp = n * c.period_ns(h)
-        att = Fields(recorded[(m.ATTITUDE, stamp)])
+        att = recorded[(m.ATTITUDE_MEASURED, stamp)]
         sp = recorded[(m.ATTITUDE_SETPOINT_TOPIC, stamp)]
-        zones = [Fields(recorded[(m.zone_topic(i, 'state'), stamp)]) for i in range(4)]
-        res = c.attitude_step(ctrl, estimators, alloc_p, sc.speed, c.sim_time(stamp, h),
-                              sp['pitch'], sp['yaw'], att, zones)
+        zones = [c.sensors_from(Fields(recorded[(m.zone_topic(i, 'sensors'), stamp)]))
+                 for i in range(4)]
+        res = c.attitude_step(ctrl, estimator, alloc_p, sc.speed, c.sim_time(stamp, h),
+                              sp['pitch'], sp['yaw'], att['pitch'], att['yaw'], zones)
         got = m.controller_state(stamp, m.ATTITUDE_CONTROLLER_ID, ctrl.name, res.status)
         assert got == recorded[(m.ATTITUDE_CONTROLLER_STATE, stamp)]
         if zones_mode:

@@ -21,7 +21,7 @@ from tbm_thrust_control.asmc import (
     pressure_tau_rates,
     speed_tau_rates,
 )
-from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
+from tbm_thrust_control.base import ZoneEstimate, ZoneSetpointData
 from tbm_thrust_control.spec import InputError
 
 DT = 1e-3
@@ -41,9 +41,9 @@ def controller(**overrides: float) -> AsmcController:
 
 def measurement(v: float = 0.5e-3, P: float = 63.7e5, q1: float = 3.5 * LPM,
                 q1d: float = 0.0, P1: float = 64e5, P1d: float = 0.0,
-                stroke: float = 0.0) -> ZoneMeasurement:
-    return ZoneMeasurement(pressure=P, speed=v, stroke=stroke, pfcv_flow=q1, pprv_flow=0.0,
-                           pprv_pressure=P1, load_force=0.0, pfcv_flow_rate=q1d,
+                stroke: float = 0.0) -> ZoneEstimate:
+    return ZoneEstimate(pressure=P, speed=v, stroke=stroke, pfcv_flow=q1, pprv_flow=0.0,
+                           pprv_pressure=P1, pfcv_flow_rate=q1d,
                            pprv_pressure_rate=P1d)
 
 
@@ -74,7 +74,7 @@ class NominalModel:
             k4 = self.rhs(self.y + h * k3, u1, u2)
             self.y = self.y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
-    def measure(self) -> ZoneMeasurement:
+    def measure(self) -> ZoneEstimate:
         v, P, q1, q1d, P1, P1d, s = self.y
         return measurement(v=v, P=P, q1=q1, q1d=q1d, P1=P1, P1d=P1d, stroke=s)
 
@@ -94,8 +94,10 @@ def test_lyapunov_functions_decrease_on_the_nominal_model() -> None:
     k2 = kappa / NOM.As
     k3 = rho * k2 / g1
     lambda_f = NOMINAL_GAINS['lambda_f']
+    # tau_f = 10 ms: the DSC filters close to the analytic derivatives the proof uses (the
+    # default 50 ms is chosen for measured, noisy signals)
     ctrl = controller(**NOMINAL_GAINS, lambda_2=0.0, lambda_3=0.0, lambda_5=0.0,
-                      lambda_7=0.0)
+                      lambda_7=0.0, tau_f=0.01)
     ctrl.d_hat = d_s  # estimates at their true values
     ctrl.ref_v.r, ctrl.ref_p.r = v_d / MM_S, P_d / MPA  # prefilters settled: x1d, x5d const.
     q_eq = PLANT['A'] * v_d + PLANT['Ctp'] * 63.66e5

@@ -33,7 +33,8 @@ H = 1e-3
 LPM = 1e-3 / 60.0
 PLANT = {'A': math.pi / 4 * 0.2**2, 'E': 1.7e9, 'V_dead': 2.5e-3, 'Ctp': 0.4 * LPM / 1e6,
          'K_sv': 20 * LPM, 'K_sp': 315e5, 'K_r': 20 * LPM / 10e5,
-         'omega_m': 2 * math.pi * 15, 'zeta_m': 0.7}
+         'omega_m': 2 * math.pi * 15, 'zeta_m': 0.7, 'omega_n': 2 * math.pi * 10,
+         'zeta_n': 0.7}
 BODY = {'m0': 235e3, 'length': 8.5, 'radius': 3.15, 'zeta0': 0.5, 'k0': 120e3,
         'dzeta_amp': 0.15, 'dk_amp': 3e3, 'w_amp': 20e3, 'e_g': 0.02, 'pivot': 4.25}
 R_Z = 0.9 * 3.15

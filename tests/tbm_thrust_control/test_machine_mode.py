@@ -10,7 +10,7 @@ import pytest
 from scipy import signal
 
 from tbm_thrust_control import registry
-from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
+from tbm_thrust_control.base import ZoneSensorsData, ZoneSetpointData
 from tbm_thrust_control.machine_mode import (
     ChamberPressureLoop,
     FlowFeed,
@@ -56,7 +56,7 @@ def test_pressure_loop_response_over_the_stroke(stroke: float) -> None:
     pprv = ValveModel(NOM.K_sp, NOM.omega_m, NOM.zeta_m, dt)
     p_c = NOM.relief_pole(stroke)
     P = 70e5  # at steady state: the PPRV at P - q_m/K_r, the model too
-    pprv.x[0] = loop.pprv.x[0] = P - q_m / NOM.K_r
+    pprv.y = loop.pprv.y = P - q_m / NOM.K_r
     t_hist, P_hist = [], []
     closed = 0
     for k in range(int(0.5 / dt)):
@@ -90,7 +90,7 @@ def test_pressure_step_up_is_rate_limited_and_does_not_overshoot(stroke: float) 
     loop = ChamberPressureLoop(NOM, q_m, w_c, dt)
     pprv = ValveModel(NOM.K_sp, NOM.omega_m, NOM.zeta_m, dt)
     P = 60e5
-    pprv.x[0] = loop.pprv.x[0] = P - q_m / NOM.K_r
+    pprv.y = loop.pprv.y = P - q_m / NOM.K_r
     peak, closed = 0.0, 0
     for k in range(int(2.0 / dt)):
         P_sp = 60e5 if k * dt < 0.1 else 70e5
@@ -134,8 +134,7 @@ def test_no_wind_up_while_the_relief_is_closed() -> None:
 @pytest.mark.parametrize('name', ['pid', 'pid-paper', 'asmc'])
 def test_every_zone_controller_has_the_machine_mode(name: str) -> None:
     ctrl = registry.make(name, {'machine_mode': 1.0}, 1e-3, PLANT)
-    y = ZoneMeasurement(pressure=63e5, speed=0.5e-3, stroke=0.5, pfcv_flow=6 * LPM,
-                        pprv_flow=3 * LPM, pprv_pressure=61e5, load_force=2e5)
+    y = ZoneSensorsData(pressure=63e5, stroke=0.5)
     cmd = None
     for k in range(200):
         cmd = ctrl.update(k * 1e-3, ZoneSetpointData(speed=0.5e-3, pressure=64e5), y)

@@ -22,6 +22,7 @@ EXPECTED_FIELDS = {
                   ('float64', 'pprv_pressure'), ('float64', 'load_force'),
                   ('float64', 'pfcv_flow_rate'), ('float64', 'pprv_pressure_rate'),
                   ('uint32', 'rejected_commands')],
+    'ZoneSensors': [('uint8', 'zone_id'), ('float64', 'pressure'), ('float64', 'stroke')],
     'ZoneSetpoint': [('uint8', 'zone_id'), ('float64', 'speed'), ('float64', 'pressure')],
     'ZoneCommand': [('uint8', 'zone_id'), ('float64', 'pfcv_input'), ('float64', 'pprv_input')],
     'ShieldAttitude': [('float64', 'pitch'), ('float64', 'yaw'), ('float64', 'pitch_rate'),
@@ -45,7 +46,7 @@ def full(name: str) -> str:
     return f'tbm_thrust_msgs/msg/{name}'
 
 
-def test_message_types_are_the_six_of_the_contract() -> None:
+def test_message_types_are_the_seven_of_the_contract() -> None:
     assert msgdefs.message_types() == sorted(full(n) for n in EXPECTED_FIELDS)
     assert msgdefs.msg_dir() == MSGS / 'msg'
 

@@ -18,6 +18,7 @@ from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.scenarios import get as get_scenario
 
 ZONE_TOPICS = {'/tbm/zone_0/state': 'tbm_thrust_msgs/msg/ZoneState',
+               '/tbm/zone_0/sensors': 'tbm_thrust_msgs/msg/ZoneSensors',
                '/tbm/zone_0/setpoint': 'tbm_thrust_msgs/msg/ZoneSetpoint',
                '/tbm/zone_0/command': 'tbm_thrust_msgs/msg/ZoneCommand',
                '/tbm/zone_0/controller_state': 'tbm_thrust_msgs/msg/ControllerState'}

@@ -12,10 +12,12 @@ from tbm_thrust_sim.api import run_scenario
 from tbm_thrust_sim.attitude import AttitudeParams, zone_moments
 
 CONTRACT = {'/tbm/attitude': 'tbm_thrust_msgs/msg/ShieldAttitude',
+            '/tbm/attitude/measured': 'tbm_thrust_msgs/msg/ShieldAttitude',
             '/tbm/attitude/setpoint': 'tbm_thrust_msgs/msg/AttitudeSetpoint',
             '/tbm/attitude/controller_state': 'tbm_thrust_msgs/msg/ControllerState'}
 for _i in range(4):
     CONTRACT.update({f'/tbm/zone_{_i}/state': 'tbm_thrust_msgs/msg/ZoneState',
+                     f'/tbm/zone_{_i}/sensors': 'tbm_thrust_msgs/msg/ZoneSensors',
                      f'/tbm/zone_{_i}/setpoint': 'tbm_thrust_msgs/msg/ZoneSetpoint',
                      f'/tbm/zone_{_i}/command': 'tbm_thrust_msgs/msg/ZoneCommand',
                      f'/tbm/zone_{_i}/controller_state': 'tbm_thrust_msgs/msg/ControllerState'})

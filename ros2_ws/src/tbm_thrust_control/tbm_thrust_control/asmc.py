@@ -90,6 +90,9 @@ class AsmcParams(MachineModeParams, EstimatorParams):
     lambda_7: float = param(1e-4, '', 0.0, 1e3, 'tau_hat_7 adaptation rate (eq. 57)')
     lambda_8: float = param(0.0, '', 0.0, 1e3, 'tau_hat_8 adaptation rate (eq. 57)')
     tau_f: float = param(0.05, 's', 1e-4, 1.0, 'virtual-control derivative filter (DSC)')
+    speed_observer_bandwidth: float = param(
+        20.0, 'rad/s', 0.0, 1e5,
+        'speed observer: bandwidth of its stroke correction (0: deadbeat)')
     pressure_filter_bandwidth: float = param(
         30.0, 'rad/s', 0.0, 1e5,
         'first-order low-pass of the measured pressure (0: none; the chain differentiates it)')

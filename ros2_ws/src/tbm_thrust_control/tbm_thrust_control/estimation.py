@@ -150,6 +150,8 @@ class ZoneEstimator:
         self.pprv = ValveModel(nominal.K_sp, nominal.omega_m, nominal.zeta_m, dt, batch)
         self._pos: Any = (lambda x: x if x > 0.0 else 0.0) if batch is None else (
             lambda x: np.maximum(x, 0.0))
+        self._clip: Any = (lambda u: min(max(u, 0.0), 1.0)) if batch is None else (
+            lambda u: np.clip(u, 0.0, 1.0))
 
     def estimate(self, y: ZoneSensorsData) -> ZoneEstimate:
         """The estimate at the time of the readings y (before this period's command)."""
@@ -169,8 +171,8 @@ class ZoneEstimator:
     def commit(self, cmd: ZoneCommandData) -> None:
         """Advance the valve models with the command sent for this period (clipped to the
         valve range, as the plant applies it)."""
-        self.pfcv.update(np.clip(cmd.pfcv_input, 0.0, 1.0))
-        self.pprv.update(np.clip(cmd.pprv_input, 0.0, 1.0))
+        self.pfcv.update(self._clip(cmd.pfcv_input))
+        self.pprv.update(self._clip(cmd.pprv_input))
 
     def hold(self, cmd: ZoneCommandData) -> None:
         """A period without a valid reading: predict, and advance the valves with ``cmd``."""
@@ -178,6 +180,14 @@ class ZoneEstimator:
         if self.load_line is not None:
             self.load_line.predict()
         self.commit(cmd)
+
+
+def zone_estimator(params: EstimatorParams, nominal: ZoneNominal, dt: float,
+                   batch: int | None = None) -> ZoneEstimator:
+    """The estimator a zone controller with ``params`` uses (floats, or a batch)."""
+    return ZoneEstimator(nominal, dt, params.speed_observer_bandwidth, batch,
+                         load_line_a=params.load_a if params.speed_observer_load_line else None,
+                         pressure_bandwidth=params.pressure_filter_bandwidth)
 
 
 class EstimatingController:

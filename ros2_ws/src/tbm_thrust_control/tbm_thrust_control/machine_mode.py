@@ -115,28 +115,33 @@ def valve_zoh(K: float, omega: float, zeta: float, tau: float) -> np.ndarray:
 class ValveModel:
     """The controller's nominal model of a second-order valve (seed 000 eq. 7), driven by its
     own commands: y'' = w^2 (K u - y) - 2 zeta w y', exact for a held command. ``batch``
-    members step side by side (arrays of that length in and out)."""
+    members step side by side (arrays of that length in and out) with the same arithmetic,
+    term by term, so a member equals the single model to the last bit."""
 
     def __init__(self, K: float, omega: float, zeta: float, dt: float,
                  batch: int | None = None) -> None:
-        self._map = valve_zoh(K, omega, zeta, dt)
-        self.x = np.zeros(3 if batch is None else (3, batch))
-        self._scalar = batch is None
+        e = valve_zoh(K, omega, zeta, dt)
+        self._m = tuple(tuple(float(v) for v in row) for row in e[:2])
+        zero: Any = 0.0 if batch is None else np.zeros(batch)
+        self.y: Any = zero
+        self.yd: Any = zero
 
     @property
     def value(self) -> Any:
         """The modelled output y (a float, or an array for a batch)."""
-        return float(self.x[0]) if self._scalar else self.x[0]
+        return self.y
 
     @property
     def rate(self) -> Any:
         """The modelled rate y'."""
-        return float(self.x[1]) if self._scalar else self.x[1]
+        return self.yd
 
     def update(self, u: Any) -> None:
         """Advance one period with the (clipped) command u held."""
-        self.x[2] = u
-        self.x = self._map @ self.x
+        (a, b, c), (d, e, f) = self._m
+        y, yd = self.y, self.yd
+        self.y = a * y + b * yd + c * u
+        self.yd = d * y + e * yd + f * u
 
 
 class ChamberPressureLoop:

@@ -24,7 +24,7 @@ from tbm_thrust_control.base import GuardedController, ZoneController
 from tbm_thrust_control.estimation import (
     EstimatingController,
     MeasuredAttitudeController,
-    ZoneEstimator,
+    zone_estimator,
 )
 from tbm_thrust_control.machine_mode import ZoneNominal
 from tbm_thrust_control.pid import PAPER_LIKE, PidController, PidParams
@@ -82,11 +82,7 @@ def make(name: str, overrides: Mapping[str, float], dt: float,
     entry = get(name)
     params = with_overrides(entry.defaults, overrides, 'controller.')
     law = entry.factory(params, dt, plant)
-    estimator = ZoneEstimator(ZoneNominal.from_plant(plant), dt,
-                              params.speed_observer_bandwidth,
-                              load_line_a=(params.load_a if params.speed_observer_load_line
-                                           else None),
-                              pressure_bandwidth=params.pressure_filter_bandwidth)
+    estimator = zone_estimator(params, ZoneNominal.from_plant(plant), dt)
     return GuardedController(EstimatingController(law, estimator))
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.base import ZoneSensorsData, ZoneSetpointData
-from tbm_thrust_control.estimation import ZoneEstimator
+from tbm_thrust_control.estimation import zone_estimator
 from tbm_thrust_control.machine_mode import ZoneNominal
 from tbm_thrust_control.pid import PidController
 from tbm_thrust_control.spec import InputError, with_overrides
@@ -101,8 +101,7 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     if vectorised:  # one controller and one estimator on arrays
         params = with_overrides(entry.defaults, overrides, 'controller.')
         ctrls: list[Any] = [entry.factory(params, h, plant_dict)]
-        estimator = ZoneEstimator(ZoneNominal.from_plant(plant_dict), h,
-                                  params.speed_observer_bandwidth, batch=n)
+        estimator = zone_estimator(params, ZoneNominal.from_plant(plant_dict), h, batch=n)
     else:
         ctrls = [registry.make(controller, overrides, h, plant_dict) for _ in range(n)]
     seg_grounds = {id(s): _grounds(s.ground, ground_factors) for s in scenario.segments}

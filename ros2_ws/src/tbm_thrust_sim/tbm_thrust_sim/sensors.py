@@ -152,6 +152,8 @@ class SensorBank:
     def read(self, n: int, truth: Sequence[float]) -> np.ndarray:
         """The readings at step n (n = 0, 1, 2, ... in order) of the true values ``truth``
         (zone 0 pressure, zone 0 stroke, zone 1 pressure, ..., then pitch, yaw)."""
+        if n == self._n:  # the same step again (a re-sent step): the same readings
+            return self.out
         x = np.asarray(truth, dtype=float)
         if self.ideal:
             prev = self.out if self._n >= 0 else x

@@ -1,7 +1,8 @@
 """``ros2 run tbm_thrust_control attitude_controller``: shield steering (pitch and yaw).
 
-For each ``attitude`` sample (with ``attitude/setpoint`` and, in the ``zones`` actuator mode,
-the four ``zone_<i>/state`` of the same stamp in lockstep; the newest ones in realtime) it
+For each ``attitude/measured`` sample (the guidance system's reading; with
+``attitude/setpoint`` and, in the ``zones`` actuator mode, the four ``zone_<i>/sensors`` of
+the same stamp in lockstep; the newest ones in realtime) it
 steps the attitude controller chosen by ``controller``
 (:data:`tbm_thrust_control.registry.ATTITUDE_CONTROLLERS`) and publishes
 ``attitude/controller_state`` (estimates: the controller's, then M_pitch and M_yaw in N m, as
@@ -11,7 +12,9 @@ four zones' set points with the load estimators and the thrust allocation
 
 ``scenario`` (a shield scenario) gives the advance speed and the actuator mode; the nominal
 models are ``attitude.<name>`` and ``plant.<name>``, the allocation ``allocation.<name>``, the
-gains ``<controller>.<name>``. All are read-only: the steering loop's filters and load
+gains ``<controller>.<name>``; ``sensors`` names the plant's sensor preset, whose estimator
+settings (rate observer, loop bandwidth, advance observer) are the defaults beneath them, as
+in the embedded runner. All are read-only: the steering loop's filters and load
 estimates would restart, so the attitude controller is chosen at start (docs/ROS.md).
 """
 
@@ -28,8 +31,8 @@ from tbm_thrust_msgs.msg import (
     AttitudeSetpoint,
     ControllerState,
     ShieldAttitude,
+    ZoneSensors,
     ZoneSetpoint,
-    ZoneState,
 )
 
 from tbm_thrust_control import registry
@@ -40,10 +43,12 @@ from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.sensors import PRESETS
+from tbm_thrust_sim.sensors import preset as sensor_preset
 from tbm_thrust_sim.shield import N_ZONES
 from tbm_thrust_sim.shield_runner import (
+    AllocationEstimator,
     LoadEstimateParams,
-    LoadEstimator,
     allocation_params,
     scenario_defaults,
 )
@@ -81,8 +86,14 @@ class AttitudeControllerNode(Node):
                       + c.spec_params(AllocationParams(r_z=self.attitude_params.r_z,
                                                        area=self.plant.A),
                                       'allocation', skip=('r_z', 'area')))
-        self.alloc_p, self.est_p = allocation_params(c.overrides_of(
-            alloc_spec, c.declare_spec(self, alloc_spec, read_only=True)),
+        preset_name = self.declare_parameter(
+            'sensors', 'ideal', c.descriptor(
+                doc="the plant's sensor preset (its estimator settings are the defaults)",
+                read_only=True,
+                additional_constraints='one of: ' + ', '.join(sorted(PRESETS)))).value
+        preset = sensor_preset(preset_name)
+        self.alloc_p, self.est_p = allocation_params({**dict(preset.allocation), **c.overrides_of(
+            alloc_spec, c.declare_spec(self, alloc_spec, read_only=True))},
             self.attitude_params, self.plant)
         ctrl_names = ', '.join(sorted(registry.ATTITUDE_CONTROLLERS))
         self.controller_name = self.declare_parameter(
@@ -93,7 +104,8 @@ class AttitudeControllerNode(Node):
         if self.controller_name not in registry.ATTITUDE_CONTROLLERS:
             raise InputError(f'controller = {self.controller_name!r}; allowed: {ctrl_names}')
         entry = registry.ATTITUDE_CONTROLLERS[self.controller_name]
-        own = scenario_defaults(self.scenario.attitude_defaults, entry.defaults)
+        own = scenario_defaults((*self.scenario.attitude_defaults,
+                                 *preset.attitude_controller), entry.defaults)
         gain_spec = c.spec_params(  # the scenario's defaults (a loop designed for the zones)
             with_overrides(entry.defaults, own, 'attitude_controller.'),
             c.param_prefix(self.controller_name))
@@ -103,8 +115,8 @@ class AttitudeControllerNode(Node):
         self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
                                                  dataclasses.asdict(self.attitude_params))
         self.zones_mode = self.scenario.actuators == 'zones'
-        self.estimators = ([LoadEstimator(self.est_p, self.plant.A, self.h)
-                            for _ in range(N_ZONES)] if self.zones_mode else None)
+        self.estimator = (AllocationEstimator(self.est_p, self.alloc_p.area, self.h, N_ZONES)
+                          if self.zones_mode else None)
 
         qos = c.loop_qos()
         self.status_pub = self.create_publisher(
@@ -116,13 +128,13 @@ class AttitudeControllerNode(Node):
                                            if self.zones_mode else [])
         self.inputs = c.StepInputs(keys, lockstep=self.mode == 'lockstep', trigger='attitude')
         self.attitude_sub = self.create_subscription(
-            ShieldAttitude, c.relative(m.ATTITUDE), lambda msg: self._on_input('attitude', msg),
-            qos)
+            ShieldAttitude, c.relative(m.ATTITUDE_MEASURED),
+            lambda msg: self._on_input('attitude', msg), qos)
         self.setpoint_sub = self.create_subscription(
             AttitudeSetpoint, c.relative(m.ATTITUDE_SETPOINT_TOPIC),
             lambda msg: self._on_input('setpoint', msg), qos)
         self.state_subs = ([self.create_subscription(
-            ZoneState, c.zone_topic(i, 'state'),
+            ZoneSensors, c.zone_topic(i, 'sensors'),
             lambda msg, i=i: self._on_input(f'state_{i}', msg), qos)
             for i in range(N_ZONES)] if self.zones_mode else [])
         self._last: list[Any] = []
@@ -134,8 +146,8 @@ class AttitudeControllerNode(Node):
         """Fresh controller, load estimators and inputs (a new run of the plant)."""
         self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
                                                  dataclasses.asdict(self.attitude_params))
-        self.estimators = ([LoadEstimator(self.est_p, self.plant.A, self.h)
-                            for _ in range(N_ZONES)] if self.zones_mode else None)
+        self.estimator = (AllocationEstimator(self.est_p, self.alloc_p.area, self.h, N_ZONES)
+                          if self.zones_mode else None)
         self.inputs = c.StepInputs(self.inputs.keys, lockstep=self.mode == 'lockstep',
                                    trigger='attitude')
         self._last = []
@@ -157,10 +169,12 @@ class AttitudeControllerNode(Node):
 
     def _step(self, stamp: int, inputs: dict[str, Any]) -> None:
         sp = inputs['setpoint']
-        zones = ([inputs[f'state_{i}'] for i in range(N_ZONES)] if self.zones_mode else None)
-        res = c.attitude_step(self.controller, self.estimators, self.alloc_p,
+        zones = ([c.sensors_from(inputs[f'state_{i}']) for i in range(N_ZONES)]
+                 if self.zones_mode else None)
+        att = inputs['attitude']
+        res = c.attitude_step(self.controller, self.estimator, self.alloc_p,
                               self.scenario.speed, c.sim_time(stamp, self.h), sp.pitch, sp.yaw,
-                              inputs['attitude'], zones)
+                              att.pitch, att.yaw, zones)
         out: list[Any] = []
         if res.setpoints is not None:
             for i, zsp in enumerate(res.setpoints):

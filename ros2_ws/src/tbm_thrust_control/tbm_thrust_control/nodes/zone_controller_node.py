@@ -1,11 +1,13 @@
 """``ros2 run tbm_thrust_control zone_controller [ZONE_ID]``: one zone's speed-pressure controller.
 
-For each ``zone_<i>/state`` it steps the controller chosen by the ``controller`` parameter
-(any name of :data:`tbm_thrust_control.registry.ZONE_CONTROLLERS`) with that state and the
-zone's set point (``zone_<i>/setpoint``) and publishes ``zone_<i>/command`` and
-``zone_<i>/controller_state`` with the state's stamp. In ``lockstep`` mode the set point must
-carry the same stamp as the state (the scenario node or the attitude controller publishes one
-per step); in ``realtime`` mode the newest set point is used.
+For each ``zone_<i>/sensors`` (the zone's pressure and stroke readings — never the plant's
+``zone_<i>/state``, which is the truth for analysis) it steps the controller chosen by the
+``controller`` parameter (any name of :data:`tbm_thrust_control.registry.ZONE_CONTROLLERS`)
+with those readings and the zone's set point (``zone_<i>/setpoint``) and publishes
+``zone_<i>/command`` and ``zone_<i>/controller_state`` with the readings' stamp. In
+``lockstep`` mode the set point must carry the same stamp as the readings (the scenario node or
+the attitude controller publishes one per step); in ``realtime`` mode the newest set point is
+used. Below, "state" means the readings message that clocks the controller.
 
 Parameters: ``zone_id`` (the node is named ``zone_controller_<i>`` when the id is given on the
 command line), ``controller``, ``idle_time``, every registered controller's gains as
@@ -32,7 +34,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSetpoint, ZoneState
+from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneSetpoint
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.base import ZoneController, ZoneSetpointData
@@ -110,8 +112,8 @@ class ZoneControllerNode(Node):
         self.inputs = c.StepInputs(('state', 'setpoint'), lockstep=self.mode == 'lockstep',
                                    trigger='state')
         self.state_sub = self.create_subscription(
-            ZoneState, c.zone_topic(i, 'state'),
-            lambda msg: self._on_input('state', msg, c.measurement_from(msg)), qos)
+            ZoneSensors, c.zone_topic(i, 'sensors'),
+            lambda msg: self._on_input('state', msg, c.sensors_from(msg)), qos)
         self.setpoint_sub = self.create_subscription(
             ZoneSetpoint, c.zone_topic(i, 'setpoint'),
             lambda msg: self._on_input('setpoint', msg, ZoneSetpointData(

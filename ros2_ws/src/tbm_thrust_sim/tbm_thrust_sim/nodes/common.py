@@ -20,7 +20,7 @@ import struct
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-from tbm_thrust_control.base import ZoneMeasurement
+from tbm_thrust_control.base import ZoneSensorsData
 from tbm_thrust_control.spec import InputError, ParamInfo, check_value
 from tbm_thrust_control.spec import info as spec_info
 from tbm_thrust_sim import messages as m
@@ -140,10 +140,9 @@ class StepInputs:
         return sorted(self.keys - set(self._pending.get(stamp, {})))
 
 
-def measurement_from(msg: Any) -> ZoneMeasurement:
-    """A ZoneState message (or anything with its fields) as the controller's measurement."""
-    return ZoneMeasurement(*[float(getattr(msg, f.name))
-                             for f in dataclasses.fields(ZoneMeasurement)])
+def sensors_from(msg: Any) -> ZoneSensorsData:
+    """A ZoneSensors message (or anything with its fields) as a controller's readings."""
+    return ZoneSensorsData(pressure=float(msg.pressure), stroke=float(msg.stroke))
 
 
 @dataclasses.dataclass(frozen=True)

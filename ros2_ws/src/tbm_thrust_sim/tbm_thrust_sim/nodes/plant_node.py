@@ -2,7 +2,9 @@
 
 A thin adapter over :class:`tbm_thrust_sim.shield.ShieldModel`. Every control period h it
 publishes, stamped with simulation time t = n h: ``/clock`` (lockstep: every step; realtime:
-at ``publish_rate``), ``zone_<i>/state`` for the four zones and ``attitude``; then it integrates
+at ``publish_rate``), for the four zones ``zone_<i>/state`` (the truth) and ``zone_<i>/sensors``
+(what the controllers read: the sensor models of ``sensors``, ``sensors.*``, ``seed``), and
+``attitude`` (truth) and ``attitude/measured`` (the guidance system); then it integrates
 over [t, t + h) with the last command of each zone held (``zone_<i>/command``) and, in the
 ``ideal-moment`` actuator mode, the attitude controller's moments (the last two estimates of
 ``attitude/controller_state``, where the embedded runner writes them too).
@@ -33,7 +35,13 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from tbm_thrust_msgs.msg import ControllerState, ShieldAttitude, ZoneCommand, ZoneState
+from tbm_thrust_msgs.msg import (
+    ControllerState,
+    ShieldAttitude,
+    ZoneCommand,
+    ZoneSensors,
+    ZoneState,
+)
 
 from tbm_thrust_control.spec import InputError, info, with_overrides
 from tbm_thrust_sim import messages as m
@@ -43,6 +51,8 @@ from tbm_thrust_sim.events import EventLog
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
+from tbm_thrust_sim.sensors import PRESETS, SensorBank
+from tbm_thrust_sim.sensors import preset as sensor_preset
 from tbm_thrust_sim.shield import N_ZONES, ShieldModel, ShieldState, ZoneBank
 
 
@@ -95,6 +105,19 @@ class PlantNode(Node):
             plant_spec, c.declare_spec(self, plant_spec, read_only=True)), 'plant.')
         self.attitude_params = with_overrides(AttitudeParams(), c.overrides_of(
             att_spec, c.declare_spec(self, att_spec, read_only=True)), 'attitude.')
+        preset_name = self.declare_parameter(
+            'sensors', 'ideal', c.descriptor(
+                doc='sensor preset the sensors.* parameters start from', read_only=True,
+                additional_constraints='one of: ' + ', '.join(sorted(PRESETS)))).value
+        sensors0 = sensor_preset(preset_name).sensors
+        sensor_spec = c.spec_params(sensors0, 'sensors')
+        self.sensor_params = with_overrides(sensors0, c.overrides_of(
+            sensor_spec, c.declare_spec(self, sensor_spec, read_only=True)), 'sensors.')
+        seed = self.declare_parameter('seed', 0, c.descriptor(
+            doc='seed of the sensor noise', read_only=True,
+            additional_constraints='0 .. 2^63 - 1')).value
+        if not 0 <= seed < 2**63:
+            raise InputError(f'seed = {seed}; allowed: 0 .. 2^63 - 1')
 
         self.shield = isinstance(self.scenario, scenarios.ShieldScenario)
         self.ideal = self.shield and self.scenario.actuators == 'ideal-moment'
@@ -111,6 +134,7 @@ class PlantNode(Node):
         pitch0, yaw0 = ((self.scenario.pitch[0], self.scenario.yaw[0]) if self.shield
                         else (0.0, 0.0))
         self.x = self.model.initial_state(pitch0, yaw0)
+        self.sensors = SensorBank(self.sensor_params, self.h, N_ZONES, True, seed)
         self.n = 0
         self._events_logged = 0
         self.finished = False
@@ -132,7 +156,11 @@ class PlantNode(Node):
         self.clock_pub = self.create_publisher(Clock, '/clock', qos)
         self.state_pubs = [self.create_publisher(ZoneState, c.zone_topic(i, 'state'), qos)
                            for i in range(N_ZONES)]
+        self.sensor_pubs = [self.create_publisher(ZoneSensors, c.zone_topic(i, 'sensors'),
+                                                  qos) for i in range(N_ZONES)]
         self.attitude_pub = self.create_publisher(ShieldAttitude, c.relative(m.ATTITUDE), qos)
+        self.measured_pub = self.create_publisher(ShieldAttitude,
+                                                  c.relative(m.ATTITUDE_MEASURED), qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
         self.events = EventLog(lambda topic, msgtype, values, stamp: self.diag_pub.publish(
             c.diagnostic_array(values)), list(range(N_ZONES)))
@@ -183,18 +211,19 @@ class PlantNode(Node):
     def ready(self) -> list[str]:
         """What the lockstep start still waits for (empty when every endpoint is matched)."""
         missing = [f'zone {i} controller' for i in self.zones
-                   if self.state_pubs[i].get_subscription_count() == 0
+                   if self.sensor_pubs[i].get_subscription_count() == 0
                    or self.command_subs[i].get_publisher_count() == 0]
         if self.clock_pub.get_subscription_count() == 0:
             missing.append('a /clock subscriber (scenario node)')
-        if self.shield and self.attitude_pub.get_subscription_count() == 0:
+        if self.shield and self.measured_pub.get_subscription_count() == 0:
             missing.append('the attitude controller')
         if self.moment_sub is not None and self.moment_sub.get_publisher_count() == 0:
             missing.append("the attitude controller's moments")
         return missing
 
     def _publish_step(self) -> None:
-        """Outputs at t = n h: /clock, the zones' states, the attitude."""
+        """Outputs at t = n h: /clock, the zones' states and sensors, the attitude (truth and
+        the guidance's reading)."""
         t = self.n * self.h
         stamp = self.n * self.h_ns
         ys = self.model.outputs(self.x, self._grounds_at(t), t)
@@ -203,11 +232,18 @@ class PlantNode(Node):
             self._clock_tick = tick
             sec, nanosec = divmod(stamp, 1_000_000_000)
             self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+        a = self.x.attitude if isinstance(self.x, ShieldState) else AttitudeState(0.0, 0.0)
+        self.sensors.read(self.n, [v for y in ys for v in (float(y.pressure), float(y.stroke))]
+                          + [a.pitch, a.yaw])
+        sensed = self.sensors.zones()
         for i in range(N_ZONES):
             self.state_pubs[i].publish(c.fill(ZoneState, m.zone_state(stamp, i, ys[i])))
-        a = self.x.attitude if isinstance(self.x, ShieldState) else AttitudeState(0.0, 0.0)
+            self.sensor_pubs[i].publish(c.fill(ZoneSensors, m.zone_sensors(stamp, i,
+                                                                          sensed[i])))
         self.attitude_pub.publish(c.fill(ShieldAttitude, m.shield_attitude(
             stamp, a.pitch, a.yaw, a.pitch_rate, a.yaw_rate)))
+        self.measured_pub.publish(c.fill(ShieldAttitude, m.shield_attitude(
+            stamp, *self.sensors.attitude())))
         self._waiting_since = self._now()
 
     def _advance(self) -> None:
