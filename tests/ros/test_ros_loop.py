@@ -40,12 +40,12 @@ def test_plant_publishes_states_attitude_and_clock() -> None:
     with rosutil.ros_session() as ros:
         probe = ros.node('probe')
         topics = {f'/tbm/zone_{i}/state': ZoneState for i in range(4)}
-        topics |= {'/tbm/attitude': ShieldAttitude, '/clock': Clock}
+        topics |= {'/tbm/attitude': ShieldAttitude, '/tbm/clock': Clock}
         seen = rosutil.Collector(probe, topics)
         plant = ros.add(PlantNode(context=ros.context, parameter_overrides=params(
             mode='realtime', startup_delay=0.0, publish_rate=100.0)))
-        ros.spin_until(lambda: all(seen.count(t) >= 30 for t in topics if t != '/clock')
-                       and seen.count('/clock') >= 2, what='30 samples on every topic')
+        ros.spin_until(lambda: all(seen.count(t) >= 30 for t in topics if t != '/tbm/clock')
+                       and seen.count('/tbm/clock') >= 2, what='30 samples on every topic')
         h_ns = 1_000_000
         for i in range(4):
             msgs = seen.messages[f'/tbm/zone_{i}/state']
@@ -59,7 +59,7 @@ def test_plant_publishes_states_attitude_and_clock() -> None:
         assert first.pressure == plant.plant.P_init
         # stroke_init = -1 (the default) stands for the scenario's initial stroke
         assert first.stroke == plant.plant.initial_stroke(plant.scenario.stroke_init)
-        clocks = [stamp(c) for c in seen.messages['/clock']]  # 100 Hz: one per 10 ms
+        clocks = [stamp(c) for c in seen.messages['/tbm/clock']]  # 100 Hz: one per 10 ms
         assert len({s // (10 * h_ns) for s in clocks}) == len(clocks)
 
 
@@ -69,7 +69,7 @@ def test_lockstep_waits_for_every_controller_then_times_out() -> None:
     with rosutil.ros_session() as ros:
         fake = ros.node('fake_controllers')
         states = rosutil.Collector(fake, {f'/tbm/zone_{i}/state': ZoneState for i in (0, 1)})
-        clock = rosutil.Collector(fake, {'/clock': Clock})
+        clock = rosutil.Collector(fake, {'/tbm/clock': Clock})
         pubs = {i: fake.create_publisher(ZoneCommand, f'/tbm/zone_{i}/command', 10)
                 for i in (0, 1)}
         plant = ros.add(PlantNode(context=ros.context, parameter_overrides=params(
@@ -84,7 +84,7 @@ def test_lockstep_waits_for_every_controller_then_times_out() -> None:
             fake.create_subscription(ZoneState, f'/tbm/zone_{i}/state',
                                      lambda msg, i=i: reply(i, msg), 10)
         ros.spin_until(lambda: plant.n >= 50, what='50 lockstep steps')
-        assert clock.count('/clock') >= 50  # /clock every step in lockstep
+        assert clock.count('/tbm/clock') >= 50  # the clock every step in lockstep
         answer[1] = False
         n0 = plant.n
         ros.spin_until(lambda: plant.timeouts >= 2, timeout=10.0, what='two timeouts')

@@ -16,6 +16,7 @@ Two halves:
 from __future__ import annotations
 
 import dataclasses
+import math
 import struct
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
@@ -30,6 +31,10 @@ NAMESPACE = '/tbm'
 """Default node namespace; the topics of docs/INTERFACE.md are relative to it."""
 
 MODES = ('lockstep', 'realtime')
+
+CLOCK = 'clock'
+"""The lockstep's clock topic, relative: each machine's own (/tbm/clock); the plant publishes
+the global /clock for use_sim_time nodes only with ``global_clock``."""
 
 # --------------------------------------------------------------------------------------------
 # Pure Python part
@@ -140,6 +145,126 @@ class StepInputs:
         return sorted(self.keys - set(self._pending.get(stamp, {})))
 
 
+REJECT_REASONS = {
+    'wrong-zone': 'zone_id differs from the topic\'s zone',
+    'not-controlled': 'zone not in the plant\'s zones: it holds a zero command',
+    'future-stamp': 'stamped after the current step',
+    'stale-stamp': 'stamped before the current step: late, or from another run',
+    'conflicting': 'a second, different answer to a step already answered',
+    'non-finite': 'NaN or inf input: the last valid command is held',
+    'unsolicited': 'before the first step was published',
+}
+"""Why the plant does not apply a command (:class:`CommandGate`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandVerdict:
+    """What the plant does with one command message.
+
+    ``apply``: take ``u1``, ``u2`` (clamped into [0, 1]) as the zone's command; ``answer``: the
+    message answers the current step (lockstep); ``reason``: why it was rejected (a key of
+    :data:`REJECT_REASONS`), or ``'clamped'``, or None.
+    """
+
+    apply: bool
+    answer: bool
+    u1: float = 0.0
+    u2: float = 0.0
+    reason: str | None = None
+
+
+def _same(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    return all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b, strict=True))
+
+
+class CommandGate:
+    """Which commands of one zone's topic the plant applies (docs/ROS.md, "Faults").
+
+    Lockstep: only a command from the zone it names, for a zone the plant controls, stamped
+    with the current step; its finite inputs are clamped into [0, 1] (counted as
+    ``clamped``), a non-finite one answers the step but the last valid command is held. A
+    repetition of the applied message (same stamp and inputs, e.g. a re-sent step answered
+    from a cache) is ignored silently; anything else is rejected and counted per message in
+    :attr:`counts`. Realtime: the newest command not stamped after the current step.
+    """
+
+    def __init__(self, zone_id: int, controlled: bool, lockstep: bool) -> None:
+        self.zone_id = zone_id
+        self.controlled = controlled
+        self.lockstep = lockstep
+        self.counts: dict[str, int] = {}
+        """Reason -> messages (rejections and ``clamped``)."""
+        self._last: tuple[int, tuple[float, float]] | None = None
+
+    @property
+    def rejected(self) -> int:
+        """Commands not applied (every reason but ``clamped``)."""
+        return sum(n for r, n in self.counts.items() if r != 'clamped')
+
+    def check(self, zone_id: int, stamp: int, u1: float, u2: float,
+              current: int | None) -> CommandVerdict:
+        """The verdict on a command message; ``current`` is the stamp of the step the plant
+        publishes now (None before the first)."""
+        verdict = self._verdict(zone_id, stamp, float(u1), float(u2), current)
+        if verdict.reason is not None:
+            self.counts[verdict.reason] = self.counts.get(verdict.reason, 0) + 1
+        return verdict
+
+    def _verdict(self, zone_id: int, stamp: int, u1: float, u2: float,
+                 current: int | None) -> CommandVerdict:
+        if zone_id != self.zone_id:
+            return CommandVerdict(False, False, reason='wrong-zone')
+        if not self.controlled:
+            return CommandVerdict(False, False, reason='not-controlled')
+        if current is None:
+            return CommandVerdict(False, False, reason='unsolicited')
+        if self._last is not None and stamp == self._last[0]:
+            if _same((u1, u2), self._last[1]):  # the same answer again: harmless
+                return CommandVerdict(False, stamp == current and self.lockstep)
+            return CommandVerdict(False, False, reason='conflicting')
+        if stamp > current:
+            return CommandVerdict(False, False, reason='future-stamp')
+        if (stamp < current if self.lockstep
+                else self._last is not None and stamp < self._last[0]):
+            return CommandVerdict(False, False, reason='stale-stamp')
+        self._last = (stamp, (u1, u2))
+        if not (math.isfinite(u1) and math.isfinite(u2)):
+            return CommandVerdict(False, True, reason='non-finite')
+        c1, c2 = min(max(u1, 0.0), 1.0), min(max(u2, 0.0), 1.0)
+        return CommandVerdict(True, True, c1, c2,
+                              'clamped' if (c1, c2) != (u1, u2) else None)
+
+    def summary(self) -> str:
+        """'3 rejected (future-stamp 2, wrong-zone 1), 1 clamped' ('' if nothing)."""
+        rejected = {r: n for r, n in sorted(self.counts.items()) if r != 'clamped'}
+        parts = []
+        if rejected:
+            parts.append(f'{sum(rejected.values())} rejected ('
+                         + ', '.join(f'{r} {n}' for r, n in rejected.items()) + ')')
+        if self.counts.get('clamped'):
+            parts.append(f'{self.counts["clamped"]} clamped into [0, 1]')
+        return ', '.join(parts)
+
+
+class Throttle:
+    """At most one report per key every ``period`` ns (the first at once)."""
+
+    def __init__(self, period_ns: int) -> None:
+        self.period_ns = period_ns
+        self._last: dict[Any, int] = {}
+
+    def __call__(self, key: Any, now_ns: int) -> bool:
+        last = self._last.get(key)
+        if last is not None and now_ns - last < self.period_ns:
+            return False
+        self._last[key] = now_ns
+        return True
+
+    def reset(self, key: Any) -> None:
+        """The next report for ``key`` goes out at once."""
+        self._last.pop(key, None)
+
+
 def measurement_from(msg: Any) -> ZoneMeasurement:
     """A ZoneState message (or anything with its fields) as the controller's measurement."""
     return ZoneMeasurement(*[float(getattr(msg, f.name))
@@ -183,6 +308,21 @@ def overrides_of(params: Sequence[SpecParam], values: Mapping[str, Any]) -> dict
         if float(v) != p.value:
             out[p.field] = float(v)
     return out
+
+
+def zone_list(value: Any, name: str = 'zones') -> list[int]:
+    """A ``zones`` parameter as a sorted list of distinct zone ids, else :class:`InputError`.
+
+    ``-p zones:=[]`` reaches the node as an unset value (an empty list has no type in ROS
+    parameters): refused with the reason instead of a TypeError.
+    """
+    if value is None or len(value) == 0:
+        raise InputError(f'{name} = []; allowed: a non-empty subset of 0, 1, 2, 3, '
+                         f'e.g. -p {name}:=[0]')
+    zones = sorted({int(z) for z in value})
+    if any(z not in range(4) for z in zones):
+        raise InputError(f'{name} = {zones}; allowed: a subset of 0, 1, 2, 3')
+    return zones
 
 
 def check_mode(mode: str) -> str:

@@ -24,6 +24,7 @@ segments' grounds at t, for every zone (zone scenarios) or per zone (shield scen
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import rclpy
@@ -74,13 +75,15 @@ class PlantNode(Node):
         duration = self.declare_parameter('duration', 0.0,
                                           c.descriptor(dur_info, read_only=True)).value
         c.check_divides(h, rate, 'publish_rate')
+        self.global_clock = bool(self.declare_parameter(
+            'global_clock', False, c.descriptor(
+                doc="also publish /clock (for nodes with use_sim_time); the lockstep's clock "
+                    "is the namespace's own 'clock' topic", read_only=True)).value)
         run = RunParams(control_period=h, publish_rate=rate, duration=duration)
-        self.zones = sorted(set(self.declare_parameter(
+        self.zones = c.zone_list(self.declare_parameter(
             'zones', list(range(N_ZONES)),
             c.descriptor(doc='zones whose controllers the lockstep waits for', read_only=True,
-                         additional_constraints='subset of 0, 1, 2, 3')).value))
-        if any(z not in range(N_ZONES) for z in self.zones):
-            raise InputError(f'zones = {self.zones}; allowed: a subset of 0, 1, 2, 3')
+                         additional_constraints='non-empty subset of 0, 1, 2, 3')).value)
         self.timeout = self.declare_parameter(
             'timeout', 1.0, c.descriptor(c.ParamInfo(
                 's', 1e-3, 3600.0, 'lockstep: wall time to wait for the controllers before '
@@ -119,6 +122,13 @@ class PlantNode(Node):
         self.u1 = [0.0] * N_ZONES
         self.u2 = [0.0] * N_ZONES
         self.command_stamp = [-1] * N_ZONES
+        self.gates = [c.CommandGate(i, i in self.zones, self.mode == 'lockstep')
+                      for i in range(N_ZONES)]
+        self.ambiguous = ''
+        """Why the lockstep is paused (two publishers in one role), '' when it is not."""
+        self._throttle = c.Throttle(5_000_000_000)
+        self._diag_due = False
+        self._next_graph_check = 0
         self.moments = (0.0, 0.0)
         self.lockstep = self.mode == 'lockstep'
         keys = [f'command_{i}' for i in self.zones] + (['moments'] if self.ideal else [])
@@ -129,7 +139,9 @@ class PlantNode(Node):
         self._clock_tick: int | None = None
 
         qos = c.loop_qos()
-        self.clock_pub = self.create_publisher(Clock, '/clock', qos)
+        self.clock_pub = self.create_publisher(Clock, c.CLOCK, qos)
+        self.global_clock_pub = (self.create_publisher(Clock, '/clock', qos)
+                                 if self.global_clock else None)
         self.state_pubs = [self.create_publisher(ZoneState, c.zone_topic(i, 'state'), qos)
                            for i in range(N_ZONES)]
         self.attitude_pub = self.create_publisher(ShieldAttitude, c.relative(m.ATTITUDE), qos)
@@ -186,7 +198,7 @@ class PlantNode(Node):
                    if self.state_pubs[i].get_subscription_count() == 0
                    or self.command_subs[i].get_publisher_count() == 0]
         if self.clock_pub.get_subscription_count() == 0:
-            missing.append('a /clock subscriber (scenario node)')
+            missing.append(f'a {self.clock_pub.topic_name} subscriber (scenario node)')
         if self.shield and self.attitude_pub.get_subscription_count() == 0:
             missing.append('the attitude controller')
         if self.moment_sub is not None and self.moment_sub.get_publisher_count() == 0:
@@ -202,9 +214,14 @@ class PlantNode(Node):
         if self.lockstep or self._clock_tick is None or tick > self._clock_tick:
             self._clock_tick = tick
             sec, nanosec = divmod(stamp, 1_000_000_000)
-            self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+            clock = Clock(clock=Time(sec=sec, nanosec=nanosec))
+            self.clock_pub.publish(clock)
+            if self.global_clock_pub is not None:
+                self.global_clock_pub.publish(clock)
         for i in range(N_ZONES):
-            self.state_pubs[i].publish(c.fill(ZoneState, m.zone_state(stamp, i, ys[i])))
+            values = m.zone_state(stamp, i, ys[i])
+            values['rejected_commands'] += self.gates[i].rejected  # never reached the model
+            self.state_pubs[i].publish(c.fill(ZoneState, values))
         a = self.x.attitude if isinstance(self.x, ShieldState) else AttitudeState(0.0, 0.0)
         self.attitude_pub.publish(c.fill(ShieldAttitude, m.shield_attitude(
             stamp, a.pitch, a.yaw, a.pitch_rate, a.yaw_rate)))
@@ -226,29 +243,62 @@ class PlantNode(Node):
         if self.n >= self.n_steps:
             self.finished = True
             self._waiting_since = None
+            faults = '; '.join(f'zone {i} commands: {g.summary()}'
+                               for i, g in enumerate(self.gates) if g.counts)
             self.get_logger().info(f'scenario {self.scenario.name} done at t = '
-                                   f'{self.n * self.h:g} s ({self.timeouts} timeouts)')
+                                   f'{self.n * self.h:g} s ({self.timeouts} timeouts'
+                                   + (f'; {faults}' if faults else '') + ')')
+            self._publish_diagnostics()
             return
         if self.lockstep:
             self._publish_step()
 
     def _on_command(self, i: int, msg: ZoneCommand) -> None:
+        """Apply a command only as :class:`CommandGate` allows; count and report the rest."""
+        if self.finished:
+            return
         s = c.stamp_ns(msg.header)
-        if s >= self.command_stamp[i]:
+        verdict = self.gates[i].check(msg.zone_id, s, msg.pfcv_input, msg.pprv_input,
+                                      self.n * self.h_ns if self.started else None)
+        if verdict.apply:
+            self.u1[i], self.u2[i] = verdict.u1, verdict.u2
+        if verdict.answer:
             self.command_stamp[i] = s
-            self.u1[i], self.u2[i] = msg.pfcv_input, msg.pprv_input
-        self._answer(f'command_{i}', s)
+        if verdict.reason is not None:
+            self._diag_due = True
+            if self._throttle((i, verdict.reason), self._now()):
+                what = ('clamped into [0, 1]' if verdict.reason == 'clamped' else
+                        f'rejected: {verdict.reason} ({c.REJECT_REASONS[verdict.reason]})')
+                self.get_logger().warn(
+                    f'{self.command_subs[i].topic_name} stamped {s * 1e-9:.9g} s, zone_id '
+                    f'{msg.zone_id}, inputs ({msg.pfcv_input:g}, {msg.pprv_input:g}) at '
+                    f't = {self.n * self.h:g} s {what}; zone {i} so far: '
+                    f'{self.gates[i].summary()} (reported every 5 s at most)')
+        if verdict.answer:
+            self._answer(f'command_{i}', s)
 
     def _on_moments(self, msg: ControllerState) -> None:
         if len(msg.estimates) < 2:
             self.get_logger().warn('attitude controller_state without moments (estimates '
                                    'must end with M_pitch, M_yaw)', throttle_duration_sec=5.0)
             return
-        self.moments = (float(msg.estimates[-2]), float(msg.estimates[-1]))
-        self._answer('moments', c.stamp_ns(msg.header))
+        s = c.stamp_ns(msg.header)
+        moments = (float(msg.estimates[-2]), float(msg.estimates[-1]))
+        current = self.n * self.h_ns
+        bad = ('non-finite moments' if not all(map(math.isfinite, moments)) else
+               'not stamped with the current step' if self.lockstep and s != current else
+               'stamped after the current step' if s > current else '')
+        if bad or not self.started:
+            if bad and self._throttle('moments', self._now()):
+                self.get_logger().warn(
+                    f'{self.moment_sub.topic_name} stamped {s * 1e-9:.9g} s at t = '
+                    f'{self.n * self.h:g} s ignored: {bad} (reported every 5 s at most)')
+            return
+        self.moments = moments
+        self._answer('moments', s)
 
     def _answer(self, key: str, stamp: int) -> None:
-        if (not self.lockstep or self.inputs is None or self.finished
+        if (not self.lockstep or self.inputs is None or self.finished or self.ambiguous
                 or self._waiting_since is None or stamp != self.n * self.h_ns):
             return
         if key in self.inputs.keys and self.inputs.add(key, stamp, None) is not None:
@@ -258,23 +308,32 @@ class PlantNode(Node):
         if self.finished:
             return
         now = self._now()
+        if self._diag_due and self._throttle('diagnostics', now):
+            self._publish_diagnostics()
+        if now >= self._next_graph_check:
+            self._next_graph_check = now + 250_000_000
+            self._check_graph(now)
         if not self.started:
             self._start(now)
             return
         if not self.lockstep:
             self._realtime(now)
             return
+        if self.ambiguous:
+            return
         if self._waiting_since is None or now - self._waiting_since < self.timeout * 1e9:
             if self.inputs is None:  # nothing to wait for: free-running as fast as the timer
                 self._advance()
             return
-        missing = self.inputs.missing(self.n * self.h_ns) if self.inputs else []
+        missing = self._suspects(self.inputs.missing(self.n * self.h_ns) if self.inputs
+                                 else [])
         if self.n == 0:
             self.get_logger().warn(f'no answer to step 0 from {missing}; re-sending it',
                                    throttle_duration_sec=5.0)
             self._publish_step()
             return
         self.timeouts += 1
+        self._diag_due = True
         self.get_logger().warn(
             f't = {self.n * self.h:g} s: no answer from {missing} within {self.timeout:g} s; '
             f'holding the last command ({self.timeouts} timeouts so far)',
@@ -284,6 +343,9 @@ class PlantNode(Node):
         self._advance()
 
     def _start(self, now: int) -> None:
+        if self.ambiguous:
+            self._ready_since = None
+            return
         missing = self.ready() if self.lockstep else []
         if missing:
             self._ready_since = None
@@ -298,6 +360,110 @@ class PlantNode(Node):
         self._t0 = now
         self.get_logger().info('starting at t = 0')
         self._publish_step()
+
+    def _suspects(self, missing: list[str]) -> list[str]:
+        """The missing answers of a step, each named by the node most likely silent: a
+        command is missing when its controller is gone or when the controller lacks its set
+        point (scenario node, or the attitude controller in the zones mode)."""
+        out = []
+        scenario_gone = self.clock_pub.get_subscription_count() == 0
+        zones_mode = self.shield and not self.ideal
+        for key in missing:
+            if key == 'moments':
+                out.append("the attitude controller's moments "
+                           f'({self.moment_sub.topic_name})' if self.moment_sub else key)
+                continue
+            i = int(key.split('_')[1])
+            sp = self.resolve_topic_name(c.zone_topic(i, 'setpoint'))
+            if self.command_subs[i].get_publisher_count() == 0:
+                out.append(f'zone {i} controller (nobody publishes '
+                           f'{self.command_subs[i].topic_name})')
+            elif zones_mode and self.count_publishers(sp) == 0:
+                out.append(f'the attitude controller (zone {i} has no set point: nobody '
+                           f'publishes {sp})')
+            elif scenario_gone:
+                out.append(f'the scenario node (zone {i} has no set point: nobody subscribes '
+                           f'to {self.clock_pub.topic_name})')
+            elif self.count_publishers(sp) == 0:
+                out.append(f'the scenario node (zone {i} has no set point: nobody publishes '
+                           f'{sp})')
+            else:
+                out.append(f'zone {i} controller ({self.command_subs[i].topic_name})')
+        return out
+
+    def _roles(self) -> list[tuple[str, int, str]]:
+        """(topic, publishers allowed, who) of every role on this machine's loop topics."""
+        own = [self.clock_pub, *self.state_pubs, self.attitude_pub]
+        if self.global_clock_pub is not None:
+            own.append(self.global_clock_pub)
+        roles = [(p.topic_name, 1, 'another plant (or a replay) publishes on this machine')
+                 for p in own]
+        for i in self.zones:
+            roles.append((self.command_subs[i].topic_name, 1,
+                          f'more than one node commands zone {i}'))
+            roles.append((self.resolve_topic_name(c.zone_topic(i, 'setpoint')), 1,
+                          f'two set-point sources for zone {i}'))
+        if self.shield:
+            roles.append((self.resolve_topic_name(c.relative(m.ATTITUDE_SETPOINT_TOPIC)), 1,
+                          'two scenario nodes'))
+            roles.append((self.resolve_topic_name(c.relative(m.ATTITUDE_CONTROLLER_STATE)), 1,
+                          'two attitude controllers'))
+        return roles
+
+    def _check_graph(self, now: int) -> None:
+        """Lockstep refuses to run ambiguous: a second publisher in a role pauses it (or
+        keeps it from starting) until it is gone; realtime warns."""
+        problems = []
+        for topic, allowed, who in self._roles():
+            if self.count_publishers(topic) <= allowed:
+                continue
+            nodes = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                           for i in self.get_publishers_info_by_topic(topic))
+            problems.append(f'{len(nodes)} publishers on {topic} ({", ".join(nodes)}): {who}')
+        text = '; '.join(problems)
+        if text == self.ambiguous:
+            if text and self._throttle('ambiguous', now):
+                self._report_ambiguous(text)
+            return
+        was, self.ambiguous = self.ambiguous, text
+        self._diag_due = True
+        if text:
+            self._throttle.reset('ambiguous')
+            self._throttle('ambiguous', now)
+            self._report_ambiguous(text)
+        elif was:
+            self.get_logger().info('one publisher per role again' + (
+                f'; re-sending step t = {self.n * self.h:g} s' if self.lockstep
+                and self.started else ''))
+            if self.lockstep and self.started:
+                self._publish_step()
+
+    def _report_ambiguous(self, text: str) -> None:
+        if not self.lockstep:
+            self.get_logger().warn(text)
+        elif self.started:
+            self.get_logger().error(f'lockstep paused at t = {self.n * self.h:g} s: {text}; '
+                                    'stop the extra node(s) to resume')
+        else:
+            self.get_logger().error(f'refusing to start: {text}; stop the extra node(s)')
+
+    def _publish_diagnostics(self) -> None:
+        """/diagnostics: per zone the commands rejected or clamped, and the lockstep's
+        state (timeouts, a role with two publishers)."""
+        self._diag_due = False
+        prefix = self.get_namespace().strip('/')
+        statuses = [(m.DIAG_WARN, f'{prefix}/zone_{i}/command', g.summary(),
+                     {r: str(n) for r, n in sorted(g.counts.items())})
+                    for i, g in enumerate(self.gates) if g.counts]
+        level = (m.DIAG_ERROR if self.ambiguous else m.DIAG_WARN if self.timeouts
+                 else m.DIAG_OK)
+        statuses.append((level, f'{prefix}/plant/lockstep' if self.lockstep
+                         else f'{prefix}/plant/realtime',
+                         self.ambiguous or f'{self.timeouts} timeouts',
+                         {'timeouts': str(self.timeouts), 'step': str(self.n),
+                          'ambiguous': self.ambiguous}))
+        self.diag_pub.publish(c.diagnostic_array(m.diagnostic_array(self.n * self.h_ns,
+                                                                    statuses)))
 
     def _realtime(self, now: int) -> None:
         """Catch up with the wall clock (commands held), then publish the newest step."""

@@ -26,7 +26,6 @@ from rosgraph_msgs.msg import Clock
 from tbm_thrust_msgs.msg import AttitudeSetpoint, ZoneSetpoint
 
 from tbm_thrust_control.base import ZoneSetpointData
-from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.nodes import common as c
@@ -47,13 +46,11 @@ class ScenarioNode(Node):
             c.descriptor(doc='scenario whose set points are published', read_only=True,
                          additional_constraints=f'one of: {names}')).value)
         self.h = c.declare_control_period(self, 'control period of the plant (for t = n h)')
-        self.zones = sorted(set(self.declare_parameter(
+        self.zones = c.zone_list(self.declare_parameter(
             'zones', list(range(N_ZONES)),
             c.descriptor(doc='zones whose set points this node publishes (zone scenarios and '
                          'the ideal-moment mode)', read_only=True,
-                         additional_constraints='subset of 0, 1, 2, 3')).value))
-        if any(z not in range(N_ZONES) for z in self.zones):
-            raise InputError(f'zones = {self.zones}; allowed: a subset of 0, 1, 2, 3')
+                         additional_constraints='non-empty subset of 0, 1, 2, 3')).value)
         self.shield = isinstance(self.scenario, scenarios.ShieldScenario)
         zone_setpoints = not self.shield or self.scenario.actuators == 'ideal-moment'
         qos = c.loop_qos()
@@ -63,7 +60,7 @@ class ScenarioNode(Node):
         self.zone_pubs = ({i: self.create_publisher(ZoneSetpoint, c.zone_topic(i, 'setpoint'),
                                                     qos) for i in self.zones}
                           if zone_setpoints else {})
-        self.clock_sub = self.create_subscription(Clock, '/clock', self._on_clock, qos)
+        self.clock_sub = self.create_subscription(Clock, c.CLOCK, self._on_clock, qos)
         self.last_stamp: int | None = None
         self._segment: Any = None
         self.get_logger().info(f'scenario {self.scenario.name} ({self.scenario.source}): '
