@@ -296,6 +296,28 @@ def test_crashed_writer_leaves_complete_chunks_on_disk(tmp_path: Path) -> None:
     assert 900 < count < 1000
 
 
+def test_flush_leaves_every_message_on_disk(tmp_path: Path) -> None:
+    """A recorder flushes on time: with the default 1 MiB chunks a crash would lose every
+    message of the open chunk (the issue's 62-byte bag); after flush() it loses none."""
+    path = tmp_path / 'flushed.mcap'
+    writer = BagWriter(path)
+    snapshot = tmp_path / 'snapshot.mcap'
+    for k in range(300):
+        writer.write('/tbm/zone_0/state', 'tbm_thrust_msgs/msg/ZoneState',
+                     zone_state(k * 1000), k * 1000)
+    shutil.copy(path, snapshot)
+    with BagReader(snapshot, allow_truncated=True) as reader:
+        assert list(reader.messages()) == []  # the open chunk is not on disk
+    writer.flush()
+    writer.flush()  # nothing new: no empty chunk
+    shutil.copy(path, snapshot)
+    writer.close()
+    with BagReader(snapshot, allow_truncated=True) as reader:
+        got = [m.log_time_ns for m in reader.messages()]
+    assert reader.truncated
+    assert got == [k * 1000 for k in range(300)]
+
+
 def test_corrupt_chunk(tmp_path: Path) -> None:
     path = tmp_path / 'run.mcap'
     many_states(path)

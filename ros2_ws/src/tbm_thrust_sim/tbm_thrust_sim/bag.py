@@ -258,6 +258,13 @@ class BagWriter:
         self._sequence[channel_id] = 0
         return channel_id
 
+    def flush(self) -> None:
+        """Close the chunk being filled (if it holds a message) and hand it to the OS: a crash
+        after this loses nothing written before it (a truncated bag's complete chunks are
+        readable, :class:`BagReader` ``allow_truncated``)."""
+        if not self._closed:
+            self._writer.flush()
+
     def close(self) -> None:
         """Write the last chunk, the summary (with Statistics) and the footer; close the file."""
         if not self._closed:
@@ -353,6 +360,20 @@ class BagReader:
         except BagError:
             raise
         except Exception as exc:  # whatever mcap, zstd, lz4 or the CDR decoder raise
+            raise _corrupt(self.path, 'data', exc) from exc
+
+    def channels(self) -> dict[int, tuple[Channel, Schema | None]]:
+        """Channel id -> (channel, its schema) for every channel in the bag."""
+        schemas, channels = self._schemas_and_channels()
+        return {cid: (ch, schemas.get(ch.schema_id)) for cid, ch in channels.items()}
+
+    def records(self, topics: Iterable[str] | None = None
+                ) -> Iterator[tuple[Schema | None, Channel, Message]]:
+        """The undecoded messages (all, or those on ``topics``) with their schema and
+        channel, in the order of :meth:`messages`; a broken chunk raises :class:`BagError`."""
+        try:
+            yield from self._raw(None if topics is None else set(topics))
+        except Exception as exc:  # whatever mcap, zstd or lz4 raise
             raise _corrupt(self.path, 'data', exc) from exc
 
     def _raw(self, topics: set[str] | None) -> Iterator[tuple[Schema | None, Channel, Message]]:

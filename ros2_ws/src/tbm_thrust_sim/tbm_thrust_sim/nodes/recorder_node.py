@@ -12,8 +12,14 @@ timestamp.
 
 ``sample_rate`` (Hz, 0 = every message) keeps only messages whose header stamp lies on the
 1/sample_rate grid: with the embedded runner's ``run.publish_rate`` it writes the same
-messages the embedded runner writes. ``drop_duplicates`` drops a message whose stamp equals
-the previous one on its topic (a lockstep step the plant had to re-send at start-up).
+messages the embedded runner writes; it must divide the control rate (``control_period``, the
+plant's) into whole steps. ``drop_duplicates`` drops a message whose stamp equals the previous
+one on its topic (a lockstep step the plant had to re-send at start-up).
+
+Nothing is lost to a crash: every ``flush_period`` seconds of wall time the chunk being filled
+is closed and written, so a SIGKILL leaves a truncated bag whose messages up to the last flush
+are readable (``tbm-sim analyze --allow-truncated``, ``replay``). An existing bag is not
+replaced unless ``overwrite`` is true (``ros2 bag record`` refuses too).
 """
 
 from __future__ import annotations
@@ -71,12 +77,21 @@ class RecorderNode(Node):
                                        read_only=True)).value
         topics = self.declare_parameter(
             'topics', DEFAULT_TOPICS,
-            c.descriptor(doc='topics to record (relative to the namespace); add /clock to '
-                         'record it', read_only=True)).value
+            c.descriptor(doc="topics to record (relative to the namespace); add 'clock' to "
+                         'record the lockstep clock', read_only=True)).value
         self.sample_rate = self.declare_parameter(
             'sample_rate', 0.0, c.descriptor(ParamInfo(
                 'Hz', 0.0, 1e9, 'keep only header stamps on the 1/sample_rate grid; '
                 '0 = every message'), read_only=True)).value
+        h = c.declare_control_period(self, "the plant's control period (sample_rate must "
+                                           'divide its rate into whole steps)')
+        self.flush_period = self.declare_parameter(
+            'flush_period', 1.0, c.descriptor(ParamInfo(
+                's', 0.01, 3600.0, 'wall time between flushes: a crash loses at most the '
+                'messages of this last period'), read_only=True)).value
+        overwrite = self.declare_parameter(
+            'overwrite', False, c.descriptor(doc='replace an existing bag', read_only=True)
+        ).value
         self.drop_duplicates = self.declare_parameter(
             'drop_duplicates', True, c.descriptor(
                 doc='drop a message with the same stamp as the previous one on its topic',
@@ -86,11 +101,19 @@ class RecorderNode(Node):
                                                 read_only=True)).value
         if not output:
             raise InputError('set the parameter output (the .mcap file to write)')
+        if not topics:  # -p topics:=[] arrives as an unset value
+            raise InputError('topics = []; allowed: a non-empty list of topic names, e.g. '
+                             "-p topics:=['zone_0/state']")
+        if self.sample_rate > 0:
+            c.check_divides(h, self.sample_rate, 'sample_rate')
         if compression not in ('zstd', 'lz4', 'none'):
             raise InputError(f'compression = {compression!r}; allowed: zstd, lz4, none')
         path = Path(output)
         if path.suffix != '.mcap':  # a directory, as ros2 bag record -o DIR makes it
             path = path / f'{path.name}_0.mcap'
+        if path.exists() and not overwrite:
+            raise InputError(f'output {path} exists; allowed: a new file, or '
+                             '-p overwrite:=true to replace it')
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -101,12 +124,19 @@ class RecorderNode(Node):
             raise InputError(str(exc)) from None
         self.path = path
         self.topics = [self.resolve_topic_name(t) for t in topics]
-        self.period_ns = round(1e9 / self.sample_rate) if self.sample_rate > 0 else 0
+        self.period_ns = (c.check_divides(h, self.sample_rate, 'sample_rate')
+                          * c.period_ns(h) if self.sample_rate > 0 else 0)
         self.count: dict[str, int] = {}
         self._last_stamp: dict[str, int | None] = {}
         self.subs: dict[str, Any] = {}
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self.timer = self.create_timer(0.1, self._discover, clock=c.steady_clock())
+        self._unflushed = 0
+        self.flushes = 0
+        self.flushed = 0
+        """Messages on disk in complete chunks (what a crash now would leave readable)."""
+        self.flush_timer = self.create_timer(self.flush_period, self.flush,
+                                             clock=c.steady_clock())
         self._discover()
         self.get_logger().info(f'recording {len(self.topics)} topics to {path}')
 
@@ -159,6 +189,15 @@ class RecorderNode(Node):
         self.writer.write_raw(topic, msgtype, bytes(data), log_time,
                               int(info['source_timestamp']), profile)
         self.count[topic] += 1
+        self._unflushed += 1
+
+    def flush(self) -> None:
+        """Close the chunk being filled and write it (when it holds messages)."""
+        if self.writer is not None and self._unflushed:
+            self.writer.flush()
+            self._unflushed = 0
+            self.flushes += 1
+            self.flushed = sum(self.count.values())
 
     def close(self) -> None:
         """Finish the bag (summary, footer); later messages are ignored."""

@@ -10,6 +10,11 @@ batch of messages, so nodes with ``use_sim_time`` follow the bag, as ``ros2 bag 
 Parameters (the command-line options set them too): ``bag``, ``rate``, ``publish_clock``,
 ``loop``, ``topics`` (empty: all), ``delay`` and ``wait_for_subscribers`` (start once every
 replayed topic has a matched subscriber).
+
+The process ends after the last message (once the subscribers have acknowledged it), as
+``ros2 bag play`` does, unless ``loop``. A truncated bag (the recording was killed) is
+replayed up to its last complete chunk, with a warning; a file that is not a readable bag is
+refused with the reason in one line.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from typing import Any
 import rclpy
 import yaml
 from builtin_interfaces.msg import Time
-from mcap.reader import make_reader
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -86,21 +91,20 @@ class ReplayNode(Node):
         if not path:
             raise InputError('give the bag: replay BAG (or -p bag:=FILE)')
         try:
-            self.path = bag.bag_file(Path(path))
-            self._file = open(self.path, 'rb')  # noqa: SIM115 (closed in destroy_node)
-            summary = make_reader(self._file).get_summary()
+            self.reader = bag.BagReader(Path(path), allow_truncated=True)
+            channels = self.reader.channels()
         except bag.BagError as exc:
             raise InputError(str(exc)) from None
-        except Exception as exc:  # whatever mcap raises on a non-MCAP or truncated file
-            raise InputError(f'{path}: cannot read the bag summary: {exc}') from None
-        if summary is None:
-            raise InputError(f'{path}: the bag has no summary (truncated?)')
-        wanted = {self.resolve_topic_name(t) for t in topics if t}
+        self.path = self.reader.path
+        if self.reader.truncated:
+            self.get_logger().warn(
+                f'{self.path} is truncated (no footer: the recording was interrupted); '
+                'replaying the messages of its complete chunks')
+        wanted = {self.resolve_topic_name(t) for t in topics or [] if t}
         self.publishers_by_channel: dict[int, Any] = {}
-        for cid, channel in summary.channels.items():
+        for cid, (channel, schema) in channels.items():
             if wanted and channel.topic not in wanted:
                 continue
-            schema = summary.schemas.get(channel.schema_id)
             if schema is None or channel.message_encoding != 'cdr':
                 self.get_logger().warn(f'{channel.topic}: not ros2 CDR; skipped')
                 continue
@@ -113,7 +117,11 @@ class ReplayNode(Node):
             self.publishers_by_channel[cid] = self.create_publisher(
                 msg_class, channel.topic, qos_from_metadata(dict(channel.metadata)))
         if not self.publishers_by_channel:
-            raise InputError(f'{path}: nothing to replay')
+            self.reader.close()
+            what = ('holds no complete chunk' if self.reader.truncated and not channels
+                    else 'has none of the topics asked for' if wanted and channels
+                    else 'has no ROS 2 (CDR) topic')
+            raise InputError(f'{self.path}: nothing to replay: the bag {what}')
         self.clock_pub = self.create_publisher(Clock, '/clock', c.loop_qos())
         self.published = 0
         self.finished = False
@@ -128,13 +136,23 @@ class ReplayNode(Node):
                                f'{self.path} at rate {self.rate:g}')
 
     def _open(self) -> None:
-        self._file.seek(0)
-        reader = make_reader(self._file)
-        self._messages = (msg for _, _, msg in reader.iter_messages(
-            log_time_order=True) if msg.channel_id in self.publishers_by_channel)
-        self._next = next(self._messages, None)
+        self._messages = (msg for _, _, msg in self.reader.records()
+                          if msg.channel_id in self.publishers_by_channel)
+        self._next = self._read_next()
+        if self._next is None and not self.finished:
+            self.finished = True
+            self.get_logger().warn(f'{self.path}: no message to replay')
         self._t0 = self._next.log_time if self._next is not None else 0
         self._start = self.steady.now().nanoseconds
+
+    def _read_next(self) -> Any:
+        """The next message, or None at the end (or at a corrupt chunk: reported, done)."""
+        try:
+            return next(self._messages, None) if self._messages is not None else None
+        except bag.BagError as exc:
+            self.get_logger().error(f'stopping: {exc}')
+            self._messages = None
+            return None
 
     def _tick(self) -> None:
         if self.finished:
@@ -147,12 +165,14 @@ class ReplayNode(Node):
                     p.get_subscription_count() == 0 for p in self.publishers_by_channel.values()):
                 return
             self._open()
+            if self.finished:
+                return
         assert self._start is not None
         playback = self._t0 + int((now - self._start) * self.rate)
         batch = []
         while self._next is not None and self._next.log_time <= playback:
             batch.append(self._next)
-            self._next = next(self._messages, None) if self._messages is not None else None
+            self._next = self._read_next()
         if batch:
             if self.publish_clock:
                 sec, nanosec = divmod(batch[-1].log_time, 1_000_000_000)
@@ -161,14 +181,20 @@ class ReplayNode(Node):
                 self.publishers_by_channel[msg.channel_id].publish(bytes(msg.data))
             self.published += len(batch)
         if self._next is None:
-            if self.loop:
+            if self.loop and self._messages is not None:
                 self._open()
             else:
                 self.finished = True
                 self.get_logger().info(f'replayed {self.published} messages')
 
+    def wait_for_acks(self, timeout: float = 2.0) -> bool:
+        """Wait (at most ``timeout`` s per publisher) until the reliable subscribers hold
+        every message sent, so that ending the process loses none."""
+        return all([p.wait_for_all_acked(Duration(seconds=timeout))
+                    for p in [*self.publishers_by_channel.values(), self.clock_pub]])
+
     def destroy_node(self) -> None:
-        self._file.close()
+        self.reader.close()
         super().destroy_node()
 
 
@@ -200,7 +226,9 @@ def main(args: list[str] | None = None) -> None:
     overrides = parse_args(c.non_ros_args(args))
     node = c.create_node(lambda: ReplayNode(parameter_overrides=overrides), 'replay')
     try:
-        rclpy.spin(node)
+        while not node.finished:  # loop: until Ctrl-C
+            rclpy.spin_once(node, timeout_sec=0.1)
+        node.wait_for_acks()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
