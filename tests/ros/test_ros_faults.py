@@ -13,11 +13,13 @@ from rosutil import params, stamp
 # isort: split
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 from tbm_thrust_msgs.msg import ZoneCommand, ZoneState
 
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
+from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.nodes.plant_node import PlantNode
 from tbm_thrust_sim.nodes.scenario_node import ScenarioNode
 
@@ -186,3 +188,69 @@ def test_a_second_plant_does_not_start_and_pauses_the_first() -> None:
         other.destroy_node()
         ros.spin_until(lambda: plant.finished, timeout=60.0, what='the rest of the run')
         assert plant.timeouts == 0
+
+
+def test_the_swap_guard_cannot_be_bypassed_through_idle_time() -> None:
+    """Case 6: `ros2 param set …/zone_controller_0 idle_time 0.0` mid-run, then `controller
+    pid-paper`: both rejected while states arrive, with the reason."""
+    with rosutil.ros_session() as ros:
+        probe = ros.node('probe')
+        client = probe.create_client(SetParameters, '/tbm/zone_controller_0/set_parameters')
+        plant = zone_loop(ros, duration=3.0, timeout=30.0)
+        zc = next(n for n in ros.nodes if isinstance(n, ZoneControllerNode))
+
+        def set_param(name: str, value: object) -> tuple[bool, str]:
+            future = client.call_async(SetParameters.Request(
+                parameters=[p.to_parameter_msg() for p in params(**{name: value})]))
+            ros.spin_until(future.done, what=f'set {name}')
+            result = future.result().results[0]
+            return result.successful, result.reason
+
+        ros.spin_until(lambda: client.service_is_ready() and plant.n >= 200, timeout=60.0,
+                       what='the loop to run')
+        ok, reason = set_param('idle_time', 0.0)
+        assert not ok
+        assert 'range' in reason
+        ok, reason = set_param('idle_time', 0.2)
+        assert not ok
+        assert 'changes only while the loop is idle' in reason
+        ok, reason = set_param('controller', 'pid-paper')
+        assert not ok
+        assert 'bumpless' in reason
+        assert zc.idle_time == 2.0
+        assert zc.controller.name == 'pid'
+
+
+def test_an_invalid_gain_set_is_refused_at_start_up() -> None:
+    """Case 9: a gain set the controller refuses (ASMC Q1 > 0 violated) ends the node at
+    start-up, as `ros2 param set` rejects it, also for a controller not active yet."""
+    with (rosutil.ros_session() as ros,
+          pytest.raises(InputError, match=r'asmc\.\* gains: Q1 is not positive definite')):
+        ZoneControllerNode(0, context=ros.context, parameter_overrides=params(asmc__t1=1e-3))
+
+
+def test_two_machines_keep_their_own_clocks() -> None:
+    """Case 7: a second machine in /tbm2 beside /tbm. Each lockstep runs on its namespace's
+    clock (no step 0 re-sent to the other machine's scenario node, no time jumping back);
+    the global /clock only from a plant asked for it."""
+    with rosutil.ros_session() as ros:
+        probe = ros.node('probe')
+        seen = rosutil.Collector(probe, {'/clock': Clock, '/tbm/clock': Clock,
+                                         '/tbm2/clock': Clock}, qos=1000)
+        plants, scenario_nodes = [], []
+        for ns, extra in (('/tbm', {'global_clock': True}), ('/tbm2', {})):
+            ros.add(ZoneControllerNode(0, namespace=ns, context=ros.context))
+            scenario_nodes.append(ros.add(ScenarioNode(namespace=ns, context=ros.context)))
+            plants.append(ros.add(PlantNode(namespace=ns, context=ros.context,
+                                            parameter_overrides=params(
+                                                zones=[0], duration=0.3, startup_delay=0.2,
+                                                **extra))))
+        ros.spin_until(lambda: all(p.finished for p in plants), timeout=120.0,
+                       what='both runs')
+        ros.spin_for(0.3)
+        assert [p.timeouts for p in plants] == [0, 0]
+        assert [s.jumps_back for s in scenario_nodes] == [0, 0]
+        assert [p.ambiguous for p in plants] == ['', '']
+        for topic in ('/tbm/clock', '/tbm2/clock', '/clock'):
+            stamps = [stamp(c) for c in seen.messages[topic]]
+            assert stamps == [k * H_NS for k in range(300)], topic  # one run, in order

@@ -70,8 +70,8 @@ class ZoneControllerNode(Node):
         self.h_ns = c.period_ns(self.h)
         self.idle_time = self.declare_parameter(
             'idle_time', 2.0, c.descriptor(c.ParamInfo(
-                's', 0.0, 3600.0, 'wall time without states after which the loop counts as '
-                'idle and the controller may be changed'))).value
+                's', 0.1, 3600.0, 'wall time without states after which the loop counts as '
+                'idle and the controller may be changed; changeable only while idle'))).value
         shield_names = ', '.join(sorted(scenarios.SHIELD_SCENARIOS))
         scenario_name = self.declare_parameter(
             'scenario', '', c.descriptor(
@@ -99,6 +99,11 @@ class ZoneControllerNode(Node):
                 doc='zone controller (registry name); changeable while the loop is idle',
                 additional_constraints=f'one of: {names}')).value
         self.controller: ZoneController = self._build(self.controller_name, self.values)
+        for name in registry.ZONE_CONTROLLERS:  # as ros2 param set would: every gain set
+            try:
+                self._build(name, self.values)
+            except InputError as exc:
+                raise InputError(f'{c.param_prefix(name)}.* gains: {exc}') from None
         self.steady = c.steady_clock()
         self._last_state_time: int | None = None
 
@@ -157,6 +162,12 @@ class ZoneControllerNode(Node):
                 self._build(n, values)
         except InputError as exc:
             return c.set_result(False, str(exc))
+        if self.running() and any(p.name == 'idle_time' and p.value != self.idle_time
+                                  for p in params):
+            return c.set_result(False, (
+                f'zone {self.zone_id} is under control by {self.controller_name}: idle_time '
+                'decides when the controller may change, so it changes only while the loop is '
+                f'idle (no state for {self.idle_time:g} s)'))
         if changes_active and self.running():
             return c.set_result(False, (
                 f'zone {self.zone_id} is under control by {self.controller_name}: changing '

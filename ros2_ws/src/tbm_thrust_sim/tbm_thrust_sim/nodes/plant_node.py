@@ -1,8 +1,9 @@
 """``ros2 run tbm_thrust_sim plant``: the four thrust zones and the shield attitude.
 
 A thin adapter over :class:`tbm_thrust_sim.shield.ShieldModel`. Every control period h it
-publishes, stamped with simulation time t = n h: ``/clock`` (lockstep: every step; realtime:
-at ``publish_rate``), ``zone_<i>/state`` for the four zones and ``attitude``; then it integrates
+publishes, stamped with simulation time t = n h: ``clock`` (the machine's own, /tbm/clock;
+also the global ``/clock`` with ``global_clock``; lockstep: every step; realtime: at
+``publish_rate``), ``zone_<i>/state`` for the four zones and ``attitude``; then it integrates
 over [t, t + h) with the last command of each zone held (``zone_<i>/command``) and, in the
 ``ideal-moment`` actuator mode, the attitude controller's moments (the last two estimates of
 ``attitude/controller_state``, where the embedded runner writes them too).
@@ -16,6 +17,13 @@ Modes (docs/ROS.md, "Lockstep"):
   seconds of wall time makes the plant hold the last command, warn and go on.
 * ``realtime``: the plant follows the steady wall clock, one step per control period, with
   whatever commands have arrived.
+
+Faults (docs/ROS.md, "Faults and misuse"): a command is applied only as
+:class:`tbm_thrust_sim.nodes.common.CommandGate` allows (the step it answers, the zone it names,
+clamped into [0, 1]); every other one is counted per message in ``ZoneState.rejected_commands``,
+logged (at most every 5 s per zone and reason) and reported on ``/diagnostics``. A second
+publisher in a role of the loop (another plant, two controllers of a zone, two set-point
+sources) keeps the lockstep from starting, or pauses it, until it is gone.
 
 The ground comes from the ``scenario`` parameter (the same name the scenario node uses): its
 segments' grounds at t, for every zone (zone scenarios) or per zone (shield scenarios).

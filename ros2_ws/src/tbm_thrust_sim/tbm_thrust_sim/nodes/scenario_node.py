@@ -1,6 +1,7 @@
-"""``ros2 run tbm_thrust_sim scenario``: a named scenario's set points, driven by ``/clock``.
+"""``ros2 run tbm_thrust_sim scenario``: a named scenario's set points, driven by the clock.
 
-For every ``/clock`` message (time t) it publishes, stamped t, the set points the embedded
+For every message of the machine's clock (``clock`` in the node namespace, /tbm/clock: each
+machine has its own) at time t it publishes, stamped t, the set points the embedded
 runner uses at t (:mod:`tbm_thrust_sim.scenarios`):
 
 * zone scenarios (seed 000 Tables 2-4): ``zone_<i>/setpoint`` for each zone in ``zones``;
@@ -10,7 +11,7 @@ runner uses at t (:mod:`tbm_thrust_sim.scenarios`):
 
 The ground is not a topic (the interface has none): the plant takes it from its own ``scenario``
 parameter, the same name. This node logs each ground change as the scenario reaches it.
-In lockstep the plant publishes /clock every control period, so the set points arrive every
+In lockstep the plant publishes the clock every control period, so the set points arrive every
 step; in realtime at the plant's publish_rate, and the controllers hold the newest.
 """
 
@@ -33,7 +34,7 @@ from tbm_thrust_sim.shield import N_ZONES
 
 
 class ScenarioNode(Node):
-    """Set points of ``scenario`` at every /clock tick; ``last_stamp`` is the newest tick."""
+    """Set points of ``scenario`` at every clock tick; ``last_stamp`` is the newest tick."""
 
     def __init__(self, *, node_name: str = 'scenario', namespace: str = c.NAMESPACE,
                  context: Any = None, parameter_overrides: list[Parameter] | None = None,
@@ -62,6 +63,7 @@ class ScenarioNode(Node):
                           if zone_setpoints else {})
         self.clock_sub = self.create_subscription(Clock, c.CLOCK, self._on_clock, qos)
         self.last_stamp: int | None = None
+        self.jumps_back = 0
         self._segment: Any = None
         self.get_logger().info(f'scenario {self.scenario.name} ({self.scenario.source}): '
                                f'{self.scenario.description}')
@@ -69,6 +71,7 @@ class ScenarioNode(Node):
     def _on_clock(self, msg: Clock) -> None:
         stamp = c.stamp_ns(msg.clock)
         if self.last_stamp is not None and stamp < self.last_stamp:
+            self.jumps_back += 1
             self.get_logger().info(f'time jumped back to {stamp * 1e-9:g} s')
         self.last_stamp = stamp
         t = c.sim_time(stamp, self.h)
