@@ -5,6 +5,11 @@ Signals are taken from ``/tbm/zone_<i>/state`` and ``/tbm/zone_<i>/setpoint`` by
 stamps (simulation time). Set points are held (zero-order) onto the state samples, so a bag
 recorded by ``ros2 bag record`` with set points at another rate is analysed the same way.
 Segments are split at every change of either set point of the zone.
+
+A bag can hold more than one run: a recorder that kept going while the plant was restarted
+records the stamps going back to 0. :func:`split_runs` cuts each topic (in recording order) where
+its stamp goes back and drops repeated stamps and stray old messages; every run is analysed on
+its own (``runs`` in the result) and the result says so.
 """
 
 from __future__ import annotations
@@ -41,11 +46,58 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
-def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, ZoneRecord],
-                                                                         bool]:
-    """Zone records in the bag at ``path`` and whether the bag was truncated."""
-    states: dict[int, list[tuple[float, float, float, float]]] = {}
-    sps: dict[int, list[tuple[float, float, float]]] = {}
+Row = tuple[float, ...]
+
+
+def split_runs(rows: Sequence[Row]) -> tuple[list[list[Row]], int]:
+    """Rows of one topic in recording order (first item: the stamp) split into runs where
+    the stamp goes back (a restart); returns the runs and how many rows were dropped: a
+    repeated stamp (a re-sent step), a stray message (one out of line with the rows before
+    and after it, which are in order: a late message of another run) and runs of a single
+    row."""
+    runs: list[list[Row]] = [[]]
+    hi = -np.inf
+    dropped = 0
+    for k, row in enumerate(rows):
+        t = row[0]
+        nxt = rows[k + 1][0] if k + 1 < len(rows) else None
+        in_order_around = nxt is not None and nxt > hi
+        if t == hi or (in_order_around and not t < nxt) or (t < hi and in_order_around):
+            dropped += 1
+        elif t > hi:
+            runs[-1].append(row)
+            hi = t
+        else:
+            runs.append([row])
+            hi = t
+    kept = [r for r in runs if len(r) > 1]
+    return kept, dropped + sum(len(r) for r in runs if len(r) == 1)
+
+
+@dataclasses.dataclass
+class ZoneRuns:
+    """The zone records of each run in a bag (recording order), and what was dropped."""
+
+    runs: list[dict[int, ZoneRecord]]
+    truncated: bool
+    dropped: int
+
+    def note(self) -> str:
+        """'' for one clean run; else what the split did, in words."""
+        parts = []
+        if len(self.runs) > 1:
+            starts = ', '.join(f'{min(z.t[0] for z in r.values()):g} s' for r in self.runs)
+            parts.append(f'{len(self.runs)} runs (the stamps go back: a restart; each '
+                         f'analysed on its own; starting at {starts})')
+        if self.dropped:
+            parts.append(f'{self.dropped} repeated or stray old messages dropped')
+        return '; '.join(parts)
+
+
+def load_zone_runs(path: Path, *, allow_truncated: bool = False) -> ZoneRuns:
+    """Zone records of every run in the bag at ``path`` (see :func:`split_runs`)."""
+    states: dict[int, list[Row]] = {}
+    sps: dict[int, list[Row]] = {}
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         truncated = reader.truncated
         wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t)]
@@ -59,24 +111,45 @@ def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, 
                                                    msg.pprv_pressure))
             else:
                 sps.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
-    zones = {}
+    runs: list[dict[int, ZoneRecord]] = []
+    dropped = 0
     for zid, rows in sorted(states.items()):
         if zid not in sps:
             raise bag.BagError(f'{path}: zone {zid} has state messages but no set points')
-        s = np.array(sorted(rows))
-        r = np.array(sorted(sps[zid]))
-        idx = np.searchsorted(r[:, 0], s[:, 0], side='right') - 1
-        keep = idx >= 0  # state samples before the first set point cannot be scored
-        idx = idx[keep]
-        s = s[keep]
-        if len(s) < 2:
-            raise bag.BagError(f'{path}: zone {zid} has fewer than 2 scorable samples')
-        zones[zid] = ZoneRecord(zone_id=zid, t=s[:, 0], speed=s[:, 1], pressure=s[:, 2],
-                                pprv_pressure=s[:, 3], speed_sp=r[idx, 1],
-                                pressure_sp=r[idx, 2])
-    if not zones:
+        state_runs, n_s = split_runs(rows)
+        sp_runs, n_r = split_runs(sps[zid])
+        dropped += n_s + n_r
+        if len(state_runs) != len(sp_runs):
+            raise bag.BagError(f'{path}: zone {zid} has {len(state_runs)} runs of states but '
+                               f'{len(sp_runs)} of set points (stamps going back); cannot '
+                               'pair them')
+        for k, (srows, rrows) in enumerate(zip(state_runs, sp_runs, strict=True)):
+            s, r = np.array(srows), np.array(rrows)
+            idx = np.searchsorted(r[:, 0], s[:, 0], side='right') - 1
+            keep = idx >= 0  # state samples before the first set point cannot be scored
+            idx = idx[keep]
+            s = s[keep]
+            if len(s) < 2:
+                raise bag.BagError(f'{path}: zone {zid} has fewer than 2 scorable samples'
+                                   + (f' in run {k + 1}' if len(state_runs) > 1 else ''))
+            while len(runs) <= k:
+                runs.append({})
+            runs[k][zid] = ZoneRecord(zone_id=zid, t=s[:, 0], speed=s[:, 1],
+                                      pressure=s[:, 2], pprv_pressure=s[:, 3],
+                                      speed_sp=r[idx, 1], pressure_sp=r[idx, 2])
+    if not runs:
         raise bag.BagError(f'{path}: no /tbm/zone_<i>/state messages in the bag')
-    return zones, truncated
+    return ZoneRuns(runs, truncated, dropped)
+
+
+def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, ZoneRecord],
+                                                                         bool]:
+    """Zone records of a bag holding one run, and whether the bag was truncated (a bag
+    with several runs: :class:`bag.BagError`; use :func:`load_zone_runs`)."""
+    zr = load_zone_runs(path, allow_truncated=allow_truncated)
+    if len(zr.runs) > 1:
+        raise bag.BagError(f'{path}: holds {zr.note()}')
+    return zr.runs[0], zr.truncated
 
 
 def _changes(t: np.ndarray, r: np.ndarray) -> list[float]:
@@ -94,10 +167,14 @@ def analyze_zone(z: ZoneRecord) -> dict[str, list[dict[str, Any]]]:
 
 
 def analyze(path: Path, *, allow_truncated: bool = False) -> dict[str, Any]:
-    """Metrics of every zone in the bag, JSON-ready (SI units)."""
-    zones, truncated = load_zones(path, allow_truncated=allow_truncated)
-    return {'bag': str(bag.bag_file(path)), 'truncated': truncated,
-            'zones': {str(zid): analyze_zone(z) for zid, z in zones.items()}}
+    """Metrics of every zone in the bag, JSON-ready (SI units): ``zones`` of the last run,
+    ``runs`` (each run's ``zones``, in recording order) and ``note`` (what the split did,
+    '' for one clean run)."""
+    zr = load_zone_runs(path, allow_truncated=allow_truncated)
+    runs = [{'zones': {str(zid): analyze_zone(z) for zid, z in zones.items()}}
+            for zones in zr.runs]
+    return {'bag': str(bag.bag_file(path)), 'truncated': zr.truncated, 'note': zr.note(),
+            'zones': runs[-1]['zones'], 'runs': runs}
 
 
 def _fmt(x: float | None, scale: float, spec: str) -> str:
@@ -108,11 +185,22 @@ def format_table(result: dict[str, Any]) -> str:
     """Human-readable table: speed in mm/s, pressure in bar, time in s."""
     lines = [f'bag: {result["bag"]}' + ('  (TRUNCATED: metrics of the readable part)'
                                          if result['truncated'] else '')]
+    if result.get('note'):
+        lines.append(f'note: {result["note"]}')
     units = {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')}
-    for zid, zone in result['zones'].items():
+    runs = result.get('runs') or [{'zones': result['zones']}]
+    for k, run in enumerate(runs):
+        _zone_tables(lines, run['zones'], units,
+                     f'run {k + 1} of {len(runs)}, ' if len(runs) > 1 else '')
+    return '\n'.join(lines)
+
+
+def _zone_tables(lines: list[str], zones: dict[str, Any],
+                 units: dict[str, tuple[float, str]], prefix: str) -> None:
+    for zid, zone in zones.items():
         for signal, rows in zone.items():
             scale, unit = units[signal]
-            lines.append(f'zone {zid} {signal} ({unit})')
+            lines.append(f'{prefix}zone {zid} {signal} ({unit})')
             lines.append(f'  {"segment s":>13} {"set":>8} {"step":>8} {"overshoot":>9} '
                          f'{"os %":>6} {"settle s":>8} {"IAE":>10} {"RMS ss":>9}')
             for r in rows:
@@ -123,7 +211,6 @@ def format_table(result: dict[str, Any]) -> str:
                     f' {_fmt(r["overshoot_pct"], 1.0, ".1f"):>6}'
                     f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'
                     f' {_fmt(r["iae"], scale, ".4g"):>10} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
-    return '\n'.join(lines)
 
 
 @dataclasses.dataclass
@@ -142,9 +229,23 @@ class AttitudeRecord:
 
 
 def load_attitude(path: Path, *, allow_truncated: bool = False) -> AttitudeRecord:
-    """The /tbm/attitude, /tbm/attitude/setpoint and zone pressures of a shield bag."""
-    att, sp = [], []
-    zp: dict[int, list[tuple[float, float]]] = {}
+    """The /tbm/attitude, /tbm/attitude/setpoint and zone pressures of a shield bag holding
+    one run (several: :class:`bag.BagError` naming them)."""
+    runs, _ = load_attitude_runs(path, allow_truncated=allow_truncated)
+    if len(runs) > 1:
+        starts = ', '.join(f'{r.t[0]:g} s' for r in runs)
+        raise bag.BagError(f'{path}: holds {len(runs)} runs (the stamps go back: a '
+                           f'restart; starting at {starts})')
+    return runs[0]
+
+
+def load_attitude_runs(path: Path, *, allow_truncated: bool = False
+                       ) -> tuple[list[AttitudeRecord], int]:
+    """:func:`load_attitude` for every run of the bag (:func:`split_runs`), and the number
+    of repeated or stray messages dropped."""
+    att: list[Row] = []
+    sp: list[Row] = []
+    zp: dict[int, list[Row]] = {}
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         topics = reader.topics()
         if '/tbm/attitude' not in topics:
@@ -161,28 +262,55 @@ def load_attitude(path: Path, *, allow_truncated: bool = False) -> AttitudeRecor
                 zp.setdefault(int(msg.zone_id), []).append((_stamp(msg), msg.pressure))
     if not att or not sp:
         raise bag.BagError(f'{path}: needs /tbm/attitude and /tbm/attitude/setpoint messages')
-    a, s = np.array(sorted(att)), np.array(sorted(sp))
-    idx = np.searchsorted(s[:, 0], a[:, 0], side='right') - 1
-    keep = idx >= 0
-    a, idx = a[keep], idx[keep]
-    pressures = np.full((len(a), 4), np.nan)
+    att_runs, dropped = split_runs(att)
+    sp_runs, n = split_runs(sp)
+    dropped += n
+    zp_runs = {}
     for zid, rows in zp.items():
-        z = np.array(sorted(rows))
-        j = np.clip(np.searchsorted(z[:, 0], a[:, 0], side='right') - 1, 0, len(z) - 1)
-        if 0 <= zid < 4:
-            pressures[:, zid] = z[j, 1]
-    return AttitudeRecord(t=a[:, 0], pitch=a[:, 1], yaw=a[:, 2], pitch_rate=a[:, 3],
-                          yaw_rate=a[:, 4], pitch_sp=s[idx, 1], yaw_sp=s[idx, 2],
-                          zone_pressure=pressures)
+        zp_runs[zid], n = split_runs(rows)
+        dropped += n
+    if any(len(r) != len(att_runs) for r in [sp_runs, *zp_runs.values()]):
+        raise bag.BagError(f'{path}: the attitude, its set point and the zone states go back '
+                           'in time a different number of times; cannot pair their runs')
+    records = []
+    for k, (arows, srows) in enumerate(zip(att_runs, sp_runs, strict=True)):
+        a, s = np.array(arows), np.array(srows)
+        idx = np.searchsorted(s[:, 0], a[:, 0], side='right') - 1
+        keep = idx >= 0
+        a, idx = a[keep], idx[keep]
+        pressures = np.full((len(a), 4), np.nan)
+        for zid, runs in zp_runs.items():
+            z = np.array(runs[k])
+            j = np.clip(np.searchsorted(z[:, 0], a[:, 0], side='right') - 1, 0, len(z) - 1)
+            if 0 <= zid < 4:
+                pressures[:, zid] = z[j, 1]
+        records.append(AttitudeRecord(t=a[:, 0], pitch=a[:, 1], yaw=a[:, 2],
+                                      pitch_rate=a[:, 3], yaw_rate=a[:, 4],
+                                      pitch_sp=s[idx, 1], yaw_sp=s[idx, 2],
+                                      zone_pressure=pressures))
+    return records, dropped
 
 
 def analyze_shield(path: Path, *, allow_truncated: bool = False,
                    disturbance_hz: Sequence[float] = (10.0 / (2 * np.pi),)) -> dict[str, Any]:
     """Attitude tracking per plane (:mod:`tbm_thrust_sim.attitude_metrics`, rad) and a
-    summary per zone (pressure and stroke, SI) of a shield bag."""
-    a = load_attitude(path, allow_truncated=allow_truncated)
-    planes = {plane: plane_metrics(a.t, getattr(a, f'{plane}_sp') - getattr(a, plane),
-                                   disturbance_hz).to_dict() for plane in ('pitch', 'yaw')}
+    summary per zone (pressure and stroke, SI; over the whole bag) of a shield bag. A bag
+    with several runs: ``attitude`` and ``duration`` of the last, ``runs`` of each, and
+    ``note`` says so."""
+    records, dropped = load_attitude_runs(path, allow_truncated=allow_truncated)
+
+    def planes_of(a: AttitudeRecord) -> dict[str, Any]:
+        return {plane: plane_metrics(a.t, getattr(a, f'{plane}_sp') - getattr(a, plane),
+                                     disturbance_hz).to_dict() for plane in ('pitch', 'yaw')}
+    runs = [{'duration': float(a.t[-1]), 'attitude': planes_of(a)} for a in records]
+    a = records[-1]
+    planes = runs[-1]['attitude']
+    notes = []
+    if len(runs) > 1:
+        notes.append(f'{len(runs)} runs (the stamps go back: a restart; each analysed on its '
+                     'own; zone summaries over the whole bag)')
+    if dropped:
+        notes.append(f'{dropped} repeated or stray old messages dropped')
     zones: dict[str, dict[str, float]] = {}
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         truncated = reader.truncated
@@ -201,7 +329,7 @@ def analyze_shield(path: Path, *, allow_truncated: bool = False,
                            'stroke_start': float(z[0, 1]), 'stroke_end': float(z[-1, 1]),
                            'relief_open_fraction': float(np.mean(z[:, 2] > 0.0))}
     return {'bag': str(bag.bag_file(path)), 'truncated': truncated, 'duration': float(a.t[-1]),
-            'attitude': planes, 'zones': zones,
+            'attitude': planes, 'zones': zones, 'runs': runs, 'note': '; '.join(notes),
             'events': [{'t': _stamp(e), 'name': s.name, 'message': s.message}
                        for e in events for s in e.status]}
 
@@ -212,11 +340,15 @@ def format_shield(result: dict[str, Any]) -> str:
     mm = 1e3
     lines = [f'bag: {result["bag"]} ({result["duration"]:.1f} s)'
              + ('  (TRUNCATED: metrics of the readable part)' if result['truncated'] else ''),
+             *([f'note: {result["note"]}'] if result.get('note') else []),
              'attitude error = set point - actual (mm/m), after the transient:',
              f'  {"plane":6} {"transient s":>11} {"low":>8} {"high":>8} {"p-p":>8} '
              f'{"RMS":>8} {"peak init":>9} {"line Hz":>8} {"line amp":>8}']
-    for plane, m in result['attitude'].items():
-        lines.append(f'  {plane:6} {m["transient"]:11.1f} {m["low"] * mm:+8.4f} '
+    runs = result.get('runs') or [{'attitude': result['attitude']}]
+    for k, plane, m in [(k, plane, m) for k, run in enumerate(runs)
+                        for plane, m in run['attitude'].items()]:
+        label = f'{k + 1}:{plane}' if len(runs) > 1 else plane
+        lines.append(f'  {label:6} {m["transient"]:11.1f} {m["low"] * mm:+8.4f} '
                      f'{m["high"] * mm:+8.4f} {m["peak_to_peak"] * mm:8.4f} {m["rms"] * mm:8.4f} '
                      f'{m["peak_initial"] * mm:9.4f} {m["frequency"]:8.3f} '
                      f'{m["amplitude"] * mm:8.4f}'

@@ -86,6 +86,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if result['truncated']:
         print(f'tbm-sim: warning: {result["bag"]} is truncated; metrics cover the readable '
               'part', file=sys.stderr)
+    if result.get('note'):
+        print(f'tbm-sim: warning: {result["bag"]}: {result["note"]}', file=sys.stderr)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -95,7 +97,9 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     written = api.plot_bag(Path(args.bag), Path(args.out) if args.out else None,
-                           allow_truncated=args.allow_truncated)
+                           allow_truncated=args.allow_truncated,
+                           warn=lambda text: print(f'tbm-sim: warning: {text}',
+                                                   file=sys.stderr))
     for path in written:
         print(f'plot: {path}')
     return 0
