@@ -254,3 +254,19 @@ def test_two_machines_keep_their_own_clocks() -> None:
         for topic in ('/tbm/clock', '/tbm2/clock', '/clock'):
             stamps = [stamp(c) for c in seen.messages[topic]]
             assert stamps == [k * H_NS for k in range(300)], topic  # one run, in order
+
+
+def test_a_timeout_names_the_node_that_is_missing() -> None:
+    """Case 9: the scenario node stops; zone 0's controller is alive but has no set point.
+    The timeout warning names the scenario node, not 'command_0'."""
+    with rosutil.ros_session() as ros:
+        plant = zone_loop(ros, duration=5.0, timeout=0.3)
+        ros.spin_until(lambda: plant.n >= 100, timeout=60.0, what='the loop to run')
+        scenario = next(n for n in ros.nodes if isinstance(n, ScenarioNode))
+        ros.nodes.remove(scenario)
+        ros.executor.remove_node(scenario)
+        scenario.destroy_node()
+        ros.spin_until(lambda: plant.timeouts >= 1, timeout=30.0, what='a timeout')
+        assert len(plant.missing_answers) == 1
+        assert plant.missing_answers[0].startswith('the scenario node (zone 0 has no set '
+                                                   'point')

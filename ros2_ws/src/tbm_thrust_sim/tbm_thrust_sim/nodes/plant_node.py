@@ -137,6 +137,8 @@ class PlantNode(Node):
         self._throttle = c.Throttle(5_000_000_000)
         self._diag_due = False
         self._next_graph_check = 0
+        self.missing_answers: list[str] = []
+        """Who the last timed-out step waited for (as the warning names them)."""
         self.moments = (0.0, 0.0)
         self.lockstep = self.mode == 'lockstep'
         keys = [f'command_{i}' for i in self.zones] + (['moments'] if self.ideal else [])
@@ -335,6 +337,7 @@ class PlantNode(Node):
             return
         missing = self._suspects(self.inputs.missing(self.n * self.h_ns) if self.inputs
                                  else [])
+        self.missing_answers = missing
         if self.n == 0:
             self.get_logger().warn(f'no answer to step 0 from {missing}; re-sending it',
                                    throttle_duration_sec=5.0)
