@@ -60,9 +60,9 @@ def split_runs(rows: Sequence[Row]) -> tuple[list[list[Row]], int]:
     dropped = 0
     for k, row in enumerate(rows):
         t = row[0]
-        nxt = rows[k + 1][0] if k + 1 < len(rows) else None
-        in_order_around = nxt is not None and nxt > hi
-        if t == hi or (in_order_around and not t < nxt) or (t < hi and in_order_around):
+        nxt = rows[k + 1][0] if k + 1 < len(rows) else -np.inf
+        in_order_around = nxt > hi  # the rows before and after this one are in order
+        if t == hi or (in_order_around and not hi < t < nxt):
             dropped += 1
         elif t > hi:
             runs[-1].append(row)
