@@ -1,34 +1,39 @@
 """Reusable functions behind ``tbm-sim`` (the CLI is thin glue over these, as in ros2cli).
 
 ``run_scenario`` validates everything before it touches the output directory, refuses to
-overwrite an earlier run unless asked, writes ``run.json`` first (status ``running``) and
-updates it at the end (``complete``, or ``interrupted`` after Ctrl-C with the bag closed).
+overwrite an earlier run unless asked (and then removes its bag and run.json), writes
+``run.json`` first (status ``running``), keeps it alive with a heartbeat and updates it at the
+end (:mod:`tbm_thrust_sim.runinfo` lists the statuses).
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import datetime
-import json
 import platform
 import subprocess
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from tbm_thrust_control.spec import InputError, parse_number, with_overrides
-from tbm_thrust_sim import analysis, bag, scenarios
+from tbm_thrust_sim import analysis, bag, runinfo, scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
+from tbm_thrust_sim.health import HealthMonitor, HealthParams, HealthViolationError
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
-from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate
-from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
+from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate, zone_model
+from tbm_thrust_sim.shield_runner import (
+    allocation_params,
+    shield_controllers,
+    shield_model,
+    simulate_shield,
+)
 
-GROUPS = ('plant', 'controller', 'run', 'attitude', 'attitude_controller', 'allocation',
-          'ground')
+GROUPS = ('plant', 'controller', 'run', 'health', 'attitude', 'attitude_controller',
+          'allocation', 'ground')
 SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
 
 
@@ -72,6 +77,7 @@ class RunResult:
     bag: Path
     run_json: Path
     status: str
+    violations: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
 def prepare_out_dir(out: Path, overwrite: bool) -> None:
@@ -87,14 +93,14 @@ def prepare_out_dir(out: Path, overwrite: bool) -> None:
         probe = out / '.write-test'
         probe.write_bytes(b'')
         probe.unlink()
+        if overwrite:  # the earlier run goes entirely: its bag(s) and run.json
+            for old in [*out.glob('*.mcap'), out / 'run.json']:
+                old.unlink(missing_ok=True)
     except OSError as exc:
         raise InputError(f'--out {out}: not writable ({exc.strerror or exc})') from None
 
 
-def _write_json(path: Path, data: Mapping[str, Any]) -> None:
-    tmp = path.with_suffix('.json.tmp')
-    tmp.write_text(json.dumps(data, indent=2) + '\n')
-    tmp.replace(path)
+_write_json = runinfo.write_json
 
 
 def _params_dict(obj: Any) -> dict[str, Any] | None:
@@ -105,16 +111,18 @@ def _params_dict(obj: Any) -> dict[str, Any] | None:
 def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  attitude_controller: str = 'smc', sets: Sequence[str] = (),
                  overwrite: bool = False, argv: Sequence[str] = (),
-                 progress: bool = True) -> RunResult:
+                 progress: bool = True, strict: bool = False) -> RunResult:
     """Validate, run one scenario on the embedded runner and record it to ``out``.
 
     Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
     zones with it plus ``attitude_controller``. Everything is validated before ``out`` is
-    touched.
+    touched. The health monitor checks every step (:mod:`tbm_thrust_sim.health`); with
+    ``strict`` the first violation stops the run (status ``stopped-on-violation``).
     """
     scenario = scenarios.get_any(scenario_name)
     groups = parse_sets(sets)
     plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
+    health_p = with_overrides(HealthParams(), groups['health'], 'health.')
     run_defaults = RunParams()
     if isinstance(scenario, scenarios.ShieldScenario):
         run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
@@ -143,10 +151,12 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     info: dict[str, Any] = {
         'scenario': scenario.name, 'scenario_source': scenario.source,
         'controller': controller_name, 'bag': bag_path.name, 'status': 'running',
-        'started': datetime.datetime.now(datetime.UTC).isoformat(),
-        'command': list(argv), 'seed': None, 'overrides': groups,
+        'started': runinfo.now_iso(), 'heartbeat': runinfo.now_iso(), 't_reached': 0.0,
+        'writer': runinfo.writer_identity(),
+        'command': list(argv), 'seed': None, 'strict': strict, 'overrides': groups,
         'parameters': {
             'plant': dataclasses.asdict(plant), 'run': dataclasses.asdict(run),
+            'health': dataclasses.asdict(health_p),
             'controller': _params_dict(ctrl_params)},
         'versions': versions(),
         'scenario_data': dataclasses.asdict(scenario),
@@ -163,20 +173,35 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     prog = Progress(label, run.duration or scenario.duration) if progress else None
     status = 'complete'
     with bag.BagWriter(bag_path) as writer:
+        beat = runinfo.Heartbeat(run_json, info, writer.write)
         try:
             if isinstance(scenario, scenarios.ShieldScenario):
+                monitor = HealthMonitor(shield_model(scenario, plant, attitude, run),
+                                        list(range(4)), beat.sink, params=health_p,
+                                        strict=strict)
                 info['final_state'] = simulate_shield(scenario, zone_ctrls, att_ctrl, plant,
-                                                      attitude, allocation, run,
-                                                      writer.write, prog)
+                                                      attitude, allocation, run, beat.sink,
+                                                      prog, health=monitor)
             else:
-                info['final_state'] = simulate(scenario, controller, plant, run,
-                                               writer.write, prog)
+                monitor = HealthMonitor(zone_model(plant, run), [int(run.zone_id)], beat.sink,
+                                        params=health_p, strict=strict)
+                info['final_state'] = simulate(scenario, controller, plant, run, beat.sink,
+                                               prog, health=monitor)
         except KeyboardInterrupt:
             status = 'interrupted'
-    info['status'] = status
+        except HealthViolationError:
+            status = 'stopped-on-violation'
+        if prog is not None:
+            prog.done()
+    summary = monitor.summary()
+    if status == 'complete' and summary['violations']:
+        status = 'complete-with-violations'
+    info.update(status=status, t_reached=monitor.t_checked, heartbeat=runinfo.now_iso(),
+                **summary)
     info['wall_time_s'] = round(time.monotonic() - wall0, 3)
     _write_json(run_json, info)
-    return RunResult(bag=bag_path, run_json=run_json, status=status)
+    return RunResult(bag=bag_path, run_json=run_json, status=status,
+                     violations=summary['violations'])
 
 
 def plot_shield_bag(bag_file: Path, folder: Path, *, allow_truncated: bool = False,

@@ -29,10 +29,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = api.run_scenario(args.scenario, args.controller, out,
                               attitude_controller=args.attitude_controller, sets=args.set or [],
                               overwrite=args.overwrite, argv=sys.argv,
-                              progress=not args.quiet)
+                              progress=not args.quiet, strict=args.strict)
     print(f'bag:      {result.bag}')
     print(f'run.json: {result.run_json}')
-    return 0 if result.status == 'complete' else 130
+    if result.violations:
+        kinds = ', '.join(v['kind'] for v in result.violations)
+        print(f'tbm-sim: warning: status {result.status}: the run left the model ({kinds}); '
+              f'run.json lists the first violation of each kind', file=sys.stderr)
+    return {'complete': 0, 'complete-with-violations': 0, 'stopped-on-violation': 3}.get(
+        result.status, 130)
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -143,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--overwrite', action='store_true',
                      help='replace a run already in --out')
     run.add_argument('--quiet', action='store_true', help='no progress line')
+    run.add_argument('--strict', action='store_true',
+                     help='stop at the first violation of a physical invariant (exit 3)')
     run.set_defaults(func=_cmd_run)
     sc = sub.add_parser('scenarios', help='list scenarios')
     sc.set_defaults(func=_cmd_scenarios)

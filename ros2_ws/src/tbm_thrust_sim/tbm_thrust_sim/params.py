@@ -55,6 +55,8 @@ class ZoneParams:
     zeta_m: float = param(0.7, '1', 0.05, 5.0, 'PPRV damping ratio')
     K_r: float = param(20.0 * LPM / (10 * BAR), 'm^3/(s*Pa)', 1e-14, 1e-6,
                        'PPRV relief flow gain (rated flow at 10 bar override)')
+    P_rated: float = param(350 * BAR, 'Pa', 1e5, 1e9,
+                           'thrust cylinder rated pressure (350 bar, above the PPRV rating)')
     P_init: float = param(0.0, 'Pa', 0.0, 1e9, 'initial chamber pressure (gauge)')
     stroke_init: float = param(-1.0, 'm', -1.0, 10.0,
                                "initial stroke; -1 = the scenario's (single zone 1.2 m, "
@@ -74,6 +76,7 @@ class ZoneParams:
         if self.substeps != int(self.substeps):
             raise InputError(f'plant.substeps = {self.substeps:g} must be a whole number; '
                              'allowed: 1 .. 1000')
+        check_ratings(self)
 
     def initial_stroke(self, scenario_default: float) -> float:
         """The initial stroke, m: ``stroke_init``, or the scenario's when it is -1."""
@@ -90,3 +93,51 @@ class ZoneParams:
     def steady_flow(self, v: float, a: float, b: float) -> float:
         """Steady PFCV flow (m^3/s) at speed v, relief closed: q1 = A v + Ctp P (eq. 3)."""
         return self.A * v + self.Ctp * self.load_pressure(v, a, b)
+
+
+def overshoot(zeta: float) -> float:
+    """Peak overshoot of a second-order step response, fraction of the step (0 if zeta >= 1)."""
+    return math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2)) if zeta < 1.0 else 0.0
+
+
+def _zeta_for(os_max: float) -> float:
+    """The smallest damping ratio whose step overshoot is at most ``os_max`` (> 0)."""
+    if os_max <= 0.0:
+        return 1.0
+    ln = math.log(os_max)
+    return -ln / math.sqrt(math.pi**2 + ln**2)
+
+
+def check_ratings(p: ZoneParams) -> None:
+    """Cross-parameter ratings (docs/MODEL.md, "Ratings"), each an :class:`InputError`.
+
+    The relief must hold the chamber below the cylinder's rating P_rated even at its peak: a
+    full PPRV step overshoots K_sp by overshoot(zeta_m), and the relief passes the PFCV's
+    peak flow K_sv (1 + overshoot(zeta_n)) only at K_sv (1 + overshoot(zeta_n)) / K_r above
+    its setting. The initial pressure must be within that rating too.
+    """
+    os_m, os_n = overshoot(p.zeta_m), overshoot(p.zeta_n)
+    setting = p.K_sp * (1.0 + os_m)
+    override = p.K_sv * (1.0 + os_n) / p.K_r
+    rated = p.P_rated
+    if p.K_sp > rated:
+        raise InputError(f'plant.K_sp = {p.K_sp / BAR:g} bar is above the cylinder rating '
+                         f'plant.P_rated = {rated / BAR:g} bar; allowed: K_sp <= P_rated')
+    if setting + override > rated:
+        where = (f'the PPRV setting {p.K_sp / BAR:g} bar overshoots {100 * os_m:.0f} % at '
+                 f'zeta_m = {p.zeta_m:g} and the relief passes the PFCV\'s peak flow '
+                 f'{override / BAR:.4g} bar above it: {(setting + override) / BAR:.5g} bar, '
+                 f'above the cylinder rating plant.P_rated = {rated / BAR:g} bar')
+        if override >= rated - p.K_sp:
+            k_sv = (rated - setting) * p.K_r / (1.0 + os_n)
+            allowed = (f'plant.K_sv <= {k_sv:.3g} m^3/s with plant.K_r = {p.K_r:g} m^3/(s*Pa)'
+                       if k_sv > 0 else 'a higher plant.P_rated or plant.zeta_m')
+            raise InputError(f'plant.K_sv = {p.K_sv:g} m^3/s: {where}; allowed: {allowed}')
+        zeta = _zeta_for((rated - override) / p.K_sp - 1.0)
+        raise InputError(f'plant.zeta_m = {p.zeta_m:g}: {where}; allowed: zeta_m >= '
+                         f'{math.ceil(zeta * 1000) / 1000:g} (or a higher plant.P_rated)')
+    if p.P_init > min(rated, p.K_sp + p.K_sv / p.K_r):
+        limit = min(rated, p.K_sp + p.K_sv / p.K_r)
+        raise InputError(f'plant.P_init = {p.P_init / BAR:g} bar is above the relief and '
+                         f'cylinder ratings; allowed: 0 .. {limit / BAR:.5g} bar '
+                         '(plant.P_rated, plant.K_sp + plant.K_sv/plant.K_r)')

@@ -12,7 +12,7 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable, Mapping
-from typing import TextIO
+from typing import Any, TextIO
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.base import (
@@ -24,6 +24,7 @@ from tbm_thrust_control.base import (
 )
 from tbm_thrust_control.spec import InputError, param, validate
 from tbm_thrust_sim import messages as m
+from tbm_thrust_sim.health import HealthMonitor, HealthParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.scenarios import Scenario
 from tbm_thrust_sim.zone import ZoneModel, ZoneOutputs, initial_state
@@ -112,17 +113,23 @@ class Progress:
         if self.shown and self.tty:
             self.stream.write('\n')
             self.stream.flush()
+        self.shown = False
 
 
 def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
-             run: RunParams, sink: Sink, progress: Progress | None = None) -> dict[str, float]:
-    """Run the closed loop of one zone; returns a few end-of-run figures (SI)."""
+             run: RunParams, sink: Sink, progress: Progress | None = None,
+             health: HealthParams | HealthMonitor | None = None) -> dict[str, Any]:
+    """Run the closed loop of one zone; returns a few end-of-run figures (SI) and the
+    health monitor's summary (``health``: its tolerances, or a monitor built for this run's
+    model by :func:`zone_model`)."""
     h = run.control_period
     h_ns = round(h * 1e9)
     zone_id = int(run.zone_id)
     duration = run.duration or scenario.duration
     n_steps = round(duration / h)
-    model = ZoneModel(plant, h)
+    model = zone_model(plant, run)
+    monitor = (health if isinstance(health, HealthMonitor)
+               else HealthMonitor(model, [zone_id], sink, params=health))
     x = initial_state(plant, stroke=scenario.stroke_init)
     dec = run.decimation
     for n in range(n_steps):
@@ -136,11 +143,20 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
                          controller.status())
             if progress is not None:
                 progress.update(t)
-        x = model.step(x, cmd.pfcv_input, cmd.pprv_input, seg.ground, t)
+        x_next = model.step(x, cmd.pfcv_input, cmd.pprv_input, seg.ground, t)
+        monitor.after_step(t, x, x_next, cmd.pfcv_input, cmd.pprv_input, seg.ground,
+                           estimate=n % dec == 0)
+        x = x_next
     if progress is not None:
         progress.done()
     return {'t_end': n_steps * h, 'pressure': float(x.P), 'speed': float(x.v),
-            'stroke': float(x.stroke), 'rejected_commands': float(x.rejected)}
+            'stroke': float(x.stroke), 'rejected_commands': float(x.rejected),
+            **monitor.summary()}
+
+
+def zone_model(plant: ZoneParams, run: RunParams) -> ZoneModel:
+    """The plant model :func:`simulate` steps."""
+    return ZoneModel(plant, run.control_period)
 
 
 def build_controller(name: str, overrides: Mapping[str, float], plant: ZoneParams,

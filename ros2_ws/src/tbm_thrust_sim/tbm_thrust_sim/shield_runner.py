@@ -21,6 +21,7 @@ from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.events import EventLog
+from tbm_thrust_sim.health import HealthMonitor, HealthParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import (
     Progress,
@@ -157,15 +158,19 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                     allocation: tuple[AllocationParams, LoadEstimateParams], run: RunParams,
                     sink: Sink, progress: Progress | None = None,
                     observer: Callable[[float, ShieldState, list[ZoneOutputs]], None] | None
-                    = None) -> dict[str, Any]:
-    """Run the closed loop of the whole thrust system; returns end-of-run figures.
+                    = None, health: HealthParams | HealthMonitor | None = None
+                    ) -> dict[str, Any]:
+    """Run the closed loop of the whole thrust system; returns end-of-run figures and the
+    health monitor's summary.
 
     ``observer(t, state, outputs)``, if given, sees every step (soak checks, diagnostics).
+    ``health``: the monitor's tolerances, or a monitor built for :func:`shield_model`'s model.
     """
     h = run.control_period
     h_ns = round(h * 1e9)
-    model = ShieldModel(plant, attitude, h, scenario.uncertain, scenario.actuators,
-                        scenario.stroke_init, (scenario.pitch[0], scenario.yaw[0]))
+    model = shield_model(scenario, plant, attitude, run)
+    monitor = (health if isinstance(health, HealthMonitor)
+               else HealthMonitor(model, list(range(N_ZONES)), sink, params=health))
     zcs = list(zone_controllers)
     alloc_p, est_p = allocation
     estimators = [LoadEstimator(est_p, plant.A, h) for _ in range(N_ZONES)]
@@ -206,8 +211,11 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                                     res.status), stamp)
             if progress is not None:
                 progress.update(t)
-        x = model.step(x, [c.pfcv_input for c in cmds], [c.pprv_input for c in cmds],
-                       grounds, t, moments=None if zones_mode else moments)
+        u1, u2 = [c.pfcv_input for c in cmds], [c.pprv_input for c in cmds]
+        x_next = model.step(x, u1, u2, grounds, t, moments=None if zones_mode else moments)
+        monitor.after_step(t, x, x_next, u1, u2, grounds, None if zones_mode else moments,
+                           estimate=n % dec == 0)
+        x = x_next
         if x.last_events:
             events.record_step(t + h, x.last_events, model.machine, x.machine)
     if progress is not None:
@@ -216,4 +224,13 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw,
             'strokes': [float(s) for s in model.machine.strokes(x.machine)],
             'allocation_saturated_steps': saturations,
-            'rejected_commands': [int(r) for r in x.rejected], **events.summary()}
+            'rejected_commands': [int(r) for r in x.rejected], **events.summary(),
+            **monitor.summary()}
+
+
+def shield_model(scenario: ShieldScenario, plant: ZoneParams, attitude: AttitudeParams,
+                 run: RunParams) -> ShieldModel:
+    """The plant model :func:`simulate_shield` steps."""
+    return ShieldModel(plant, attitude, run.control_period, scenario.uncertain,
+                       scenario.actuators, scenario.stroke_init,
+                       (scenario.pitch[0], scenario.yaw[0]))
