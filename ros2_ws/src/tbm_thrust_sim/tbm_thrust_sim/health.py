@@ -190,6 +190,7 @@ class HealthMonitor:
         self.zone_ids = list(zone_ids)
         self.sink, self.warn, self.strict = sink, warn, strict
         self.half = _half_model(model)
+        self.h = 2.0 * self.half.h
         self.first: dict[str, dict[str, Any]] = {}
         self.counts: dict[str, int] = {}
         self._active: set[tuple[int, int]] = set()
@@ -220,7 +221,7 @@ class HealthMonitor:
         """Check the state ``after`` the step from t to t + h (s) that started at ``before``
         with commands u1, u2 and ``grounds``; with ``estimate`` also the integrator's error
         (the step repeated as two half steps)."""
-        t_end = t + self.model.h
+        t_end = t + self.h
         self.t_checked = t_end
         arrays = self._arrays(after)
         bits = _check(arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5],
@@ -254,7 +255,7 @@ class HealthMonitor:
                 value, limit = float(err_p[i]), float(tol_p[i])
             else:  # the stroke's estimate, shown in the pressure's unit scale
                 value, limit = float(err_s[i]), self.hp.err_stroke
-            self._violation(t + self.model.h, INTEGRATOR, i, value, limit,
+            self._violation(t + self.h, INTEGRATOR, i, value, limit,
                             stroke=not err_p[i] > tol_p[i])
 
     def _report(self, t: float, bits: int, arrays: Arrays) -> None:

@@ -40,6 +40,7 @@ from tbm_thrust_sim import messages as m
 from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.attitude import AttitudeParams, AttitudeState
 from tbm_thrust_sim.events import EventLog
+from tbm_thrust_sim.health import HealthMonitor
 from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
@@ -136,6 +137,10 @@ class PlantNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
         self.events = EventLog(lambda topic, msgtype, values, stamp: self.diag_pub.publish(
             c.diagnostic_array(values)), list(range(N_ZONES)))
+        self.health = HealthMonitor(self.model, list(range(N_ZONES)),
+                                    lambda topic, msgtype, values, stamp: self.diag_pub.publish(
+                                        c.diagnostic_array(values)),
+                                    warn=lambda text: self.get_logger().error(text))
         self.command_subs = [
             self.create_subscription(ZoneCommand, c.zone_topic(i, 'command'),
                                      lambda msg, i=i: self._on_command(i, msg), qos)
@@ -213,8 +218,11 @@ class PlantNode(Node):
     def _advance(self) -> None:
         """Integrate [t, t + h) with the held commands; publish the next step."""
         t = self.n * self.h
-        self.x = self.model.step(self.x, self.u1, self.u2, self._grounds_at(t), t,
-                                 moments=self.moments if self.ideal else None)
+        before, grounds = self.x, self._grounds_at(t)
+        moments = self.moments if self.ideal else None
+        self.x = self.model.step(self.x, self.u1, self.u2, grounds, t, moments=moments)
+        self.health.after_step(t, before, self.x, self.u1, self.u2, grounds, moments,
+                               estimate=self.n % self.clock_every == 0)
         if isinstance(self.x, ShieldState) and self.x.last_events:
             self.events.record_step(t + self.h, self.x.last_events,
                                     self.model.machine,  # type: ignore[union-attr]
