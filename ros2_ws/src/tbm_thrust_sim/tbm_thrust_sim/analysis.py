@@ -41,6 +41,17 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
+def _require_finite(path: Path, topic: str, names: Sequence[str], rows: np.ndarray) -> None:
+    """BagError naming the first non-finite field of ``rows`` (column 0: time, s)."""
+    bad = ~np.isfinite(rows)
+    if bad.any():
+        k, col = np.argwhere(bad)[0]
+        raise bag.BagError(f'{path}: {topic} {names[col]} is {rows[k, col]} at t = '
+                           f'{rows[k, 0]:g} s ({int(bad[:, col].sum())} such samples); '
+                           'metrics need finite signals (the plant\'s run.json status tells '
+                           'whether the run left the model)')
+
+
 def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, ZoneRecord],
                                                                          bool]:
     """Zone records in the bag at ``path`` and whether the bag was truncated."""
@@ -65,6 +76,9 @@ def load_zones(path: Path, *, allow_truncated: bool = False) -> tuple[dict[int, 
             raise bag.BagError(f'{path}: zone {zid} has state messages but no set points')
         s = np.array(sorted(rows))
         r = np.array(sorted(sps[zid]))
+        _require_finite(path, f'/tbm/zone_{zid}/state', ('stamp', 'speed', 'pressure',
+                                                         'pprv_pressure'), s)
+        _require_finite(path, f'/tbm/zone_{zid}/setpoint', ('stamp', 'speed', 'pressure'), r)
         idx = np.searchsorted(r[:, 0], s[:, 0], side='right') - 1
         keep = idx >= 0  # state samples before the first set point cannot be scored
         idx = idx[keep]
@@ -162,6 +176,9 @@ def load_attitude(path: Path, *, allow_truncated: bool = False) -> AttitudeRecor
     if not att or not sp:
         raise bag.BagError(f'{path}: needs /tbm/attitude and /tbm/attitude/setpoint messages')
     a, s = np.array(sorted(att)), np.array(sorted(sp))
+    _require_finite(path, '/tbm/attitude', ('stamp', 'pitch', 'yaw', 'pitch_rate',
+                                            'yaw_rate'), a)
+    _require_finite(path, '/tbm/attitude/setpoint', ('stamp', 'pitch', 'yaw'), s)
     idx = np.searchsorted(s[:, 0], a[:, 0], side='right') - 1
     keep = idx >= 0
     a, idx = a[keep], idx[keep]

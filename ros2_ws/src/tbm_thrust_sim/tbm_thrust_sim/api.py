@@ -22,7 +22,7 @@ from tbm_thrust_control.spec import InputError, parse_number, with_overrides
 from tbm_thrust_sim import analysis, bag, runinfo, scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.health import HealthMonitor, HealthParams, HealthViolationError
-from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.params import ZoneParams, check_period
 from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
 from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate, zone_model
 from tbm_thrust_sim.shield_runner import (
@@ -80,20 +80,22 @@ class RunResult:
     violations: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
-def prepare_out_dir(out: Path, overwrite: bool) -> None:
-    """Create ``out`` (writable) or raise :class:`InputError`; never clobber a run silently."""
+def prepare_out_dir(out: Path, overwrite: bool, marker: str = 'run.json') -> None:
+    """Create ``out`` (writable) or raise :class:`InputError`; never clobber a result
+    silently: ``out`` holding ``marker`` (or, for a run, a bag) needs ``overwrite``."""
     if out.exists() and not out.is_dir():
         raise InputError(f'--out {out}: exists and is not a directory')
-    if out.is_dir() and not overwrite and ((out / 'run.json').exists()
-                                           or any(out.glob('*.mcap'))):
-        raise InputError(f'--out {out}: already holds a run; choose another directory or '
+    held = (out / marker).exists() or (marker == 'run.json' and any(out.glob('*.mcap')))
+    if out.is_dir() and not overwrite and held:
+        what = 'a run' if marker == 'run.json' else f'a result ({marker})'
+        raise InputError(f'--out {out}: already holds {what}; choose another directory or '
                          'pass --overwrite')
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / '.write-test'
         probe.write_bytes(b'')
         probe.unlink()
-        if overwrite:  # the earlier run goes entirely: its bag(s) and run.json
+        if overwrite and marker == 'run.json':  # the earlier run goes: bag(s), run.json
             for old in [*out.glob('*.mcap'), out / 'run.json']:
                 old.unlink(missing_ok=True)
     except OSError as exc:
@@ -127,6 +129,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     if isinstance(scenario, scenarios.ShieldScenario):
         run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
     run = with_overrides(run_defaults, groups['run'], 'run.')
+    check_period(plant, run.control_period, scenario.stroke_init)
     shield = isinstance(scenario, scenarios.ShieldScenario)
     if isinstance(scenario, scenarios.ShieldScenario):
         ground = with_overrides(scenarios.GroundParams(), groups['ground'], 'ground.')

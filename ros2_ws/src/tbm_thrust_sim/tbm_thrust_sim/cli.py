@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -110,7 +111,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from tbm_thrust_sim import montecarlo
     out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
     path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
-                                     args.vary or [], args.seed, out, sets=args.set or [])
+                                     args.vary or [], args.seed, out, sets=args.set or [],
+                                     overwrite=args.overwrite)
     print(f'summary: {path}')
     print(f'plot:    {path.with_suffix(".png")}')
     return 0
@@ -120,14 +122,19 @@ def _cmd_report(args: argparse.Namespace) -> int:
     def log(line: str) -> None:
         print(line, file=sys.stderr)
 
+    if args.paper == 'paper-000' and args.duration is not None:
+        raise InputError('--duration: only for paper-001 (paper-000 runs the tables\' '
+                         'scenarios as they are)')
+    if args.duration is not None and not 10.0 <= args.duration <= 1e5:
+        raise InputError(f'--duration {args.duration:g}: allowed 10 .. 100000 s (shorter '
+                         'runs are too short to judge a band)')
+
+    api.prepare_report_dir(Path(args.out), args.overwrite)
     if args.paper == 'paper-000':
         from tbm_thrust_sim import report_paper000
         path = report_paper000.build(Path(args.out), log=log)
     else:
         from tbm_thrust_sim import report_paper001
-        if args.duration is not None and not 10.0 <= args.duration <= 1e5:
-            raise InputError(f'--duration {args.duration:g}: allowed 10 .. 100000 s (shorter '
-                             'runs are too short to judge a band)')
         path = report_paper001.build(Path(args.out), duration=args.duration, log=log)
     print(f'report: {path}')
     return 0
@@ -176,12 +183,17 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument('--seed', type=int, default=0)
     mc.add_argument('--out', help='result directory (default: runs/mc-SCENARIO-CONTROLLER)')
     mc.add_argument('--set', action='append', metavar='KEY=VALUE')
+    mc.add_argument('--overwrite', action='store_true',
+                    help='replace a Monte Carlo result already in --out')
     mc.set_defaults(func=_cmd_montecarlo)
     rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
     rp.add_argument('paper', choices=['paper-000', 'paper-001'])
     rp.add_argument('--out', required=True, help='report directory (runs are kept inside)')
     rp.add_argument('--duration', type=float, default=None,
-                    help='paper-001: simulated seconds instead of the full 60 min')
+                    help='paper-001: simulated seconds (10 .. 100000) instead of the full 60 '
+                         'min; shorter than 60 min gives no verdict')
+    rp.add_argument('--overwrite', action='store_true',
+                    help='replace a report (finished or not) already in --out')
     rp.set_defaults(func=_cmd_report)
     return parser
 
@@ -202,6 +214,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (InputError, bag.BagError) as exc:
         print(f'tbm-sim: error: {exc}', file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`| head`): stop quietly, as cat does
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except OSError as exc:
         where = f'{exc.filename}: ' if exc.filename else ''
         print(f'tbm-sim: error: {where}{exc.strerror or exc}', file=sys.stderr)

@@ -28,25 +28,29 @@ from tbm_thrust_control.base import ZoneMeasurement, ZoneSetpointData
 from tbm_thrust_control.pid import PidController
 from tbm_thrust_control.spec import InputError, with_overrides
 from tbm_thrust_sim.analysis import ZoneRecord, analyze_zone
-from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.params import ZoneParams, check_period
 from tbm_thrust_sim.runner import RunParams
 from tbm_thrust_sim.scenarios import Scenario
 from tbm_thrust_sim.zone import BatchGround, Ground, ZoneModel, initial_state, member_outputs
 
 GROUND_FIELDS = ('a', 'b', 'df_amplitude')
-_VARY = re.compile(r'^(plant|ground)\.(\w+)=±?\+?-?(\d+(?:\.\d+)?)%$')
+_VARY = re.compile(r'^(plant|ground)\.(\w+)=(?:±|\+-|\+/-)(\d+(?:\.\d+)?)%$')
+SEED_MAX = 2**63 - 1
 
 
 def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
-    """``['plant.V_dead=±20%', 'ground.b=10%']`` -> {('plant', 'V_dead'): 0.2,
-    ('ground', 'b'): 0.1}."""
-    out = {}
+    """``['plant.V_dead=±20%', 'ground.b=+-10%']`` -> {('plant', 'V_dead'): 0.2,
+    ('ground', 'b'): 0.1}. The ± (or +-) is required: the spread is symmetric; a parameter
+    may be varied once."""
+    out: dict[tuple[str, str], float] = {}
     for item in items:
         m = _VARY.match(item.replace(' ', ''))
         if not m:
             raise InputError(f'--vary {item!r}: expected plant.<name>=±P% or '
-                             f'ground.<{"|".join(GROUND_FIELDS)}>=±P%')
+                             f'ground.<{"|".join(GROUND_FIELDS)}>=±P% with P in 0 .. 99')
         group, name, pct = m.group(1), m.group(2), float(m.group(3)) / 100
+        if (group, name) in out:
+            raise InputError(f'--vary {item!r}: {group}.{name} is varied twice; give it once')
         if group == 'ground' and name not in GROUND_FIELDS:
             raise InputError(f'--vary ground.{name}: allowed: '
                              + ', '.join(f'ground.{g}' for g in GROUND_FIELDS))
@@ -61,6 +65,8 @@ def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
 def members(n: int, vary: Mapping[tuple[str, str], float], seed: int,
             plant: ZoneParams) -> tuple[list[ZoneParams], np.ndarray]:
     """N plant parameter sets and an (N, 3) array of ground factors (a, b, dF amplitude)."""
+    if not 0 <= seed <= SEED_MAX:
+        raise InputError(f'--seed {seed}: allowed 0 .. {SEED_MAX}')
     rng = np.random.default_rng(seed)
     plants = []
     factors = np.ones((n, len(GROUND_FIELDS)))
@@ -68,7 +74,10 @@ def members(n: int, vary: Mapping[tuple[str, str], float], seed: int,
     for k in range(n):
         over = {name: getattr(plant, name) * d[k] for (g, name), d in draws.items()
                 if g == 'plant'}
-        plants.append(with_overrides(plant, over, 'plant.') if over else plant)
+        try:
+            plants.append(with_overrides(plant, over, 'plant.') if over else plant)
+        except InputError as exc:
+            raise InputError(f'--vary: run {k} draws {exc}; narrow the spread') from None
     for (g, name), d in draws.items():
         if g == 'ground':
             factors[:, GROUND_FIELDS.index(name)] = d
@@ -162,8 +171,10 @@ def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
 
 
 def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: Sequence[str],
-                   seed: int, out: Path, sets: Sequence[str] = ()) -> Path:
-    """Validate, run the batch, write ``out/montecarlo.json`` and ``montecarlo.png``."""
+                   seed: int, out: Path, sets: Sequence[str] = (),
+                   overwrite: bool = False) -> Path:
+    """Validate, run the batch, write ``out/montecarlo.json`` and ``montecarlo.png`` (an
+    earlier result in ``out`` only with ``overwrite``)."""
     from tbm_thrust_sim import api, scenarios
     from tbm_thrust_sim.plots import plot_envelope
     if not 1 <= runs <= 100_000:
@@ -172,11 +183,16 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
     groups = api.parse_sets(sets)
     nominal = with_overrides(ZoneParams(), groups['plant'], 'plant.')
     run = with_overrides(RunParams(), groups['run'], 'run.')
+    for g in ('health', *api.SHIELD_ONLY):
+        if groups[g]:
+            raise InputError(f'--set {g}.*: not for montecarlo (plant, controller, run only)')
     registry.make(controller, groups['controller'], run.control_period,
                   dataclasses.asdict(nominal))  # validates name and overrides
     vary = parse_vary(vary_items)
     plants, factors = members(runs, vary, seed, nominal)
-    api.prepare_out_dir(out, overwrite=True)
+    for p in plants:
+        check_period(p, run.control_period, scenario.stroke_init)
+    api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
     records = simulate_batch(scenario, controller, groups['controller'], plants, factors,
                              run, nominal)
     result = {'scenario': scenario.name, 'controller': controller, 'runs': runs,

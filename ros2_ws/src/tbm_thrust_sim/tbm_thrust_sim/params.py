@@ -141,3 +141,25 @@ def check_ratings(p: ZoneParams) -> None:
         raise InputError(f'plant.P_init = {p.P_init / BAR:g} bar is above the relief and '
                          f'cylinder ratings; allowed: 0 .. {limit / BAR:.5g} bar '
                          '(plant.P_rated, plant.K_sp + plant.K_sv/plant.K_r)')
+
+
+def check_period(p: ZoneParams, h: float, stroke: float) -> None:
+    """The control period h (s) against the plant's time constants at the initial stroke
+    (m), an :class:`InputError` naming the slowest-enough one otherwise.
+
+    A discrete controller holds its command for h: a mode whose time constant is shorter
+    than h completes its response between two samples, so the controller can neither see nor
+    damp it and a continuous-time design (every controller here) no longer describes the
+    loop. The modes the zone loops act through: the PFCV (1/omega_n), the PPRV (1/omega_m)
+    and the chamber with the relief open, V/(E K_r) with V = V_dead + A s.
+    """
+    volume = p.volume(p.initial_stroke(stroke))
+    modes = ((1.0 / p.omega_n, 'the PFCV time constant 1/plant.omega_n'),
+             (1.0 / p.omega_m, 'the PPRV time constant 1/plant.omega_m'),
+             (volume / (p.E * p.K_r), 'the chamber time constant with the relief open, '
+              '(plant.V_dead + plant.A s)/(plant.E plant.K_r)'))
+    tau, what = min(modes)
+    if h > tau:
+        raise InputError(f'run.control_period = {h:g} s is longer than {what} = {tau:.3g} s: '
+                         'the controller could neither see nor damp that mode between two '
+                         f'samples; allowed: run.control_period <= {tau:.3g} s')

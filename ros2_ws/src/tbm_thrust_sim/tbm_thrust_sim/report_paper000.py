@@ -78,8 +78,10 @@ def ripple(path: Path, window: float = RIPPLE_WINDOW) -> tuple[float, float]:
 
 
 def _run(out: Path, scenario: str, controller: str, sets: Sequence[str] = ()) -> Path:
-    return api.run_scenario(scenario, controller, out, sets=sets, overwrite=True,
-                            progress=False).bag
+    result = api.run_scenario(scenario, controller, out, sets=sets, overwrite=True,
+                              progress=False)
+    api.require_complete(result)
+    return result.bag
 
 
 def _series(bag: Path, label: str) -> ZoneSeries:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -43,12 +44,18 @@ def runs() -> list[Run]:
     return out
 
 
+FULL_DURATION = 3600.0
+"""Seed 001's runs last 60 min: verdicts on the bands only for runs that long."""
+
+
 def _run(args: tuple[Run, str, float | None]) -> str:
     run, out, duration = args
     sets = [] if duration is None else [f'run.duration={duration}']
-    return str(api.run_scenario(run.scenario, run.zone, Path(out),
-                                attitude_controller=run.attitude, overwrite=True, sets=sets,
-                                progress=False).bag)
+    result = api.run_scenario(run.scenario, run.zone, Path(out),
+                              attitude_controller=run.attitude, overwrite=True, sets=sets,
+                              progress=False)
+    api.require_complete(result)
+    return str(result.bag)
 
 
 def open_loop_bound(p: AttitudeParams) -> float:
@@ -65,7 +72,8 @@ def build(out: Path, duration: float | None = None, log: Callable[[str], None] =
             for r in plan]
     for r in plan:
         log(f'run {r.scenario}: zones {r.zone}, attitude {r.attitude}')
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers, initializer=api.worker_init,
+                             initargs=(os.getpid(),)) as pool:
         bags = list(pool.map(_run, jobs))
     results: dict[str, Any] = {}
     records = {}
@@ -127,14 +135,19 @@ def render(results: dict[str, Any], bound: float) -> str:
                 f' | {m["transient"]:.1f} | {m["peak_initial"] / MM_PER_M:.3f} | '
                 f'{m["frequency"]:.2f}{"" if m["explained"] else " (not w)"} | '
                 f'{len(r["events"])} |')
+    short = duration < FULL_DURATION - 1e-6
     lines += ['', f'Paper bands: pitch {PAPER_BAND["pitch"][0]:+.3f} … '
               f'{PAPER_BAND["pitch"][1]:+.3f} (width 0.050), yaw {PAPER_BAND["yaw"][0]:+.3f}'
               f' … {PAPER_BAND["yaw"][1]:+.3f} (width 0.025) mm/m. "÷ open loop": the '
               'peak to peak against the disturbance\'s response with no control about the tail '
               f'pivot, w/(J ω²) = {bound:.4f} mm/m amplitude ({2 * bound:.4f} mm/m peak to '
               'peak).', '', '## Reading', '']
+    if short:
+        lines.append(f'- **No verdict**: these runs last {duration:g} s, shorter than seed '
+                     f"001's {FULL_DURATION / 60:g} min; the bands above are not comparable "
+                     "with the paper's.")
     for plane in ('pitch', 'yaw'):
-        if plane in worst:
+        if plane in worst and not short:
             lines.append(
                 f'- zones, {plane}: worst pair {worst[plane]:.2f}× the paper\'s band width — '
                 'goal ≤ 2×: ' + ('**met**' if worst[plane] <= 2.0 else '**not met**')
