@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tbm_thrust_sim import analysis, bag
+from tbm_thrust_sim import analysis, bag, runinfo
 
 _VENV_TBM_SIM = Path(sys.executable).with_name('tbm-sim')
 # the venv's console script, else the one on PATH (a colcon install)
@@ -54,6 +54,14 @@ def test_sigkill_leaves_a_readable_prefix(tmp_path: Path) -> None:
     record = analysis.load_attitude(bag_path, allow_truncated=True)
     assert len(record.t) == n
     assert json.loads((out / 'run.json').read_text())['status'] == 'running'
+    # a reader tells the dead run from a running one (its writer's pid is gone)
+    status = runinfo.read_status(out)
+    assert status is not None
+    assert status['status'] == 'died'
+    done = subprocess.run([TBM_SIM, 'analyze', str(out), '--allow-truncated'],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0
+    assert 'status died' in done.stderr
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
@@ -69,3 +77,7 @@ def test_interrupt_closes_the_bag(tmp_path: Path, sig: signal.Signals) -> None:
         assert sum(1 for _ in reader.messages(['/tbm/attitude'])) > 100
     info = json.loads((out / 'run.json').read_text())
     assert info['status'] == 'interrupted'
+    # the time reached is recorded and matches the bag's last attitude sample
+    with bag.BagReader(bag_path) as reader:
+        last = max(r.log_time_ns for r in reader.messages(['/tbm/attitude'])) * 1e-9
+    assert last <= info['t_reached'] <= last + 0.05

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from tbm_thrust_control.spec import InputError
-from tbm_thrust_sim import bag, messages
+from tbm_thrust_sim import bag, messages, scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.cli import main
 from tbm_thrust_sim.health import (
@@ -21,14 +21,19 @@ from tbm_thrust_sim.health import (
     HealthViolationError,
 )
 from tbm_thrust_sim.params import BAR, ZoneParams, overshoot
+from tbm_thrust_sim.runner import RunParams, build_controller, simulate
 from tbm_thrust_sim.shield import ShieldModel, ShieldState, ZoneBank
+from tbm_thrust_sim.trace import Trace
 from tbm_thrust_sim.zone import Ground, ZoneModel, ZoneState
 
 # the issue's case: a huge relief gain on a tiny dead volume at the start of the stroke
-# drives the chamber below 0 bar (the integrator cannot follow its 1e7 1/s pole)
-BROKEN = ['--set', 'plant.K_r=1e-6', '--set', 'plant.V_dead=1e-4', '--set',
-          'plant.omega_m=10000', '--set', 'plant.stroke_init=0', '--set', 'run.duration=1',
-          '--set', 'run.publish_rate=1000']
+# drives the chamber below 0 bar (the integrator cannot follow its 1e7 1/s pole); the CLI
+# refuses it up front (run.control_period against the chamber's time constant), the library
+# runner reports it at run time
+BROKEN_PLANT = {'K_r': 1e-6, 'V_dead': 1e-4, 'omega_m': 1e4, 'stroke_init': 0.0}
+# accepted by the CLI, outside the model at run time: a 10 ms step the integrator's error
+# estimate does not accept
+COARSE = ['--set', 'run.control_period=0.01', '--set', 'run.duration=1']
 Sunk = list[tuple[str, str, dict, int]]
 
 
@@ -137,35 +142,47 @@ def test_shield_monitor_names_the_zone() -> None:
     assert first['relief-rating']['value'] == 400 * BAR
 
 
-def test_issue_case_is_complete_with_violations(tmp_path: Path,
-                                                capsys: pytest.CaptureFixture[str]) -> None:
-    out = tmp_path / 'broken'
-    assert main(['run', 'speed-regulation', '--out', str(out), '--quiet', *BROKEN]) == 0
-    err = capsys.readouterr().err
-    assert 'tbm-sim: warning:' in err
-    assert 'cavitation' in err
-    info = json.loads((out / 'run.json').read_text())
-    assert info['status'] == 'complete-with-violations'
-    first = {v['kind']: v for v in info['violations']}
+def test_issue_case_reports_cavitation(capsys: pytest.CaptureFixture[str]) -> None:
+    plant = ZoneParams(**BROKEN_PLANT)
+    run = RunParams(duration=1.0, publish_rate=1000.0)
+    trace = Trace()
+    result = simulate(scenarios.get('speed-regulation'),
+                      build_controller('pid', {}, plant, run), plant, run, trace)
+    first = {v['kind']: v for v in result['violations']}
     assert first['cavitation']['value'] < first['cavitation']['limit'] < 0.0
     assert 0.0 < first['cavitation']['t'] <= 1.0
+    assert 'integrator-error' in first
+    assert 'cavitation' in capsys.readouterr().err
+    # the recorded pressure really went below 0 (the report is not a false alarm)
+    assert float(np.min(trace.record().pressure)) < first['cavitation']['limit']
+
+
+def test_coarse_run_is_complete_with_violations(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'coarse'
+    assert main(['run', 'speed-regulation', '--out', str(out), '--quiet', *COARSE]) == 0
+    err = capsys.readouterr().err
+    assert 'tbm-sim: warning:' in err
+    assert 'integrator-error' in err
+    info = json.loads((out / 'run.json').read_text())
+    assert info['status'] == 'complete-with-violations'
+    first = info['violations'][0]
+    assert first['kind'] == 'integrator-error'
+    assert first['value'] > first['limit'] > 0.0
+    assert 0.0 < first['t'] <= 1.0
     assert info['t_reached'] == pytest.approx(1.0)
     assert info['parameters']['health'] == dataclasses.asdict(HealthParams())
     with bag.BagReader(out / 'speed-regulation.mcap') as reader:
         diags = list(reader.messages([messages.DIAGNOSTICS]))
     assert diags
     assert {s.name for d in diags for s in d.msg.status} == {'tbm/zone_0/health'}
-    # the recorded pressure really went below 0 (the report is not a false alarm)
-    with bag.BagReader(out / 'speed-regulation.mcap') as reader:
-        pressures = [r.msg.pressure for r in reader.messages(['/tbm/zone_0/state'])]
-    assert min(pressures) < 0.0
 
 
 def test_strict_stops_the_run_with_exit_3(tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / 'strict'
     assert main(['run', 'speed-regulation', '--out', str(out), '--quiet', '--strict',
-                 *BROKEN]) == 3
+                 *COARSE]) == 3
     info = json.loads((out / 'run.json').read_text())
     assert info['status'] == 'stopped-on-violation'
     assert len(info['violations']) == 1

@@ -19,9 +19,11 @@ counted anywhere. Metrics are sample-exact (no interpolation between samples):
 - ``overshoot_pct`` (%): ``100 * overshoot / |step|``; ``None`` for a ~0 step.
 - ``settling_time`` (s, from ``t[i0]``): inside the band means ``|y - setpoint| <= w`` with
   ``w = band * |setpoint|`` (``w = abs_band`` when the set point is ~0). If every sample is
-  inside: 0. If the last sample is outside: ``None`` (not settled within the segment). Otherwise
-  the time of the first sample after the last one outside the band, minus ``t[i0]``. For a
-  continuous signal the true settling time lies in ``(result - dt, result]``.
+  inside: 0. If the signal is not inside for good over at least the steady-state window (the last
+  ``ss_fraction`` of the segment, the window of ``rms_ss``) — the last sample outside, or an
+  oscillation that merely happens to be inside at the end: ``None`` (not settled within the
+  segment). Otherwise the time of the first sample after the last one outside the band, minus
+  ``t[i0]``. For a continuous signal the true settling time lies in ``(result - dt, result]``.
 - ``iae`` (signal unit * s): ``∫ |y - r| dt`` by the trapezoid rule over the segment's samples.
 - ``rms_ss`` (signal unit): over the window of samples with ``t >= t_end - ss_fraction * (t_end -
   t_start)``, ``sqrt(∫ e² dt / (t_end - t_w))`` (trapezoid; ``t_w`` = first window sample); the
@@ -116,14 +118,18 @@ def _is_negligible(value: float, scale: float) -> bool:
     return abs(value) <= _REL_TOL * scale
 
 
-def _settling_time(t: np.ndarray, abs_error: np.ndarray, band_width: float) -> float | None:
+def _settling_time(t: np.ndarray, abs_error: np.ndarray, band_width: float,
+                   ss_fraction: float) -> float | None:
     outside = np.flatnonzero(abs_error > band_width)
     if outside.size == 0:
         return 0.0
     last_outside = int(outside[-1])
     if last_outside == t.size - 1:
         return None
-    return float(t[last_outside + 1] - t[0])
+    settled = float(t[last_outside + 1])
+    if settled > t[-1] - ss_fraction * (t[-1] - t[0]):  # inside for less than the window
+        return None
+    return settled - float(t[0])
 
 
 def _rms_window(t: np.ndarray, error: np.ndarray, ss_fraction: float) -> float:
@@ -164,7 +170,7 @@ def _one_segment(
         t_start=float(t[0]), t_end=float(t[-1]), setpoint=float(setpoint),
         initial=float(initial), step=float(step), overshoot=overshoot,
         overshoot_pct=overshoot_pct,
-        settling_time=_settling_time(t, abs_error, band_width),
+        settling_time=_settling_time(t, abs_error, band_width, ss_fraction),
         iae=float(trapezoid(abs_error, t)),
         rms_ss=_rms_window(t, error, ss_fraction), peak_error=peak_error,
     )

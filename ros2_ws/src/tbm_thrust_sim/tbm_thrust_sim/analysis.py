@@ -122,13 +122,19 @@ def format_table(result: dict[str, Any]) -> str:
     """Human-readable table: speed in mm/s, pressure in bar, time in s."""
     lines = [f'bag: {result["bag"]}' + ('  (TRUNCATED: metrics of the readable part)'
                                          if result['truncated'] else '')]
+    if result.get('run'):
+        lines.append(f'run: {result["run"]["status"]}')
+    lines.append('settle: time to stay within ±2 % of the set point for the last 20 % of the '
+                 'segment; IAE: integral of |error| (unit·s); RMS ss: RMS error over the last '
+                 '20 % (unit)')
     units = {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')}
     for zid, zone in result['zones'].items():
         for signal, rows in zone.items():
             scale, unit = units[signal]
             lines.append(f'zone {zid} {signal} ({unit})')
             lines.append(f'  {"segment s":>13} {"set":>8} {"step":>8} {"overshoot":>9} '
-                         f'{"os %":>6} {"settle s":>8} {"IAE":>10} {"RMS ss":>9}')
+                         f'{"os %":>6} {"settle s":>8} {unit + "·s IAE":>12} '
+                         f'{"RMS ss":>9}')
             for r in rows:
                 lines.append(
                     f'  {r["t_start"]:6.1f}-{r["t_end"]:<6.1f}'
@@ -136,7 +142,7 @@ def format_table(result: dict[str, Any]) -> str:
                     f' {_fmt(r["step"], scale, ".3f"):>8} {_fmt(r["overshoot"], scale, ".4f"):>9}'
                     f' {_fmt(r["overshoot_pct"], 1.0, ".1f"):>6}'
                     f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'
-                    f' {_fmt(r["iae"], scale, ".4g"):>10} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
+                    f' {_fmt(r["iae"], scale, ".4g"):>12} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
     return '\n'.join(lines)
 
 

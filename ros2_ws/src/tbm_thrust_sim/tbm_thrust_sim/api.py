@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import platform
+import signal
 import subprocess
+import threading
 import time
 from collections.abc import Sequence
 from importlib import metadata
@@ -103,6 +106,47 @@ def prepare_out_dir(out: Path, overwrite: bool, marker: str = 'run.json') -> Non
 
 
 _write_json = runinfo.write_json
+
+
+def require_complete(result: RunResult) -> None:
+    """For a run inside a larger job (a report): an interrupted run interrupts the job
+    (KeyboardInterrupt); one that left the model is an :class:`InputError` naming it."""
+    if result.status == 'interrupted':
+        raise KeyboardInterrupt
+    if result.status != 'complete':
+        kinds = ', '.join(v['kind'] for v in result.violations)
+        raise InputError(f'{result.run_json}: status {result.status} ({kinds}); a report is '
+                         'built from runs inside the model only')
+
+
+def prepare_report_dir(out: Path, overwrite: bool) -> None:
+    """Like :func:`prepare_out_dir` for a report: ``report.md`` or ``runs/`` in ``out``
+    (an earlier report, finished or not) needs ``overwrite``."""
+    if out.is_dir() and not overwrite and ((out / 'report.md').exists()
+                                           or (out / 'runs').exists()):
+        raise InputError(f'--out {out}: already holds a report (report.md or runs/); choose '
+                         'another directory or pass --overwrite')
+    prepare_out_dir(out, True, marker='report.md')
+
+
+def worker_init(parent: int) -> None:
+    """Initializer of a report's worker processes: SIGTERM interrupts the run like Ctrl-C
+    (the bag closed, run.json ``interrupted``), and a worker whose parent died (SIGKILL)
+    interrupts itself and exits instead of simulating on as an orphan."""
+    def _interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _interrupt)
+
+    def _watch() -> None:
+        time.sleep(1.0)
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30.0)  # time to close the bag; then go whatever happens
+        os._exit(1)
+
+    threading.Thread(target=_watch, daemon=True, name='parent-watch').start()
 
 
 def _params_dict(obj: Any) -> dict[str, Any] | None:

@@ -20,7 +20,8 @@ from pathlib import Path
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, describe
-from tbm_thrust_sim import analysis, api, bag, scenarios
+from tbm_thrust_sim import analysis, api, bag, runinfo, scenarios
+from tbm_thrust_sim.health import HealthParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
 
@@ -71,7 +72,9 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
                   ('load estimate (--set allocation.<name>=...)', LoadEstimateParams,
                    'allocation.'),
                   ('stratified ground (shield scenarios; --set ground.<name>=...)',
-                   scenarios.GroundParams, 'ground.'))
+                   scenarios.GroundParams, 'ground.'),
+                  ('health monitor tolerances (--set health.<name>=...)', HealthParams,
+                   'health.'))
         for title, cls, prefix in groups:
             print(title)
             for key, default, unit, doc in describe(cls, prefix):
@@ -92,6 +95,19 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if result['truncated']:
         print(f'tbm-sim: warning: {result["bag"]} is truncated; metrics cover the readable '
               'part', file=sys.stderr)
+    run = runinfo.read_status(path.parent)
+    result['run'] = run
+    if run is not None and run['status'] != 'complete':
+        why = {'died': 'its writer is gone without a word (killed?); the bag ends there',
+               'running': 'the run is still going; the bag is incomplete',
+               'interrupted': 'the run was interrupted',
+               'complete-with-violations': 'the run left the model: '
+               + ', '.join(v['kind'] for v in run['violations']),
+               'stopped-on-violation': 'stopped at a violation: '
+               + ', '.join(v['kind'] for v in run['violations'])}.get(run['status'], '')
+        print(f'tbm-sim: warning: {run["run_json"]} status {run["status"]}'
+              + (f' at t = {run["t_reached"]:g} s' if run.get('t_reached') is not None
+                 else '') + (f': {why}' if why else ''), file=sys.stderr)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
