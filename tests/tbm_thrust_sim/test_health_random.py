@@ -41,26 +41,28 @@ def draw(rng: np.random.Generator) -> dict[str, float]:
 def seen(states: list[dict], p: ZoneParams, hp: HealthParams) -> set[str]:
     """Kinds violated by the published samples, computed here from the ratings (not by the
     monitor's code)."""
-    P = np.array([s['pressure'] for s in states])
-    v = np.array([s['speed'] for s in states])
-    q1 = np.array([s['pfcv_flow'] for s in states])
-    P1 = np.array([s['pprv_pressure'] for s in states])
+    pressure = np.array([s['pressure'] for s in states])
+    speed = np.array([s['speed'] for s in states])
+    flow = np.array([s['pfcv_flow'] for s in states])
+    setting = np.array([s['pprv_pressure'] for s in states])
     kinds = set()
-    finite = np.isfinite(P) & np.isfinite(v) & np.isfinite(q1) & np.isfinite(P1)
+    finite = (np.isfinite(pressure) & np.isfinite(speed) & np.isfinite(flow)
+              & np.isfinite(setting))
     if not finite.all():
         kinds.add('non-finite')
-    P, v, q1, P1 = P[finite], v[finite], q1[finite], P1[finite]
-    if np.any(P < -hp.p_tol):
+    pressure, speed = pressure[finite], speed[finite]
+    flow, setting = flow[finite], setting[finite]
+    if np.any(pressure < -hp.p_tol):
         kinds.add('cavitation')
-    if np.any(P > p.K_sp + p.K_sv / p.K_r + hp.p_tol):
+    if np.any(pressure > p.K_sp + p.K_sv / p.K_r + hp.p_tol):
         kinds.add('relief-rating')
-    if np.any(P > p.P_rated + hp.p_tol):
+    if np.any(pressure > p.P_rated + hp.p_tol):
         kinds.add('cylinder-rating')
-    if np.any(np.abs(v) > (1 + hp.speed_margin) * p.K_sv / p.A):
+    if np.any(np.abs(speed) > (1 + hp.speed_margin) * p.K_sv / p.A):
         kinds.add('speed-capacity')
-    if np.any(q1 > (1 + hp.valve_margin) * p.K_sv):
+    if np.any(flow > (1 + hp.valve_margin) * p.K_sv):
         kinds.add('pfcv-rating')
-    if np.any(P1 > (1 + hp.valve_margin) * p.K_sp):
+    if np.any(setting > (1 + hp.valve_margin) * p.K_sp):
         kinds.add('pprv-rating')
     return kinds
 
