@@ -36,7 +36,7 @@ from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.machine import MachineModel, MachineState
 from tbm_thrust_sim.params import BAR, ZoneParams
 from tbm_thrust_sim.shield import ShieldModel, ShieldState, ZoneBank
-from tbm_thrust_sim.zone import ZoneModel
+from tbm_thrust_sim.zone import ZoneModel, ZoneState
 
 Sink = Callable[[str, str, dict, int], None]
 
@@ -128,6 +128,12 @@ def _check(q1: np.ndarray, P1: np.ndarray, P: np.ndarray, v: np.ndarray, s: np.n
 
 Arrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """(q1, P1, P, v, stroke, on_ring) per zone."""
+
+
+@njit(cache=True)
+def _check_bench(X: np.ndarray, contact: np.ndarray, lim: np.ndarray) -> int:
+    """:func:`_check` on bench states X (n, 7) = (q1, q1', P1, P1', P, v, stroke)."""
+    return _check(X[:, 0], X[:, 2], X[:, 4], X[:, 5], X[:, 6], contact, lim)
 
 
 def _detail(kind: int, i: int, arrays: Arrays, lim: np.ndarray) -> tuple[float, float] | None:
@@ -223,13 +229,39 @@ class HealthMonitor:
         (the step repeated as two half steps)."""
         t_end = t + self.h
         self.t_checked = t_end
+        if isinstance(after, ZoneState):  # the bench's hot path: one compiled call
+            X = after.x
+            bits = _check_bench(X if X.ndim == 2 else X.reshape(1, 7),
+                                after.contact.reshape(-1), self.lim)
+            if not bits and estimate and X.ndim == 1:
+                self._estimate_bench(t, before, after, u1, u2, grounds)
+                return
+            if not (bits or estimate):
+                return
         arrays = self._arrays(after)
-        bits = _check(arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5],
-                      self.lim)
+        if not isinstance(after, ZoneState):
+            bits = _check(arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5],
+                          self.lim)
         if bits:
             self._report(t_end, bits, arrays)
         if estimate:
             self._estimate(t, before, after, u1, u2, grounds, moments, arrays)
+
+    def _estimate_bench(self, t: float, before: ZoneState, after: ZoneState, u1: Any,
+                        u2: Any, ground: Any) -> None:
+        """:meth:`_estimate` for one bench zone, in floats (the runner's hot path)."""
+        hh = self.half.h
+        fine = self.half.step(self.half.step(before, u1, u2, ground, t), u1, u2, ground,
+                              t + hh).x
+        x = after.x
+        P = float(x[4])
+        err_p = abs(P - float(fine[4]))
+        err_s = abs(float(x[6]) - float(fine[6]))
+        if err_p == err_p:  # not NaN
+            self.max_error = max(self.max_error, err_p)
+        tol_p = self.hp.err_p + self.hp.err_rel * abs(P)
+        if not (err_p <= tol_p and err_s <= self.hp.err_stroke):
+            self._estimate(t, before, after, u1, u2, ground, None, self._arrays(after))
 
     def _estimate(self, t: float, before: Any, after: Any, u1: Any, u2: Any, grounds: Any,
                   moments: tuple[float, float] | None, arrays: Arrays) -> None:
