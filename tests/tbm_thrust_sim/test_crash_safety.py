@@ -80,4 +80,4 @@ def test_interrupt_closes_the_bag(tmp_path: Path, sig: signal.Signals) -> None:
     # the time reached is recorded and matches the bag's last attitude sample
     with bag.BagReader(bag_path) as reader:
         last = max(r.log_time_ns for r in reader.messages(['/tbm/attitude'])) * 1e-9
-    assert last <= info['t_reached'] <= last + 0.05
+    assert last - 1e-9 <= info['t_reached'] <= last + 0.05  # 1e-9: ns stamps vs n h
