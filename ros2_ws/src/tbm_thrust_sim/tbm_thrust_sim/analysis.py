@@ -46,6 +46,17 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
+def _require_finite(path: Path, topic: str, names: Sequence[str], rows: np.ndarray) -> None:
+    """BagError naming the first non-finite field of ``rows`` (column 0: time, s)."""
+    bad = ~np.isfinite(rows)
+    if bad.any():
+        k, col = np.argwhere(bad)[0]
+        raise bag.BagError(f'{path}: {topic} {names[col]} is {rows[k, col]} at t = '
+                           f'{rows[k, 0]:g} s ({int(bad[:, col].sum())} such samples); '
+                           'metrics need finite signals (the plant\'s run.json status tells '
+                           'whether the run left the model)')
+
+
 Row = tuple[float, ...]
 
 
@@ -125,6 +136,10 @@ def load_zone_runs(path: Path, *, allow_truncated: bool = False) -> ZoneRuns:
                                'pair them')
         for k, (srows, rrows) in enumerate(zip(state_runs, sp_runs, strict=True)):
             s, r = np.array(srows), np.array(rrows)
+            _require_finite(path, f'/tbm/zone_{zid}/state', ('stamp', 'speed', 'pressure',
+                                                             'pprv_pressure'), s)
+            _require_finite(path, f'/tbm/zone_{zid}/setpoint', ('stamp', 'speed',
+                                                                'pressure'), r)
             idx = np.searchsorted(r[:, 0], s[:, 0], side='right') - 1
             keep = idx >= 0  # state samples before the first set point cannot be scored
             idx = idx[keep]
@@ -187,6 +202,11 @@ def format_table(result: dict[str, Any]) -> str:
                                          if result['truncated'] else '')]
     if result.get('note'):
         lines.append(f'note: {result["note"]}')
+    if result.get('run'):
+        lines.append(f'run: {result["run"]["status"]}')
+    lines.append('settle: time to stay within ±2 % of the set point for the last 20 % of the '
+                 'segment; IAE: integral of |error| (unit·s); RMS ss: RMS error over the last '
+                 '20 % (unit)')
     units = {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')}
     runs = result.get('runs') or [{'zones': result['zones']}]
     for k, run in enumerate(runs):
@@ -202,7 +222,8 @@ def _zone_tables(lines: list[str], zones: dict[str, Any],
             scale, unit = units[signal]
             lines.append(f'{prefix}zone {zid} {signal} ({unit})')
             lines.append(f'  {"segment s":>13} {"set":>8} {"step":>8} {"overshoot":>9} '
-                         f'{"os %":>6} {"settle s":>8} {"IAE":>10} {"RMS ss":>9}')
+                         f'{"os %":>6} {"settle s":>8} {unit + "·s IAE":>12} '
+                         f'{"RMS ss":>9}')
             for r in rows:
                 lines.append(
                     f'  {r["t_start"]:6.1f}-{r["t_end"]:<6.1f}'
@@ -210,7 +231,7 @@ def _zone_tables(lines: list[str], zones: dict[str, Any],
                     f' {_fmt(r["step"], scale, ".3f"):>8} {_fmt(r["overshoot"], scale, ".4f"):>9}'
                     f' {_fmt(r["overshoot_pct"], 1.0, ".1f"):>6}'
                     f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'
-                    f' {_fmt(r["iae"], scale, ".4g"):>10} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
+                    f' {_fmt(r["iae"], scale, ".4g"):>12} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
 
 
 @dataclasses.dataclass
@@ -275,6 +296,9 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
     records = []
     for k, (arows, srows) in enumerate(zip(att_runs, sp_runs, strict=True)):
         a, s = np.array(arows), np.array(srows)
+        _require_finite(path, '/tbm/attitude', ('stamp', 'pitch', 'yaw', 'pitch_rate',
+                                                'yaw_rate'), a)
+        _require_finite(path, '/tbm/attitude/setpoint', ('stamp', 'pitch', 'yaw'), s)
         idx = np.searchsorted(s[:, 0], a[:, 0], side='right') - 1
         keep = idx >= 0
         a, idx = a[keep], idx[keep]

@@ -1,36 +1,44 @@
 """Reusable functions behind ``tbm-sim`` (the CLI is thin glue over these, as in ros2cli).
 
 ``run_scenario`` validates everything before it touches the output directory, refuses to
-overwrite an earlier run unless asked, writes ``run.json`` first (status ``running``) and
-updates it at the end (``complete``, or ``interrupted`` after Ctrl-C with the bag closed).
+overwrite an earlier run unless asked (and then removes its bag and run.json), writes
+``run.json`` first (status ``running``), keeps it alive with a heartbeat and updates it at the
+end (:mod:`tbm_thrust_sim.runinfo` lists the statuses).
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import datetime
-import json
+import os
 import platform
+import signal
 import subprocess
+import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, parse_number, with_overrides
-from tbm_thrust_sim import analysis, bag, scenarios
+from tbm_thrust_sim import analysis, bag, runinfo, scenarios
 from tbm_thrust_sim import sensors as sensor_models
 from tbm_thrust_sim.attitude import AttitudeParams
-from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.health import HealthMonitor, HealthParams, HealthViolationError
+from tbm_thrust_sim.params import ZoneParams, check_period
 from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
-from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate
-from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
+from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate, zone_model
+from tbm_thrust_sim.shield_runner import (
+    allocation_params,
+    shield_controllers,
+    shield_model,
+    simulate_shield,
+)
 
-GROUPS = ('plant', 'controller', 'run', 'attitude', 'attitude_controller', 'allocation',
-          'ground', 'sensors', 'nominal')
+GROUPS = ('plant', 'controller', 'run', 'health', 'attitude', 'attitude_controller',
+          'allocation', 'ground', 'sensors', 'nominal')
 SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
 
 
@@ -74,29 +82,73 @@ class RunResult:
     bag: Path
     run_json: Path
     status: str
+    violations: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
-def prepare_out_dir(out: Path, overwrite: bool) -> None:
-    """Create ``out`` (writable) or raise :class:`InputError`; never clobber a run silently."""
+def prepare_out_dir(out: Path, overwrite: bool, marker: str = 'run.json') -> None:
+    """Create ``out`` (writable) or raise :class:`InputError`; never clobber a result
+    silently: ``out`` holding ``marker`` (or, for a run, a bag) needs ``overwrite``."""
     if out.exists() and not out.is_dir():
         raise InputError(f'--out {out}: exists and is not a directory')
-    if out.is_dir() and not overwrite and ((out / 'run.json').exists()
-                                           or any(out.glob('*.mcap'))):
-        raise InputError(f'--out {out}: already holds a run; choose another directory or '
+    held = (out / marker).exists() or (marker == 'run.json' and any(out.glob('*.mcap')))
+    if out.is_dir() and not overwrite and held:
+        what = 'a run' if marker == 'run.json' else f'a result ({marker})'
+        raise InputError(f'--out {out}: already holds {what}; choose another directory or '
                          'pass --overwrite')
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / '.write-test'
         probe.write_bytes(b'')
         probe.unlink()
+        if overwrite and marker == 'run.json':  # the earlier run goes: bag(s), run.json
+            for old in [*out.glob('*.mcap'), out / 'run.json']:
+                old.unlink(missing_ok=True)
     except OSError as exc:
         raise InputError(f'--out {out}: not writable ({exc.strerror or exc})') from None
 
 
-def _write_json(path: Path, data: Mapping[str, Any]) -> None:
-    tmp = path.with_suffix('.json.tmp')
-    tmp.write_text(json.dumps(data, indent=2) + '\n')
-    tmp.replace(path)
+_write_json = runinfo.write_json
+
+
+def require_complete(result: RunResult) -> None:
+    """For a run inside a larger job (a report): an interrupted run interrupts the job
+    (KeyboardInterrupt); one that left the model is an :class:`InputError` naming it."""
+    if result.status == 'interrupted':
+        raise KeyboardInterrupt
+    if result.status != 'complete':
+        kinds = ', '.join(v['kind'] for v in result.violations)
+        raise InputError(f'{result.run_json}: status {result.status} ({kinds}); a report is '
+                         'built from runs inside the model only')
+
+
+def prepare_report_dir(out: Path, overwrite: bool) -> None:
+    """Like :func:`prepare_out_dir` for a report: ``report.md`` or ``runs/`` in ``out``
+    (an earlier report, finished or not) needs ``overwrite``."""
+    if out.is_dir() and not overwrite and ((out / 'report.md').exists()
+                                           or (out / 'runs').exists()):
+        raise InputError(f'--out {out}: already holds a report (report.md or runs/); choose '
+                         'another directory or pass --overwrite')
+    prepare_out_dir(out, True, marker='report.md')
+
+
+def worker_init(parent: int) -> None:
+    """Initializer of a report's worker processes: SIGTERM interrupts the run like Ctrl-C
+    (the bag closed, run.json ``interrupted``), and a worker whose parent died (SIGKILL)
+    interrupts itself and exits instead of simulating on as an orphan."""
+    def _interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _interrupt)
+
+    def _watch() -> None:
+        time.sleep(1.0)
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30.0)  # time to close the bag; then go whatever happens
+        os._exit(1)
+
+    threading.Thread(target=_watch, daemon=True, name='parent-watch').start()
 
 
 def _params_dict(obj: Any) -> dict[str, Any] | None:
@@ -108,13 +160,15 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  attitude_controller: str = 'smc', sets: Sequence[str] = (),
                  overwrite: bool = False, argv: Sequence[str] = (),
                  progress: bool = True, sensors: str = 'ideal',
-                 seed: int = 0) -> RunResult:
+                 seed: int = 0, strict: bool = False) -> RunResult:
     """Validate, run one scenario on the embedded runner and record it to ``out``.
 
     Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
     zones with it plus ``attitude_controller``. The controllers read the sensors of preset
     ``sensors`` (noise seeded by ``seed``) and model the plant by the ``nominal.*`` values
-    (default: the plant's). Everything is validated before ``out`` is touched.
+    (default: the plant's). Everything is validated before ``out`` is touched. The health
+    monitor checks every step (:mod:`tbm_thrust_sim.health`); with ``strict`` the first
+    violation stops the run (status ``stopped-on-violation``).
     """
     scenario = scenarios.get_any(scenario_name)
     groups = parse_sets(sets)
@@ -124,12 +178,14 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     nominal = with_overrides(plant, groups['nominal'], 'nominal.')
     preset = sensor_models.preset(sensors)
     sensor_p = sensor_models.sensor_params(sensors, groups['sensors'])
+    health_p = with_overrides(HealthParams(), groups['health'], 'health.')
     run_defaults = RunParams()
     if isinstance(scenario, scenarios.ShieldScenario):
         run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
     run = with_overrides(run_defaults, groups['run'], 'run.')
     for channel in sensor_models.CHANNELS:
         sensor_p.steps(channel, run.control_period)
+    check_period(plant, run.control_period, scenario.stroke_init)
     shield = isinstance(scenario, scenarios.ShieldScenario)
     if isinstance(scenario, scenarios.ShieldScenario):
         ground = with_overrides(scenarios.GroundParams(), groups['ground'], 'ground.')
@@ -159,12 +215,15 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     info: dict[str, Any] = {
         'scenario': scenario.name, 'scenario_source': scenario.source,
         'controller': controller_name, 'bag': bag_path.name, 'status': 'running',
-        'started': datetime.datetime.now(datetime.UTC).isoformat(),
-        'command': list(argv), 'seed': seed, 'overrides': groups,
+        'started': runinfo.now_iso(), 'heartbeat': runinfo.now_iso(), 't_reached': 0.0,
+        'writer': runinfo.writer_identity(),
+        'command': list(argv), 'seed': seed, 'strict': strict, 'overrides': groups,
         'sensors': sensor_models.describe_sensors(sensors, sensor_p, seed),
         'parameters': {
             'plant': dataclasses.asdict(plant), 'nominal': dataclasses.asdict(nominal),
-            'run': dataclasses.asdict(run), 'controller': _params_dict(ctrl_params)},
+            'run': dataclasses.asdict(run),
+            'health': dataclasses.asdict(health_p),
+            'controller': _params_dict(ctrl_params)},
         'versions': versions(),
         'scenario_data': dataclasses.asdict(scenario),
     }
@@ -180,22 +239,37 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     prog = Progress(label, run.duration or scenario.duration) if progress else None
     status = 'complete'
     with bag.BagWriter(bag_path) as writer:
+        beat = runinfo.Heartbeat(run_json, info, writer.write)
         try:
             if isinstance(scenario, scenarios.ShieldScenario):
+                monitor = HealthMonitor(shield_model(scenario, plant, attitude, run),
+                                        list(range(4)), beat.sink, params=health_p,
+                                        strict=strict)
                 info['final_state'] = simulate_shield(scenario, zone_ctrls, att_ctrl, plant,
-                                                      attitude, allocation, run,
-                                                      writer.write, prog, sensors=sensor_p,
+                                                      attitude, allocation, run, beat.sink,
+                                                      prog, health=monitor, sensors=sensor_p,
                                                       seed=seed)
             else:
-                info['final_state'] = simulate(scenario, controller, plant, run,
-                                               writer.write, prog, sensors=sensor_p,
+                monitor = HealthMonitor(zone_model(plant, run), [int(run.zone_id)], beat.sink,
+                                        params=health_p, strict=strict)
+                info['final_state'] = simulate(scenario, controller, plant, run, beat.sink,
+                                               prog, health=monitor, sensors=sensor_p,
                                                seed=seed)
         except KeyboardInterrupt:
             status = 'interrupted'
-    info['status'] = status
+        except HealthViolationError:
+            status = 'stopped-on-violation'
+        if prog is not None:
+            prog.done()
+    summary = monitor.summary()
+    if status == 'complete' and summary['violations']:
+        status = 'complete-with-violations'
+    info.update(status=status, t_reached=monitor.t_checked, heartbeat=runinfo.now_iso(),
+                **summary)
     info['wall_time_s'] = round(time.monotonic() - wall0, 3)
     _write_json(run_json, info)
-    return RunResult(bag=bag_path, run_json=run_json, status=status)
+    return RunResult(bag=bag_path, run_json=run_json, status=status,
+                     violations=summary['violations'])
 
 
 def plot_shield_bag(bag_file: Path, folder: Path, *, allow_truncated: bool = False,

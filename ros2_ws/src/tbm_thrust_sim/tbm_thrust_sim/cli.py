@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -19,7 +20,8 @@ from pathlib import Path
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, describe
-from tbm_thrust_sim import analysis, api, bag, scenarios
+from tbm_thrust_sim import analysis, api, bag, runinfo, scenarios
+from tbm_thrust_sim.health import HealthParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
 
@@ -29,10 +31,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = api.run_scenario(args.scenario, args.controller, out,
                               attitude_controller=args.attitude_controller, sets=args.set or [],
                               overwrite=args.overwrite, argv=sys.argv,
-                              progress=not args.quiet, sensors=args.sensors, seed=args.seed)
+                              progress=not args.quiet, sensors=args.sensors, seed=args.seed,
+                              strict=args.strict)
     print(f'bag:      {result.bag}')
     print(f'run.json: {result.run_json}')
-    return 0 if result.status == 'complete' else 130
+    if result.violations:
+        kinds = ', '.join(v['kind'] for v in result.violations)
+        print(f'tbm-sim: warning: status {result.status}: the run left the model ({kinds}); '
+              f'run.json lists the first violation of each kind', file=sys.stderr)
+    return {'complete': 0, 'complete-with-violations': 0, 'stopped-on-violation': 3}.get(
+        result.status, 130)
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -65,7 +73,9 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
                   ('load estimate (--set allocation.<name>=...)', LoadEstimateParams,
                    'allocation.'),
                   ('stratified ground (shield scenarios; --set ground.<name>=...)',
-                   scenarios.GroundParams, 'ground.'))
+                   scenarios.GroundParams, 'ground.'),
+                  ('health monitor tolerances (--set health.<name>=...)', HealthParams,
+                   'health.'))
         for title, cls, prefix in groups:
             print(title)
             for key, default, unit, doc in describe(cls, prefix):
@@ -88,6 +98,19 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
               'part', file=sys.stderr)
     if result.get('note'):
         print(f'tbm-sim: warning: {result["bag"]}: {result["note"]}', file=sys.stderr)
+    run = runinfo.read_status(path.parent)
+    result['run'] = run
+    if run is not None and run['status'] != 'complete':
+        why = {'died': 'its writer is gone without a word (killed?); the bag ends there',
+               'running': 'the run is still going; the bag is incomplete',
+               'interrupted': 'the run was interrupted',
+               'complete-with-violations': 'the run left the model: '
+               + ', '.join(v['kind'] for v in run['violations']),
+               'stopped-on-violation': 'stopped at a violation: '
+               + ', '.join(v['kind'] for v in run['violations'])}.get(run['status'], '')
+        print(f'tbm-sim: warning: {run["run_json"]} status {run["status"]}'
+              + (f' at t = {run["t_reached"]:g} s' if run.get('t_reached') is not None
+                 else '') + (f': {why}' if why else ''), file=sys.stderr)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -109,7 +132,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from tbm_thrust_sim import montecarlo
     out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
     path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
-                                     args.vary or [], args.seed, out, sets=args.set or [])
+                                     args.vary or [], args.seed, out, sets=args.set or [],
+                                     overwrite=args.overwrite)
     print(f'summary: {path}')
     print(f'plot:    {path.with_suffix(".png")}')
     return 0
@@ -119,14 +143,19 @@ def _cmd_report(args: argparse.Namespace) -> int:
     def log(line: str) -> None:
         print(line, file=sys.stderr)
 
+    if args.paper == 'paper-000' and args.duration is not None:
+        raise InputError('--duration: only for paper-001 (paper-000 runs the tables\' '
+                         'scenarios as they are)')
+    if args.duration is not None and not 10.0 <= args.duration <= 1e5:
+        raise InputError(f'--duration {args.duration:g}: allowed 10 .. 100000 s (shorter '
+                         'runs are too short to judge a band)')
+
+    api.prepare_report_dir(Path(args.out), args.overwrite)
     if args.paper == 'paper-000':
         from tbm_thrust_sim import report_paper000
         path = report_paper000.build(Path(args.out), log=log)
     else:
         from tbm_thrust_sim import report_paper001
-        if args.duration is not None and not 10.0 <= args.duration <= 1e5:
-            raise InputError(f'--duration {args.duration:g}: allowed 10 .. 100000 s (shorter '
-                             'runs are too short to judge a band)')
         path = report_paper001.build(Path(args.out), duration=args.duration, log=log)
     print(f'report: {path}')
     return 0
@@ -154,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--overwrite', action='store_true',
                      help='replace a run already in --out')
     run.add_argument('--quiet', action='store_true', help='no progress line')
+    run.add_argument('--strict', action='store_true',
+                     help='stop at the first violation of a physical invariant (exit 3)')
     run.set_defaults(func=_cmd_run)
     sc = sub.add_parser('scenarios', help='list scenarios')
     sc.set_defaults(func=_cmd_scenarios)
@@ -180,12 +211,17 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument('--seed', type=int, default=0)
     mc.add_argument('--out', help='result directory (default: runs/mc-SCENARIO-CONTROLLER)')
     mc.add_argument('--set', action='append', metavar='KEY=VALUE')
+    mc.add_argument('--overwrite', action='store_true',
+                    help='replace a Monte Carlo result already in --out')
     mc.set_defaults(func=_cmd_montecarlo)
     rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
     rp.add_argument('paper', choices=['paper-000', 'paper-001'])
     rp.add_argument('--out', required=True, help='report directory (runs are kept inside)')
     rp.add_argument('--duration', type=float, default=None,
-                    help='paper-001: simulated seconds instead of the full 60 min')
+                    help='paper-001: simulated seconds (10 .. 100000) instead of the full 60 '
+                         'min; shorter than 60 min gives no verdict')
+    rp.add_argument('--overwrite', action='store_true',
+                    help='replace a report (finished or not) already in --out')
     rp.set_defaults(func=_cmd_report)
     return parser
 
@@ -206,6 +242,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (InputError, bag.BagError) as exc:
         print(f'tbm-sim: error: {exc}', file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`| head`): stop quietly, as cat does
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except OSError as exc:
         where = f'{exc.filename}: ' if exc.filename else ''
         print(f'tbm-sim: error: {where}{exc.strerror or exc}', file=sys.stderr)
