@@ -275,3 +275,22 @@ def test_segment_bounds_validates_input() -> None:
         segment_bounds(T3, np.ones(2))
     with pytest.raises(ValueError, match='t must be strictly increasing'):
         segment_bounds(T3[::-1], R3)
+
+
+def test_recovery_overshoot_of_a_disturbance_and_offset_of_a_settled_signal() -> None:
+    """A load-step-like dip of 0.15 below the set point, then 0.02 above on the way back:
+    overshoot (peak deviation) 0.15, recovery overshoot 0.02. A down-step that settles 0.3
+    below its set point after undershooting it by 0.5: offset -0.3, recovery overshoot 0.2."""
+    t = np.linspace(0.0, 10.0, 1001)
+    y = np.where(t < 1.0, 1.0, 1.0 - 0.15 * np.exp(-3.0 * (t - 1.0)))
+    y = y + 0.02 * np.exp(-(t - 6.0) ** 2)
+    (m,) = segment_metrics(t, y, np.ones_like(t))
+    assert m.overshoot == pytest.approx(0.15)
+    assert m.recovery_overshoot == pytest.approx(0.02, rel=1e-3)
+    t2 = np.linspace(0.0, 10.0, 1001)
+    y2 = np.where(t2 < 1.0, 2.0, 0.7 - 0.2 * np.exp(-((t2 - 2.0) / 0.3) ** 2))
+    r2 = np.where(t2 < 1.0, 2.0, 1.0)
+    m2 = segment_metrics(t2, y2, r2)[1]
+    assert m2.settled_offset == pytest.approx(-0.3, abs=1e-9)
+    assert m2.overshoot == pytest.approx(0.5, rel=1e-3)
+    assert m2.recovery_overshoot == pytest.approx(0.2, rel=1e-3)

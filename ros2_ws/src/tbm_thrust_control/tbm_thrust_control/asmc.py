@@ -1,5 +1,13 @@
 """Speed-pressure adaptive sliding mode controller (seed 000 §3, eqs. 9-57; docs/CONTROL.md).
 
+What it is on a machine that measures only pressure and stroke: a backstepping sliding-mode
+controller on its nominal model with one adaptive estimate that matters, the load d_hat
+(integral action on the speed error). The valve states its laws need (q1, q1', P1, P1') come
+from its own nominal valve models (tbm_thrust_control.estimation), so the valve-parameter
+adaptation tau_hat_1..8 has nothing of the real valves to learn: measured under a 20 %
+mismatch of K_sv, omega_n and E, turning it on changes no settling time by more than
+0.01 s (docs/CONTROL.md). The rates lambda_1..8 are therefore 0 by default; the laws stay.
+
 Speed (PFCV): backstepping on x = (v, P, q1, q1') with an adaptive load estimate d_hat,
 a sliding surface on the flow errors and adaptive valve parameters tau_hat_1..4.
 Pressure (PPRV): sliding mode on x5 = P1 with adaptive tau_hat_5..8.
@@ -78,16 +86,16 @@ class AsmcParams(MachineModeParams, EstimatorParams):
     t2: float = param(0.02, '1', 0.0, 1.0, 'speed switching gain (eq. 35)')
     phi1: float = param(5.0, 'L/min/s', 1e-9, 1e6, 'speed boundary layer')
     lambda_1: float = param(0.0, '', 0.0, 1e3, 'tau_hat_1 adaptation rate (eq. 42)')
-    lambda_2: float = param(1e-4, '', 0.0, 1e3, 'tau_hat_2 adaptation rate (eq. 42)')
-    lambda_3: float = param(1e-6, '', 0.0, 1e3, 'tau_hat_3 adaptation rate (eq. 42)')
+    lambda_2: float = param(0.0, '', 0.0, 1e3, 'tau_hat_2 adaptation rate (eq. 42)')
+    lambda_3: float = param(0.0, '', 0.0, 1e3, 'tau_hat_3 adaptation rate (eq. 42)')
     lambda_4: float = param(0.0, '', 0.0, 1e3, 'tau_hat_4 adaptation rate (eq. 42)')
     c_s2: float = param(40.0, '1/s', 1e-6, 1e6, 'pressure sliding surface gain (eq. 49)')
     t3: float = param(1e-3, '1/(MPa/s)', 1e-9, 1.0, 'pressure reaching law gain (eq. 50)')
     t4: float = param(0.01, '1', 0.0, 1.0, 'pressure switching gain (eq. 50)')
     phi2: float = param(2.0, 'MPa/s', 1e-9, 1e6, 'pressure boundary layer')
-    lambda_5: float = param(1e-5, '', 0.0, 1e3, 'tau_hat_5 adaptation rate (eq. 57)')
+    lambda_5: float = param(0.0, '', 0.0, 1e3, 'tau_hat_5 adaptation rate (eq. 57)')
     lambda_6: float = param(0.0, '', 0.0, 1e3, 'tau_hat_6 adaptation rate (eq. 57)')
-    lambda_7: float = param(1e-4, '', 0.0, 1e3, 'tau_hat_7 adaptation rate (eq. 57)')
+    lambda_7: float = param(0.0, '', 0.0, 1e3, 'tau_hat_7 adaptation rate (eq. 57)')
     lambda_8: float = param(0.0, '', 0.0, 1e3, 'tau_hat_8 adaptation rate (eq. 57)')
     tau_f: float = param(0.05, 's', 1e-4, 1.0, 'virtual-control derivative filter (DSC)')
     speed_observer_bandwidth: float = param(

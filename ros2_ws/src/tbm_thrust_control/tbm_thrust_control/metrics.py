@@ -29,6 +29,14 @@ counted anywhere. Metrics are sample-exact (no interpolation between samples):
   t_start)``, ``sqrt(∫ e² dt / (t_end - t_w))`` (trapezoid; ``t_w`` = first window sample); the
   plain ``|e|`` when the window holds a single sample.
 - ``peak_error`` (signal unit): ``max |y - r|`` over the segment.
+- ``settled_offset`` (signal unit, signed): the mean of ``y - r`` over the steady-state window
+  (e.g. a chamber pressure settling on the load line below its set point).
+- ``recovery_overshoot`` (signal unit, >= 0): for a ~0 step (a disturbance), the largest
+  excursion beyond the set point on the side opposite to the peak error, after the peak — the
+  overshoot of the recovery (a load step dips the speed, the controller may overshoot on the
+  way back); for a step, the overshoot beyond the settled value ``setpoint +
+  settled_offset`` in the step's direction (what an "overshoot" of a signal that settles off
+  its set point means).
 """
 
 from __future__ import annotations
@@ -59,6 +67,8 @@ class SegmentMetrics:
     iae: float  # signal unit * s
     rms_ss: float  # signal unit
     peak_error: float  # signal unit
+    settled_offset: float = 0.0  # signal unit, signed
+    recovery_overshoot: float = 0.0  # signal unit, >= 0
 
     def to_dict(self) -> dict[str, float | None]:
         """Field name -> value (plain Python floats or None), e.g. for JSON."""
@@ -151,11 +161,16 @@ def _one_segment(
     scale = max(abs(setpoint), abs(initial), float(np.abs(y).max()))
     step = setpoint - initial
 
+    window = t >= t[-1] - ss_fraction * (t[-1] - t[0])
+    offset = float(np.mean(error[window]))
     if _is_negligible(step, scale):
         overshoot, overshoot_pct = peak_error, None
+        k = int(np.argmax(abs_error))
+        recovery = max(0.0, float(np.max(-np.sign(error[k]) * error[k:])))
     else:
         overshoot = max(0.0, float(np.max(np.sign(step) * error)))
         overshoot_pct = 100.0 * overshoot / abs(step)
+        recovery = max(0.0, float(np.max(np.sign(step) * (error - offset))))
 
     if _is_negligible(setpoint, scale):
         if abs_band is None:
@@ -173,6 +188,7 @@ def _one_segment(
         settling_time=_settling_time(t, abs_error, band_width, ss_fraction),
         iae=float(trapezoid(abs_error, t)),
         rms_ss=_rms_window(t, error, ss_fraction), peak_error=peak_error,
+        settled_offset=offset, recovery_overshoot=recovery,
     )
 
 

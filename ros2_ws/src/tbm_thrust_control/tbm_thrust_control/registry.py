@@ -54,7 +54,9 @@ ZONE_CONTROLLERS: dict[str, ControllerEntry] = {
     'asmc': ControllerEntry(lambda p, dt, plant: AsmcController(p, dt,
                                                                 Nominal.from_plant(plant)),
                             AsmcParams(),
-                            'speed-pressure adaptive sliding mode control (seed 000 §3)'),
+                            "seed 000's speed-pressure ASMC laws: backstepping sliding mode on "
+                            'the nominal model with an adaptive load estimate (integral '
+                            'action); valve-parameter adaptation off by default'),
 }
 
 

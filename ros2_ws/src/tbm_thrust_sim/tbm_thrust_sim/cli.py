@@ -133,7 +133,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
     path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
                                      args.vary or [], args.seed, out, sets=args.set or [],
-                                     overwrite=args.overwrite)
+                                     overwrite=args.overwrite, sensors=args.sensors)
     print(f'summary: {path}')
     print(f'plot:    {path.with_suffix(".png")}')
     return 0
@@ -208,7 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument('--controller', default='pid')
     mc.add_argument('--runs', type=int, default=100)
     mc.add_argument('--vary', action='append', metavar='plant.P=±20%|ground.b=±10%')
-    mc.add_argument('--seed', type=int, default=0)
+    mc.add_argument('--seed', type=int, default=0,
+                    help='seed of the parameter draws and the sensor noise')
+    mc.add_argument('--sensors', default='ideal', help='sensor preset (ideal, realistic)')
     mc.add_argument('--out', help='result directory (default: runs/mc-SCENARIO-CONTROLLER)')
     mc.add_argument('--set', action='append', metavar='KEY=VALUE')
     mc.add_argument('--overwrite', action='store_true',

@@ -3,9 +3,9 @@
 The plant steps all N runs as one batch (leading axis, per-member parameters and ground;
 :class:`tbm_thrust_sim.zone.ZoneModel`). Only the plant is varied: the controllers keep their
 nominal model (the configured plant, or ``--set nominal.<name>``) — the spread is model
-uncertainty to them. Sensors are ideal (exact readings every step). ``pid`` steps the batch
-as arrays (one vectorised controller and estimator); other controllers step one instance per
-member. Member k is the single run with
+uncertainty to them. Sensors: ``--sensors`` (each member its own noise stream). ``pid``
+steps the batch as arrays (one vectorised controller and estimator); other controllers step
+one instance per member. With ideal sensors member k is the single run with
 member k's parameters: ``tests/tbm_thrust_sim/test_montecarlo.py`` checks it sample by sample.
 
 Variations: ``--vary plant.<p>=±20%`` or ``ground.a``/``ground.b``/``ground.df_amplitude``
@@ -35,7 +35,8 @@ from tbm_thrust_sim.analysis import ZoneRecord, analyze_zone
 from tbm_thrust_sim.params import ZoneParams, check_period
 from tbm_thrust_sim.runner import RunParams
 from tbm_thrust_sim.scenarios import Scenario
-from tbm_thrust_sim.zone import BatchGround, Ground, ZoneModel, initial_state, member_outputs
+from tbm_thrust_sim.sensors import SensorBank, SensorParams, describe_sensors, sensor_params
+from tbm_thrust_sim.zone import BatchGround, Ground, ZoneModel, initial_state
 
 GROUND_FIELDS = ('a', 'b', 'df_amplitude')
 _VARY = re.compile(r'^(plant|ground)\.(\w+)=(?:±|\+-|\+/-)(\d+(?:\.\d+)?)%$')
@@ -95,8 +96,11 @@ def _grounds(base: Ground, factors: np.ndarray) -> tuple[Ground, ...]:
 
 def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, float],
                    plants: Sequence[ZoneParams], ground_factors: np.ndarray,
-                   run: RunParams, nominal: ZoneParams) -> list[ZoneRecord]:
-    """Run every member; one :class:`ZoneRecord` per member (publish-rate samples)."""
+                   run: RunParams, nominal: ZoneParams, sensors: SensorParams | None = None,
+                   seed: int = 0) -> list[ZoneRecord]:
+    """Run every member; one :class:`ZoneRecord` per member (publish-rate samples). Each
+    member reads its own sensors (``sensors``, ideal when None; noise from ``seed``, one
+    stream per member)."""
     n = len(plants)
     h = run.control_period
     model = ZoneModel(list(plants), h)
@@ -117,21 +121,24 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     duration = run.duration or scenario.duration
     n_steps, dec = round(duration / h), run.decimation
     rows = []
+    bank = SensorBank(sensors or SensorParams(), h, n, False, seed)
+    truth = np.empty(2 * n)
     for step in range(n_steps):
         t = step * h
         seg = scenario.segment_at(t)
         grounds = seg_grounds[id(seg)]
         y = model.outputs(x, BatchGround(grounds), t)
+        truth[0::2], truth[1::2] = y.pressure, y.stroke
+        read = bank.read(step, truth)
         sp = ZoneSetpointData(speed=seg.speed, pressure=seg.pressure)
         if vectorised:
             est = estimator.estimate(ZoneSensorsData(
-                pressure=np.asarray(y.pressure, dtype=float),  # type: ignore[arg-type]
-                stroke=np.asarray(y.stroke, dtype=float)))  # type: ignore[arg-type]
+                pressure=read[0::2].copy(), stroke=read[1::2].copy()))  # type: ignore[arg-type]
             cmd = ctrls[0].update(t, sp, est)
             estimator.commit(cmd)
             u1, u2 = cmd.pfcv_input, cmd.pprv_input
         else:
-            cmds = [c.update(t, sp, _member_sensors(y, k)) for k, c in enumerate(ctrls)]
+            cmds = [c.update(t, sp, z) for c, z in zip(ctrls, bank.zones(), strict=True)]
             u1 = np.array([c.pfcv_input for c in cmds])
             u2 = np.array([c.pprv_input for c in cmds])
         if step % dec == 0:
@@ -144,11 +151,6 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     ps = np.array([r[5] for r in rows])
     return [ZoneRecord(zone_id=0, t=t_a, speed=v[k], pressure=p[k], pprv_pressure=p1[k],
                        speed_sp=vs, pressure_sp=ps) for k in range(n)]
-
-
-def _member_sensors(y: Any, k: int) -> ZoneSensorsData:
-    m = member_outputs(y, k)
-    return ZoneSensorsData(pressure=float(m.pressure), stroke=float(m.stroke))
 
 
 def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
@@ -177,7 +179,7 @@ def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
 
 def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: Sequence[str],
                    seed: int, out: Path, sets: Sequence[str] = (),
-                   overwrite: bool = False) -> Path:
+                   overwrite: bool = False, sensors: str = 'ideal') -> Path:
     """Validate, run the batch, write ``out/montecarlo.json`` and ``montecarlo.png`` (an
     earlier result in ``out`` only with ``overwrite``)."""
     from tbm_thrust_sim import api, scenarios
@@ -186,7 +188,9 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
         raise InputError(f'--runs {runs}: allowed 1 .. 100000')
     scenario = scenarios.get(scenario_name)
     groups = api.parse_sets(sets)
-    nominal = with_overrides(ZoneParams(), groups['plant'], 'plant.')
+    configured = with_overrides(ZoneParams(), groups['plant'], 'plant.')
+    nominal = with_overrides(configured, groups['nominal'], 'nominal.')
+    sensor_p = sensor_params(sensors, groups['sensors'])
     run = with_overrides(RunParams(), groups['run'], 'run.')
     for g in ('health', *api.SHIELD_ONLY):
         if groups[g]:
@@ -194,14 +198,16 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
     registry.make(controller, groups['controller'], run.control_period,
                   dataclasses.asdict(nominal))  # validates name and overrides
     vary = parse_vary(vary_items)
-    plants, factors = members(runs, vary, seed, nominal)
+    plants, factors = members(runs, vary, seed, configured)
+    SensorBank(sensor_p, run.control_period, 1, False, seed)  # validates the sample steps
     for p in plants:
         check_period(p, run.control_period, scenario.stroke_init)
     api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
     records = simulate_batch(scenario, controller, groups['controller'], plants, factors,
-                             run, nominal)
+                             run, nominal, sensor_p, seed)
     result = {'scenario': scenario.name, 'controller': controller, 'runs': runs,
               'seed': seed, 'vary': vary_items, 'overrides': groups,
+              'sensors': describe_sensors(sensors, sensor_p, seed),
               'metrics': summary(records), 'versions': api.versions(),
               'note': 'metrics from in-memory samples at the publish rate'}
     target = out / 'montecarlo.json'

@@ -149,7 +149,7 @@ class SensorBank:
             self.noise = self.rng.standard_normal((self.BLOCK, self.n_ch))
         return self.noise[k]
 
-    def read(self, n: int, truth: Sequence[float]) -> np.ndarray:
+    def read(self, n: int, truth: Sequence[float] | np.ndarray) -> np.ndarray:
         """The readings at step n (n = 0, 1, 2, ... in order) of the true values ``truth``
         (zone 0 pressure, zone 0 stroke, zone 1 pressure, ..., then pitch, yaw)."""
         if n == self._n:  # the same step again (a re-sent step): the same readings
