@@ -132,8 +132,10 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
         read = bank.read(step, truth)
         sp = ZoneSetpointData(speed=seg.speed, pressure=seg.pressure)
         if vectorised:
-            est = estimator.estimate(ZoneSensorsData(
-                pressure=read[0::2].copy(), stroke=read[1::2].copy()))  # type: ignore[arg-type]
+            pressures: Any = read[0::2].copy()  # arrays: the batch estimator's input
+            strokes: Any = read[1::2].copy()
+            batch_readings = ZoneSensorsData(pressure=pressures, stroke=strokes)
+            est = estimator.estimate(batch_readings)
             cmd = ctrls[0].update(t, sp, est)
             estimator.commit(cmd)
             u1, u2 = cmd.pfcv_input, cmd.pprv_input

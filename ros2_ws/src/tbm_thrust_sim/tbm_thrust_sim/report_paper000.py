@@ -20,6 +20,7 @@ from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim import analysis, api, scenarios
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.plots import TradeoffPoint, ZoneSeries, plot_tradeoff, plot_zone_response
+from tbm_thrust_sim.report_sensors import sensor_section
 
 CONTROLLERS = ('asmc', 'pid', 'pid-paper')
 SCENARIOS = ('speed-regulation', 'load-step', 'load-disturbance')
@@ -77,9 +78,14 @@ def ripple(path: Path, window: float = RIPPLE_WINDOW) -> tuple[float, float]:
     return float(np.ptp(z.speed[last])), float(np.ptp(z.pressure[last]))
 
 
-def _run(out: Path, scenario: str, controller: str, sets: Sequence[str] = ()) -> Path:
+SENSOR_SEED = 7
+"""Noise seed of the report's runs with the realistic sensors."""
+
+
+def _run(out: Path, scenario: str, controller: str, sets: Sequence[str] = (),
+         sensors: str = 'ideal') -> Path:
     result = api.run_scenario(scenario, controller, out, sets=sets, overwrite=True,
-                              progress=False)
+                              progress=False, sensors=sensors, seed=SENSOR_SEED)
     api.require_complete(result)
     return result.bag
 
@@ -141,16 +147,45 @@ def build(out: Path, log: Callable[[str], None] = print) -> Path:
                   'gain sweep',
                   note="paper's claim: ASMC speed error similar to PID, pressure 'almost "
                        "stable'\n(near the y-axis at the PID's speed ripple)")
-    text = render(metrics, bags, points)
+    real: dict[tuple[str, str], dict[str, Any]] = {}
+    effort: dict[tuple[str, str, str], dict[str, Any]] = {}
+    for scen in SCENARIOS:
+        effort.update({('ideal', scen, c): _effort(bags[scen, c]) for c in CONTROLLERS})
+        for ctrl in CONTROLLERS:
+            log(f'run {scen} / {ctrl} with the realistic sensors')
+            b = _run(out / 'runs-realistic' / f'{scen}-{ctrl}', scen, ctrl, sensors='realistic')
+            real[scen, ctrl] = analysis.analyze(b)['zones']['0']
+            effort['realistic', scen, ctrl] = _effort(b)
+    text = render(metrics, bags, points) + sensor_section(metrics, real, effort)
     report = out / 'report.md'
     report.write_text(text)
     return report
 
 
+def _effort(bag_path: Path) -> dict[str, Any]:
+    """The run's valve effort (run.json beside the bag)."""
+    import json
+    info = json.loads((bag_path.parent / 'run.json').read_text())
+    effort: dict[str, Any] = info['final_state']['valve_effort']
+    return effort
+
+
+def _pressure_target(seg: dict[str, Any], text: str) -> Target:
+    """Pressure overshoot of a step; for a down-step the chamber settles on the load line
+    below its set point, so the overshoot counts beyond the settled value (the offset is
+    reported beside it)."""
+    if seg['step'] < 0.0:
+        return Target(f'{text} (beyond the settled value; offset '
+                      f'{seg["settled_offset"] * 1e-5:+.2f} bar on the load line)',
+                      seg['recovery_overshoot'] * 1e-5, 1.0, 'bar')
+    return Target(text, seg['overshoot'] * 1e-5, 1.0, 'bar')
+
+
 def targets(metrics: dict[tuple[str, str], dict[str, Any]],
-            points: Sequence[TradeoffPoint]) -> list[Target]:
-    """Issue 3's acceptance targets for `asmc`, measured."""
-    sr, ls = metrics['speed-regulation', 'asmc'], metrics['load-step', 'asmc']
+            points: Sequence[TradeoffPoint] | None, ctrl: str = 'asmc') -> list[Target]:
+    """Issue 3's acceptance targets for ``ctrl``, measured (the sweep target needs
+    ``points``)."""
+    sr, ls = metrics['speed-regulation', ctrl], metrics['load-step', ctrl]
     out = [Target('speed-regulation: initial speed overshoot (% of step)',
                   sr['speed'][0]['overshoot_pct'], 2.0, '%'),
            Target('speed-regulation: initial speed settling', sr['speed'][0]['settling_time'],
@@ -159,15 +194,16 @@ def targets(metrics: dict[tuple[str, str], dict[str, Any]],
         out.append(Target(f'speed-regulation: speed step {i} settling',
                           sr['speed'][i]['settling_time'], 3.0, 's'))
     for i in (0, 1, 2):
-        out.append(Target(f'speed-regulation: pressure overshoot, segment {i}',
-                          sr['pressure'][i]['overshoot'] * 1e-5, 1.0, 'bar'))
+        out.append(_pressure_target(sr['pressure'][i],
+                                    f'speed-regulation: pressure overshoot, segment {i}'))
     for i in (1, 2):
         out.append(Target(f'load-step: speed settling after load change {i}',
                           ls['speed'][i]['settling_time'], 2.0, 's'))
-        out.append(Target(f'load-step: pressure overshoot after load change {i}',
-                          ls['pressure'][i]['overshoot'] * 1e-5, 1.0, 'bar'))
-    out.append(Target('load-disturbance: PID sweep points dominating the asmc default',
-                      float(len(dominated(points, 'asmc'))), 0.0, 'points'))
+        out.append(_pressure_target(ls['pressure'][i],
+                                    f'load-step: pressure overshoot after load change {i}'))
+    if points is not None:
+        out.append(Target(f'load-disturbance: other sweep points dominating the {ctrl} '
+                          'default', float(len(dominated(points, ctrl))), 0.0, 'points'))
     return out
 
 
@@ -180,6 +216,10 @@ def comparison(metrics: dict[tuple[str, str], dict[str, Any]]) -> list[str]:
         for signal in ('speed', 'pressure'):
             for seg, (a, b) in enumerate(zip(metrics[scen, 'asmc'][signal],
                                              metrics[scen, 'pid'][signal], strict=True)):
+                # load-step's first segment is speed-regulation's (same set point and
+                # ground): shown, counted once; the pressure rows follow the speed through
+                # P = (a v + b)/A: shown, not counted as independent wins
+                counted = signal == 'speed' and not (scen == 'load-step' and seg == 0)
                 for metric in ('settling_time', 'overshoot', 'iae'):
                     va, vb = a[metric], b[metric]
                     if va is None or vb is None:
@@ -187,15 +227,22 @@ def comparison(metrics: dict[tuple[str, str], dict[str, Any]]) -> list[str]:
                     elif abs(va - vb) <= 0.05 * max(abs(va), abs(vb)) or max(va, vb) == 0:
                         verdict = 'same (±5 %)'
                     elif va < vb:
-                        verdict, better = 'asmc', better + 1
+                        verdict = 'asmc'
+                        better += counted
                     else:
-                        verdict, worse = 'pid', worse + 1
+                        verdict = 'pid'
+                        worse += counted
+                    if not counted and verdict in ('asmc', 'pid'):
+                        verdict += ' (not counted)'
+
                     scale, unit = UNITS[metric][signal]
                     rows.append(f'| {scen} | {seg} | {signal} | {metric.replace("_", " ")} '
                                 f'({unit}) | {_fmt(va, scale, unit)} | {_fmt(vb, scale, unit)}'
                                 f' | {verdict} |')
     summary = (f'`asmc` is better than the ITAE-tuned `pid` in {better} and worse in {worse} '
-               'of these comparisons (differences within 5 % count as the same). The paper '
+               'of the independent comparisons (speed, each segment once; differences within '
+               '5 % count as the same; the pressure rows are tied to the speed by the load line '
+               'and load-step\'s first segment repeats speed-regulation\'s). The paper '
                'compares against a slow PID, which `pid-paper` reproduces; its "70-80 % '
                'faster" holds against that one, not against a tuned PI.')
     return [summary, '', *rows]
@@ -210,8 +257,11 @@ def render(metrics: dict[tuple[str, str], dict[str, Any]], bags: dict[tuple[str,
     lines = ['# Seed 000 reproduction: ASMC vs PID (Xing et al. 2025, Machines 13:213)', '',
              'All numbers are computed from the bags under `runs/` (`tbm-sim analyze` gives the '
              'same). Overshoot: peak beyond the new set point (for a load change with constant '
-             'set point: peak deviation); settling: until the signal stays within ±2 % of the '
-             'set point; pressure is the chamber pressure against the pressure set point.', '',
+             'set point: the immediate dip, the peak deviation; the overshoot on the way back '
+             'is given beside it under "Physics"); settling: until the signal stays within '
+             '±2 % of the set point; pressure is the chamber pressure against the pressure set '
+             'point. The controllers read the ideal sensors here (exact pressure and stroke '
+             'every step); the realistic sensors follow at the end.', '',
              '## Our numbers beside the paper', '',
              '| condition | segment | metric | asmc | pid | pid-paper | paper ASMC | paper PID |',
              '|---|---|---|---|---|---|---|---|']
@@ -237,8 +287,13 @@ def render(metrics: dict[tuple[str, str], dict[str, Any]], bags: dict[tuple[str,
               '(mm/s): ' + ', '.join(
                   f'{c} {ls[c][1]["overshoot"] * 1e3:.3f} / {ls[c][2]["overshoot"] * 1e3:.3f}'
                   for c in CONTROLLERS)
-              + '. The paper\'s ≈0.01 mm/s (ASMC) and ≈0.04 mm/s (PID) cannot come from '
-                'a = 2e8 N/(m/s) with any controller acting through the oil column.',
+              + '. The overshoot during the recovery (beyond the set point on the way back, '
+                'the paper\'s likely meaning) (mm/s): ' + ', '.join(
+                  f'{c} {ls[c][1]["recovery_overshoot"] * 1e3:.4f} / '
+                  f'{ls[c][2]["recovery_overshoot"] * 1e3:.4f}' for c in CONTROLLERS)
+              + '. The paper\'s ≈0.01 mm/s (ASMC) and ≈0.04 mm/s (PID) cannot be the dip, '
+                'which no controller acting through the oil column can avoid with a = 2e8 '
+                'N/(m/s).',
               f'- **Steady state ties speed to pressure**: P = (a v + b)/A, '
               f'1 bar ↔ {p.A / 2e8 * 1e5 * 1e3:.4f} mm/s. The chamber pressure settles on '
               'the load line, 0.3–0.8 bar below the tables\' pressure set points; the '
