@@ -98,7 +98,8 @@ PRESETS: dict[str, SensorPreset] = {
                      attitude_delay=1.0, attitude_rate=1.0),
         '0-400 bar transducer, 12-bit input; magnetostrictive stroke sensor (SSI, 2 um); '
         'laser guidance at 1 Hz, 1 s late (docs/MODEL.md)',
-        attitude_controller=(('observer_bandwidth', 0.5), ('bandwidth', 0.2)),
+        attitude_controller=(('observer_bandwidth', 0.5), ('bandwidth', 0.2), ('c', 0.05),
+                             ('eps', 0.1), ('c_i', 0.0025)),
         allocation=(('advance_observer_bandwidth', 2.0),)),
 }
 
