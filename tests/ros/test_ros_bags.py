@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosgraph_msgs.msg import Clock
 from rosidl_runtime_py.convert import message_to_ordereddict
-from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSetpoint, ZoneState
+from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneSetpoint, ZoneState
 
 from tbm_thrust_control.nodes.attitude_controller_node import AttitudeControllerNode
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
@@ -29,15 +29,17 @@ from tbm_thrust_sim.nodes.replay_node import ReplayNode
 from tbm_thrust_sim.nodes.scenario_node import ScenarioNode
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams, build_controller, simulate
+from tbm_thrust_sim.sensors import PRESETS
 from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
 
 H = 1e-3
 
 
 def ros_run(ros: rosutil.RosSession, scenario: str, duration: float, out: Path,
-            sample_rate: float = 0.0) -> PlantNode:
+            sample_rate: float = 0.0, sensors: str = 'ideal') -> PlantNode:
     """A lockstep closed loop of ``scenario`` recorded to ``out``: zone scenarios control
-    zone 0, shield scenarios all four zones and the attitude."""
+    zone 0, shield scenarios all four zones and the attitude; the plant's sensor preset
+    ``sensors`` (seed 7)."""
     shield = scenario in scenarios.SHIELD_SCENARIOS
     zones = [0, 1, 2, 3] if shield else [0]
     recorder = ros.add(RecorderNode(context=ros.context, parameter_overrides=params(
@@ -46,14 +48,15 @@ def ros_run(ros: rosutil.RosSession, scenario: str, duration: float, out: Path,
         ros.add(ZoneControllerNode(i, context=ros.context, parameter_overrides=params(
             scenario=scenario) if shield else None))
     if shield:
-        ros.add(AttitudeControllerNode(context=ros.context,
-                                       parameter_overrides=params(scenario=scenario)))
+        ros.add(AttitudeControllerNode(context=ros.context, parameter_overrides=params(
+            scenario=scenario, sensors=sensors)))
     ros.add(ScenarioNode(context=ros.context, parameter_overrides=params(scenario=scenario)))
-    n_topics = 11 if not shield else 19
+    n_topics = 16 if not shield else 24
     # the recorder subscribes once the publishers exist: the plant's appear with it, so
     # the plant's start-up delay covers the recorder's discovery of them
     plant = ros.add(PlantNode(context=ros.context, parameter_overrides=params(
-        scenario=scenario, zones=zones, duration=duration, startup_delay=1.0)))
+        scenario=scenario, zones=zones, duration=duration, startup_delay=1.0,
+        sensors=sensors, seed=7)))
     ros.spin_until(lambda: len(recorder.subs) >= n_topics and plant.started, timeout=30.0,
                    what='the recorder to subscribe to every topic')
     steps = round(duration / H)
@@ -66,19 +69,25 @@ def ros_run(ros: rosutil.RosSession, scenario: str, duration: float, out: Path,
     return plant
 
 
-def embedded_run(scenario: str, duration: float, out: Path, publish_rate: float) -> None:
+def embedded_run(scenario: str, duration: float, out: Path, publish_rate: float,
+                 sensors: str = 'ideal') -> None:
     """The same scenario on the embedded runner, recorded by BagWriter."""
+    preset = PRESETS[sensors]
     sc = scenarios.get_any(scenario)
     plant = ZoneParams()
     run = RunParams(control_period=H, publish_rate=publish_rate, duration=duration)
     with bag.BagWriter(out) as writer:
         if isinstance(sc, scenarios.ShieldScenario):
             attitude = AttitudeParams()
-            zcs, att = shield_controllers(sc, 'pid', 'smc', plant, attitude, run)
+            zcs, att = shield_controllers(sc, 'pid', 'smc', plant, attitude, run,
+                                          zone_defaults=preset.controller,
+                                          attitude_defaults=preset.attitude_controller)
             simulate_shield(sc, zcs, att, plant, attitude,
-                            allocation_params({}, attitude, plant), run, writer.write)
+                            allocation_params(dict(preset.allocation), attitude, plant), run,
+                            writer.write, sensors=preset.sensors, seed=7)
         else:
-            simulate(sc, build_controller('pid', {}, plant, run), plant, run, writer.write)
+            simulate(sc, build_controller('pid', {}, plant, run), plant, run, writer.write,
+                     sensors=preset.sensors, seed=7)
 
 
 def by_topic_and_stamp(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
@@ -92,22 +101,27 @@ def by_topic_and_stamp(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
     return out
 
 
-@pytest.mark.parametrize('scenario', ['speed-regulation', 'attitude-rectification',
-                                      'attitude-rectification-zones'])
-def test_lockstep_equals_embedded(scenario: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(('scenario', 'sensors'), [
+    ('speed-regulation', 'ideal'), ('attitude-rectification', 'ideal'),
+    ('attitude-rectification-zones', 'ideal'), ('speed-regulation', 'realistic'),
+    ('attitude-rectification-zones', 'realistic')])
+def test_lockstep_equals_embedded(scenario: str, sensors: str, tmp_path: Path) -> None:
     """0.3 s of each scenario: the recorder at sample_rate 100 Hz (the embedded runner's
-    publish_rate) writes exactly the embedded runner's messages, every field identical."""
+    publish_rate) writes exactly the embedded runner's messages, every field identical —
+    with the realistic sensors too (the plant node's seeded noise is the runner's)."""
     duration = 0.3
     with rosutil.ros_session() as ros:
-        plant = ros_run(ros, scenario, duration, tmp_path / 'ros.mcap', sample_rate=100.0)
+        plant = ros_run(ros, scenario, duration, tmp_path / 'ros.mcap', sample_rate=100.0,
+                        sensors=sensors)
         assert plant.timeouts == 0
-    embedded_run(scenario, duration, tmp_path / 'embedded.mcap', publish_rate=100.0)
+    embedded_run(scenario, duration, tmp_path / 'embedded.mcap', publish_rate=100.0,
+                 sensors=sensors)
     ros_msgs = by_topic_and_stamp(tmp_path / 'ros.mcap')
     emb_msgs = by_topic_and_stamp(tmp_path / 'embedded.mcap')
     if scenario == 'speed-regulation':  # the embedded zone runner simulates zone 0 only
         ros_msgs = {k: v for k, v in ros_msgs.items() if k[0].startswith('/tbm/zone_0/')}
     assert sorted(ros_msgs) == sorted(emb_msgs)
-    assert len(emb_msgs) == 30 * (4 if scenario == 'speed-regulation' else 19)
+    assert len(emb_msgs) == 30 * (5 if scenario == 'speed-regulation' else 24)
     different = [k for k in emb_msgs if ros_msgs[k] != emb_msgs[k]]
     assert not different, f'{len(different)} messages differ, first {different[0]}: ' \
         f'{ros_msgs[different[0]]} != {emb_msgs[different[0]]}'
@@ -145,7 +159,8 @@ def test_recorder_bag_decodes_with_generic_reader(tmp_path: Path) -> None:
             assert msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec < 2e8
     assert counts['/tbm/zone_0/state'] == counts['/tbm/zone_0/command'] == 200
     assert counts['/tbm/zone_3/setpoint'] == 200
-    assert len(counts) == 11
+    assert len(counts) == 16  # 4 zone states, sensors, set points; zone 0's command and
+    # controller state; the attitude, measured and true, its set point
     rosbag2_py = pytest.importorskip('rosbag2_py', reason='rosbag2 not installed')
     info = rosbag2_py.Info().read_metadata(str(out), 'mcap')
     assert info.message_count == sum(counts.values())
@@ -158,8 +173,8 @@ def test_replay_republishes_a_bag(tmp_path: Path) -> None:
     src = tmp_path / 'embedded.mcap'
     embedded_run('speed-regulation', 0.2, src, publish_rate=100.0)
     expected = by_topic_and_stamp(src)
-    topics = {'/tbm/zone_0/state': ZoneState, '/tbm/zone_0/setpoint': ZoneSetpoint,
-              '/tbm/zone_0/command': ZoneCommand,
+    topics = {'/tbm/zone_0/state': ZoneState, '/tbm/zone_0/sensors': ZoneSensors,
+              '/tbm/zone_0/setpoint': ZoneSetpoint, '/tbm/zone_0/command': ZoneCommand,
               '/tbm/zone_0/controller_state': ControllerState}
     with rosutil.ros_session() as ros:
         probe = ros.node('probe')
@@ -170,11 +185,11 @@ def test_replay_republishes_a_bag(tmp_path: Path) -> None:
                                   lambda _msg: arrivals.append(time.monotonic_ns()), 10)
         replay = ros.add(ReplayNode(context=ros.context, parameter_overrides=params(
             bag=str(src), rate=0.5, publish_clock=True, wait_for_subscribers=True)))
-        ros.spin_until(lambda: replay.finished and sum(map(seen.count, topics)) == 80
+        ros.spin_until(lambda: replay.finished and sum(map(seen.count, topics)) == 100
                        and clock.count('/clock') > 0
                        and stamp(clock.messages['/clock'][-1]) == 190_000_000,
-                       what='80 replayed messages and the last /clock')
-        assert replay.published == 80
+                       what='100 replayed messages and the last /clock')
+        assert replay.published == 100
         for topic, msgs in seen.messages.items():
             assert len(msgs) == 20
             for msg in msgs:

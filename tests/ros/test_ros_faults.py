@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
-from tbm_thrust_msgs.msg import ZoneCommand, ZoneState
+from tbm_thrust_msgs.msg import ZoneCommand, ZoneSensors, ZoneState
 
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
 from tbm_thrust_control.spec import InputError
@@ -78,6 +78,8 @@ def test_lockstep_applies_only_the_answer_to_the_current_step() -> None:
             else:
                 pub.publish(command(s, 0, 0.5, 0.3))
         fake.create_subscription(ZoneState, '/tbm/zone_0/state', reply, 10)
+        fake.create_subscription(ZoneSensors, '/tbm/zone_0/sensors', lambda msg: None,
+                                 10)  # what a controller reads (the plant waits for it)
         ros.spin_until(lambda: plant.finished, timeout=60.0, what='200 lockstep steps')
         ros.spin_until(lambda: any(st.name == 'tbm/zone_0/command' and len(st.values) == 5
                                    for d in diag.messages['/diagnostics'] for st in d.status),

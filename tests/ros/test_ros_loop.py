@@ -13,7 +13,13 @@ from rosutil import params, stamp
 # isort: split
 from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
-from tbm_thrust_msgs.msg import ControllerState, ShieldAttitude, ZoneCommand, ZoneState
+from tbm_thrust_msgs.msg import (
+    ControllerState,
+    ShieldAttitude,
+    ZoneCommand,
+    ZoneSensors,
+    ZoneState,
+)
 
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
 from tbm_thrust_sim import scenarios
@@ -76,12 +82,12 @@ def test_lockstep_waits_for_every_controller_then_times_out() -> None:
             zones=[0, 1], startup_delay=0.1, timeout=0.3)))
         answer = {0: True, 1: True}
 
-        def reply(i: int, msg: ZoneState) -> None:
+        def reply(i: int, msg: ZoneSensors) -> None:  # a controller answers its sensors
             if answer[i]:
                 pubs[i].publish(ZoneCommand(header=msg.header, zone_id=i, pfcv_input=0.5,
                                             pprv_input=0.3))
         for i in (0, 1):
-            fake.create_subscription(ZoneState, f'/tbm/zone_{i}/state',
+            fake.create_subscription(ZoneSensors, f'/tbm/zone_{i}/sensors',
                                      lambda msg, i=i: reply(i, msg), 10)
         ros.spin_until(lambda: plant.n >= 50, what='50 lockstep steps')
         assert clock.count('/tbm/clock') >= 50  # the clock every step in lockstep

@@ -20,7 +20,7 @@ H = 1e-3
 
 
 def test_ideal_readings_are_the_truth_bit_for_bit() -> None:
-    bank = SensorBank(SensorParams(), H, 2, True, seed=3)
+    bank = SensorBank(SensorParams(), H, [0, 1], True, seed=3)
     rng = np.random.default_rng(1)
     for n in range(50):
         x = rng.normal(size=6)
@@ -32,7 +32,7 @@ def test_noise_resolution_delay_and_rate_as_parameterised() -> None:
     step shows up delay + up to one sample period later."""
     p = SensorParams(pressure_sigma=2e4, pressure_resolution=1e4, pressure_delay=3e-3,
                      pressure_rate=200.0)
-    bank = SensorBank(p, H, 1, False, seed=11)
+    bank = SensorBank(p, H, [0], False, seed=11)
     truth = 50e5
     out = np.array([bank.read(n, (truth, 0.1))[0] for n in range(20_000)])
     assert np.allclose(out / 1e4, np.round(out / 1e4))
@@ -41,7 +41,7 @@ def test_noise_resolution_delay_and_rate_as_parameterised() -> None:
     assert np.mean(samples) == pytest.approx(truth, abs=3 * 2e4 / np.sqrt(len(samples)))
     held = out[3:3 + 5 * 3999].reshape(-1, 5)  # a new reading every 5 steps, 3 steps late
     assert np.all(held == held[:, :1])  # held between samples
-    step = SensorBank(dataclasses.replace(p, pressure_sigma=0.0), H, 1, False, seed=0)
+    step = SensorBank(dataclasses.replace(p, pressure_sigma=0.0), H, [0], False, seed=0)
     seen = [step.read(n, (0.0 if n < 7 else 1e6, 0.0))[0] for n in range(20)]
     first = seen.index(1e6)
     assert first == 10 + 3  # sampled at step 10 (the first 200 Hz tick after 7), 3 ms late
@@ -49,9 +49,9 @@ def test_noise_resolution_delay_and_rate_as_parameterised() -> None:
 
 def test_rates_and_delays_must_be_whole_steps() -> None:
     with pytest.raises(InputError, match=r'sensors\.stroke_rate'):
-        SensorBank(SensorParams(stroke_rate=300.0), H, 1, False, seed=0)
+        SensorBank(SensorParams(stroke_rate=300.0), H, [0], False, seed=0)
     with pytest.raises(InputError, match=r'sensors\.attitude_delay'):
-        SensorBank(SensorParams(attitude_delay=1.5e-3), H, 1, True, seed=0)
+        SensorBank(SensorParams(attitude_delay=1.5e-3), H, [0], True, seed=0)
     with pytest.raises(InputError, match='unknown sensor preset'):
         sensors.preset('perfect')
 

@@ -121,7 +121,7 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     duration = run.duration or scenario.duration
     n_steps, dec = round(duration / h), run.decimation
     rows = []
-    bank = SensorBank(sensors or SensorParams(), h, n, False, seed)
+    bank = SensorBank(sensors or SensorParams(), h, range(n), False, seed)
     truth = np.empty(2 * n)
     for step in range(n_steps):
         t = step * h
@@ -153,6 +153,72 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     ps = np.array([r[5] for r in rows])
     return [ZoneRecord(zone_id=0, t=t_a, speed=v[k], pressure=p[k], pprv_pressure=p1[k],
                        speed_sp=vs, pressure_sp=ps) for k in range(n)]
+
+
+def pressure_margins(scenario: Scenario, plants: Sequence[ZoneParams],
+                     ground_factors: np.ndarray) -> np.ndarray:
+    """(members, segments) array of P_sp - P_req, Pa: how far each member's load line at the
+    set speed, P_req = (F_f + a v_sp + b)/A, lies below the segment's pressure set point (the
+    relief setting of seed 000's compound control). Negative: the relief caps the thrust below
+    what the set speed needs — the speed is the relief's, no controller's."""
+    out = np.empty((len(plants), len(scenario.segments)))
+    for j, seg in enumerate(scenario.segments):
+        g = seg.ground
+        for k, (p, f) in enumerate(zip(plants, ground_factors, strict=True)):
+            out[k, j] = seg.pressure - p.load_pressure(seg.speed, g.a * f[0], g.b * f[1])
+    return out
+
+
+def _stats(vals: Sequence[float | None]) -> dict[str, Any]:
+    finite = np.array([v for v in vals if v is not None], dtype=float)
+    return ({'n': int(finite.size), 'not_settled': int(len(vals) - finite.size)}
+            | ({} if finite.size == 0 else {
+                'mean': float(finite.mean()), 'std': float(finite.std()),
+                'p5': float(np.percentile(finite, 5)), 'p50': float(np.percentile(finite, 50)),
+                'p95': float(np.percentile(finite, 95)), 'min': float(finite.min()),
+                'max': float(finite.max())}))
+
+
+def feasible_summary(scenario: Scenario, records: Sequence[ZoneRecord],
+                     margins: np.ndarray) -> list[dict[str, Any]]:
+    """Speed metrics per segment over the members whose load line stays below the pressure
+    set point there (margin >= 0), with how many members were excluded."""
+    per = [analyze_zone(r)['speed'] for r in records]
+    out = []
+    for i, seg0 in enumerate(per[0]):
+        j = scenario.segments.index(scenario.segment_at(seg0['t_start']))
+        ok = [k for k in range(len(per)) if margins[k, j] >= 0.0]
+        out.append({'t_start': seg0['t_start'], 'members': len(ok),
+                     'pressure_limited': len(per) - len(ok),
+                     **{m: _stats([per[k][i][m] for k in ok])
+                        for m in ('settling_time', 'rms_ss', 'overshoot')}})
+    return out
+
+
+def write_runs_csv(path: Path, scenario: Scenario, records: Sequence[ZoneRecord],
+                   plants: Sequence[ZoneParams], ground_factors: np.ndarray,
+                   vary: Mapping[tuple[str, str], float], margins: np.ndarray) -> None:
+    """One row per member: the drawn parameters (SI), and per segment its pressure margin
+    and speed settling time / RMS — a bad member can be traced and re-run alone."""
+    import csv
+    plant_names = sorted(n for g, n in vary if g == 'plant')
+    ground_names = [n for n in GROUND_FIELDS if ('ground', n) in vary]
+    per = [analyze_zone(r)['speed'] for r in records]
+    head = (['member', *[f'plant.{n}' for n in plant_names],
+             *[f'ground.{n}_factor' for n in ground_names]]
+            + [f'{c}_{i}' for i in range(len(per[0]))
+               for c in ('pressure_margin_Pa', 'speed_settling_s', 'speed_rms_ss_m_s')])
+    with path.open('w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(head)
+        for k, (p, fac) in enumerate(zip(plants, ground_factors, strict=True)):
+            row: list[Any] = [k, *[getattr(p, n) for n in plant_names],
+                              *[fac[GROUND_FIELDS.index(n)] for n in ground_names]]
+            for seg in per[k]:
+                j = scenario.segments.index(scenario.segment_at(seg['t_start']))
+                row += [margins[k, j], '' if seg['settling_time'] is None
+                        else seg['settling_time'], seg['rms_ss']]
+            w.writerow(row)
 
 
 def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
@@ -201,19 +267,23 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
                   dataclasses.asdict(nominal))  # validates name and overrides
     vary = parse_vary(vary_items)
     plants, factors = members(runs, vary, seed, configured)
-    SensorBank(sensor_p, run.control_period, 1, False, seed)  # validates the sample steps
+    SensorBank(sensor_p, run.control_period, [0], False, seed)  # validates the sample steps
     for p in plants:
         check_period(p, run.control_period, scenario.stroke_init)
     api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
     records = simulate_batch(scenario, controller, groups['controller'], plants, factors,
                              run, nominal, sensor_p, seed)
+    margins = pressure_margins(scenario, plants, factors)
     result = {'scenario': scenario.name, 'controller': controller, 'runs': runs,
               'seed': seed, 'vary': vary_items, 'overrides': groups,
               'sensors': describe_sensors(sensors, sensor_p, seed),
-              'metrics': summary(records), 'versions': api.versions(),
+              'metrics': summary(records),
+              'speed_where_feasible': feasible_summary(scenario, records, margins),
+              'versions': api.versions(),
               'note': 'metrics from in-memory samples at the publish rate'}
     target = out / 'montecarlo.json'
     target.write_text(json.dumps(result, indent=2) + '\n')
+    write_runs_csv(out / 'runs.csv', scenario, records, plants, factors, vary, margins)
     plot_envelope(out / 'montecarlo.png', records,
                   f'{scenario.name} / {controller}: {runs} runs, ' + ', '.join(vary_items))
     return target

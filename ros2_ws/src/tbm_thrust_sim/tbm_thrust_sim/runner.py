@@ -133,7 +133,7 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
                else HealthMonitor(model, [zone_id], sink, params=health))
     x = initial_state(plant, stroke=scenario.stroke_init)
     dec = run.decimation
-    bank = SensorBank(sensors or SensorParams(), h, 1, False, seed)
+    bank = SensorBank(sensors or SensorParams(), h, [zone_id], False, seed)
     effort = EffortMeter(1, h)
     for n in range(n_steps):
         t = n * h

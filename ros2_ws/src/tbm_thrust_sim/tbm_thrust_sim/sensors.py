@@ -118,16 +118,26 @@ def sensor_params(name: str, overrides: Mapping[str, float]) -> SensorParams:
     return with_overrides(preset(name).sensors, overrides, 'sensors.')
 
 
+ATTITUDE_KEY = 1000
+"""Noise stream key of the guidance's pitch (yaw: + 1); zone i's pressure and stroke use 2 i
+and 2 i + 1."""
+
+
 class SensorBank:
-    """All sensors of a run: ``n_zones`` pressure and stroke channels, optionally the guidance
-    system's pitch and yaw, stepped once per control step (module docstring)."""
+    """All sensors of a run: the pressure and stroke channels of the zones ``zone_ids``,
+    optionally the guidance system's pitch and yaw, stepped once per control step (module
+    docstring). Every channel draws from its own stream (``SeedSequence(seed,
+    spawn_key=(key,))``), so a zone's readings do not depend on which other zones are
+    simulated: the one-zone runner and the four-zone plant node read alike."""
 
     BLOCK = 4096
 
-    def __init__(self, params: SensorParams, h: float, n_zones: int, attitude: bool,
-                 seed: int | None) -> None:
-        self.params, self.h, self.n_zones = params, h, n_zones
-        kinds = ['pressure', 'stroke'] * n_zones + (['attitude'] * 2 if attitude else [])
+    def __init__(self, params: SensorParams, h: float, zone_ids: Sequence[int],
+                 attitude: bool, seed: int | None) -> None:
+        self.params, self.h, self.n_zones = params, h, len(zone_ids)
+        kinds = ['pressure', 'stroke'] * self.n_zones + (['attitude'] * 2 if attitude else [])
+        keys = [2 * z + j for z in zone_ids for j in (0, 1)] + (
+            [ATTITUDE_KEY, ATTITUDE_KEY + 1] if attitude else [])
         self.n_ch = len(kinds)
         self.ideal = params.ideal
         steps = [params.steps(k, h) for k in kinds]
@@ -138,7 +148,8 @@ class SensorBank:
         self.depth = int((self.delay + self.period).max()) + 1 if self.n_ch else 1
         self.history = np.zeros((self.depth, self.n_ch))
         self.held = np.zeros(self.n_ch)
-        self.rng = np.random.Generator(np.random.PCG64(seed))
+        self.rngs = [np.random.Generator(np.random.PCG64(
+            np.random.SeedSequence(seed, spawn_key=(k,)))) for k in keys]
         self.noise = np.zeros((0, self.n_ch))
         self.out = np.zeros(self.n_ch)
         self.out_rate = np.zeros(self.n_ch)
@@ -147,7 +158,7 @@ class SensorBank:
     def _noise(self, n: int) -> np.ndarray:
         k = n % self.BLOCK
         if k == 0 or len(self.noise) == 0:
-            self.noise = self.rng.standard_normal((self.BLOCK, self.n_ch))
+            self.noise = np.stack([r.standard_normal(self.BLOCK) for r in self.rngs], axis=1)
         return self.noise[k]
 
     def read(self, n: int, truth: Sequence[float] | np.ndarray) -> np.ndarray:

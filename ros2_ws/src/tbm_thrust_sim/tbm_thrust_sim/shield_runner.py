@@ -205,7 +205,7 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     zcs = list(zone_controllers)
     alloc_p, est_p = allocation
     estimator = AllocationEstimator(est_p, alloc_p.area, h, N_ZONES)
-    bank = SensorBank(sensors or SensorParams(), h, N_ZONES, True, seed)
+    bank = SensorBank(sensors or SensorParams(), h, range(N_ZONES), True, seed)
     effort = EffortMeter(N_ZONES, h)
     zones_mode = scenario.actuators == 'zones'
     x = model.initial_state(scenario.pitch[0], scenario.yaw[0])

@@ -146,7 +146,7 @@ class PlantNode(Node):
         pitch0, yaw0 = ((self.scenario.pitch[0], self.scenario.yaw[0]) if self.shield
                         else (0.0, 0.0))
         self.x = self.model.initial_state(pitch0, yaw0)
-        self.sensors = SensorBank(self.sensor_params, self.h, N_ZONES, True, seed)
+        self.sensors = SensorBank(self.sensor_params, self.h, range(N_ZONES), True, seed)
         self.n = 0
         self._events_logged = 0
         self.finished = False

@@ -42,9 +42,9 @@ from tbm_thrust_sim.nodes import common as c
 from tbm_thrust_sim.shield import N_ZONES
 
 DEFAULT_TOPICS = [c.zone_topic(i, leaf) for i in range(N_ZONES)
-                  for leaf in ('state', 'setpoint', 'command', 'controller_state')] + [
-    c.relative(m.ATTITUDE), c.relative(m.ATTITUDE_SETPOINT_TOPIC),
-    c.relative(m.ATTITUDE_CONTROLLER_STATE)]
+                  for leaf in ('state', 'sensors', 'setpoint', 'command', 'controller_state')] + [
+    c.relative(m.ATTITUDE), c.relative(m.ATTITUDE_MEASURED),
+    c.relative(m.ATTITUDE_SETPOINT_TOPIC), c.relative(m.ATTITUDE_CONTROLLER_STATE)]
 """Every topic of docs/INTERFACE.md but /clock, relative to the node namespace."""
 
 
