@@ -125,7 +125,7 @@ def test_lyapunov_functions_decrease_on_the_nominal_model() -> None:
 
 def test_adaptation_laws_have_the_papers_signs() -> None:
     """eq. 18: d_hat' = -lambda_f e1; eq. 42: tau' ~ s1 (.); eq. 57: tau' ~ s2 (.)."""
-    p = AsmcParams(lambda_1=1.0, lambda_4=1.0, lambda_6=1.0, lambda_8=1.0)
+    p = AsmcParams(**{f"lambda_{i}": 1.0 for i in range(1, 9)})
     assert load_estimate_rate(0.1, p.lambda_f) < 0  # too fast: less load, less pressure
     assert load_estimate_rate(-0.1, p.lambda_f) > 0
     for sd in (2.0, -2.0):

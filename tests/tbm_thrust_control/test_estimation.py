@@ -105,3 +105,31 @@ def test_batch_estimator_member_equals_the_single_one() -> None:
         single.commit(ZoneCommandData(pfcv_input=float(u[0]), pprv_input=float(u[1])))
         batch.commit(ZoneCommandData(pfcv_input=np.full(3, u[0]),  # type: ignore[arg-type]
                                      pprv_input=np.full(3, u[1])))  # type: ignore[arg-type]
+
+
+def test_a_non_finite_command_leaves_the_valve_models_on_the_held_one() -> None:
+    """The plant holds its last valid command when a NaN arrives; so do the valve models."""
+    nom = ZoneNominal.from_plant(PLANT)
+    a, b = zone_estimator(PidParams(), nom, H), zone_estimator(PidParams(), nom, H)
+    y = ZoneSensorsData(pressure=50e5, stroke=0.1)
+    for k in range(50):
+        a.estimate(y)
+        b.estimate(y)
+        a.commit(ZoneCommandData(pfcv_input=0.4, pprv_input=0.2))
+        bad = math.nan if k >= 20 else 0.4
+        b.commit(ZoneCommandData(pfcv_input=bad, pprv_input=0.2))
+    ea, eb = a.estimate(y), b.estimate(y)
+    assert ea == eb
+
+
+def test_load_line_observer_does_not_drift_up_while_the_machine_stands() -> None:
+    """Below break-away (P A < F) the noisy stroke must not walk F_hat upwards."""
+    A, a = 0.0314, 2e8
+    obs = LoadLineObserver(20.0, H, A, a)
+    rng = np.random.default_rng(4)
+    P = 30e5  # P A = 94 kN below a 100 kN load: the machine stands
+    obs.update(0.1, P)
+    obs.F_hat = 100e3
+    for _ in range(20_000):
+        obs.update(0.1 + 1e-6 * rng.normal(), P)
+    assert obs.F_hat <= 100e3 + 1e-6

@@ -46,6 +46,9 @@ class AttitudeSmcParams(AttitudeObserverParams):
     bandwidth: float = param(0.0, 'rad/s', 0.0, 1e4,
                              'loop bandwidth the boundary layers are widened to (0 = the '
                              'deltas as given; the zones-mode scenarios: 16, docs/CONTROL.md)')
+    model_from_setpoint: float = param(
+        0, '1', 0, 1, "1: cancel the soil's c0 x' + k0 x at the set point (x_d', x_d) "
+        'instead of the measured attitude (slow, late guidance fixes; the realistic preset)')
 
     def __post_init__(self) -> None:
         validate(self, 'attitude_controller.')
@@ -155,7 +158,11 @@ class AttitudeSmc:
         K = n.dc_max * abs(x_rate) + n.dk_max * abs(x) + n.w_max
         sat = max(-1.0, min(1.0, s / delta))
         self.s[i], self.K[i] = s, K
-        return (n.J * (xd_acc + p.c * e_rate + p.c_i * e + p.eps * s) + n.c * x_rate + n.k * x
+        # the soil's damping and stiffness, cancelled at the measured state (seed 001) or
+        # fed forward from the set point: with a fix 1 s late and held 1 s, cancelling at the
+        # estimate leaves the loop's own stiffness J (b c + c_i) ~ 40x softer than k0
+        x_m, v_m = (x_d, xd_rate) if p.model_from_setpoint else (x, x_rate)
+        return (n.J * (xd_acc + p.c * e_rate + p.c_i * e + p.eps * s) + n.c * v_m + n.k * x_m
                 - n.f0 + (n.J * p.eta + K) * sat)
 
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,

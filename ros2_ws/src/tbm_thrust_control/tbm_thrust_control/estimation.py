@@ -112,15 +112,23 @@ class LoadLineObserver:
 
     def update(self, stroke: Any, pressure: Any) -> Any:
         """The speed estimate after the readings (the first starts on the load line at rest:
-        F_hat = P A)."""
+        F_hat = P A). While the prediction is clipped at v = 0 (the load above the thrust:
+        standing) F_hat may only fall — when the stroke shows motion — so the stroke's noise
+        cannot walk it up while the machine stands."""
         if self.x is None:
             self.x = stroke
             self.F_hat = pressure * self.area
             self._p_prev = pressure
             return self._v(pressure)
+        standing = (self._p_prev * self.area - self.F_hat) <= 0.0
         r = stroke - (self.x + self.dt * self._v(self._p_prev))
         self.x = stroke - r + self.alpha * r
-        self.F_hat = self.F_hat - self.a * (self.beta / self.dt) * r
+        dF = -self.a * (self.beta / self.dt) * r
+        if isinstance(dF, np.ndarray):
+            dF = np.where(standing & (dF > 0.0), 0.0, dF)
+        elif standing and dF > 0.0:
+            dF = 0.0
+        self.F_hat = self.F_hat + dF
         self._p_prev = pressure
         return self._v(pressure)
 
@@ -131,6 +139,13 @@ class LoadLineObserver:
         return self._v(self._p_prev)
 
     _p_prev: Any = 0.0
+
+
+def _finite_or(u: Any, held: Any) -> Any:
+    """u where finite, else the held value (floats or arrays)."""
+    if isinstance(u, np.ndarray):
+        return np.where(np.isfinite(u), u, held)
+    return u if math.isfinite(u) else held
 
 
 class ZoneEstimator:
@@ -152,6 +167,7 @@ class ZoneEstimator:
             lambda x: np.maximum(x, 0.0))
         self._clip: Any = (lambda u: min(max(u, 0.0), 1.0)) if batch is None else (
             lambda u: np.clip(u, 0.0, 1.0))
+        self._last_u: tuple[Any, Any] = (0.0, 0.0)
 
     def estimate(self, y: ZoneSensorsData) -> ZoneEstimate:
         """The estimate at the time of the readings y (before this period's command)."""
@@ -170,9 +186,14 @@ class ZoneEstimator:
 
     def commit(self, cmd: ZoneCommandData) -> None:
         """Advance the valve models with the command sent for this period (clipped to the
-        valve range, as the plant applies it)."""
-        self.pfcv.update(self._clip(cmd.pfcv_input))
-        self.pprv.update(self._clip(cmd.pprv_input))
+        valve range, as the plant applies it; a non-finite one is held at the last finite
+        command, as the plant holds it)."""
+        last = self._last_u
+        u1 = _finite_or(self._clip(cmd.pfcv_input), last[0])
+        u2 = _finite_or(self._clip(cmd.pprv_input), last[1])
+        self._last_u = (u1, u2)
+        self.pfcv.update(u1)
+        self.pprv.update(u2)
 
     def hold(self, cmd: ZoneCommandData) -> None:
         """A period without a valid reading: predict, and advance the valves with ``cmd``."""

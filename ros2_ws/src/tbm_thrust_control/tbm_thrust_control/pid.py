@@ -7,8 +7,10 @@ Each loop is a discrete parallel PID, sampled every dt (s):
     measurement, so set-point steps give no kick),
 
 with back-calculation anti-windup (gain kaw, 1/s) and the output clipped to the valve range
-[0, 1]. The speed loop measures v (m/s) and drives the PFCV; the pressure loop measures the
-relief setting P1 (Pa, ZoneState.pprv_pressure) and drives the PPRV — or, with
+[0, 1]. The speed loop measures v (m/s; the estimator's, from stroke and pressure) and drives
+the PFCV; the pressure loop regulates the relief setting P1 (Pa) — no machine measures it:
+the estimator's nominal PPRV model driven by the loop's own commands, so this loop is the
+nominal model's feed-forward of the setting — and drives the PPRV; or, with
 ``pressure_feedback = 1``, the chamber pressure P (the paper's pressure sensor): that loop
 then winds the relief shut whenever the load pressure sits below the set point, and the
 relief acts only when P rises above it. The chamber pressure is

@@ -50,6 +50,7 @@ PAPER: dict[tuple[str, int, str, str], tuple[float | None, float | None]] = {
     ('load-step', 2, 'speed', 'settling_time'): (2.0, 10.0),
 }
 UNITS = {'overshoot': {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')},
+         'recovery_overshoot': {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')},
          'settling_time': {'speed': (1.0, 's'), 'pressure': (1.0, 's')},
          'iae': {'speed': (1e3, 'mm'), 'pressure': (1e-5, 'bar s')}}
 DIGITS = {'mm/s': 4, 'bar': 2, 's': 2, 'mm': 3, 'bar s': 1, '%': 2, 'points': 0}
@@ -221,11 +222,18 @@ def comparison(metrics: dict[tuple[str, str], dict[str, Any]]) -> list[str]:
                 # P = (a v + b)/A: shown, not counted as independent wins
                 counted = signal == 'speed' and not (scen == 'load-step' and seg == 0)
                 for metric in ('settling_time', 'overshoot', 'iae'):
+                    if metric == 'overshoot' and a['overshoot_pct'] is None:
+                        metric = 'recovery_overshoot'  # a disturbance: the dip is physics
                     va, vb = a[metric], b[metric]
+                    # differences below the resolution of the metric are no win: 5 %, and
+                    # 1 % of the set point (overshoot) or 50 ms (settling)
+                    floor = {'settling_time': 0.05, 'iae': 0.0}.get(
+                        metric, 0.01 * abs(a['setpoint']))
                     if va is None or vb is None:
                         verdict = '–'
-                    elif abs(va - vb) <= 0.05 * max(abs(va), abs(vb)) or max(va, vb) == 0:
-                        verdict = 'same (±5 %)'
+                    elif (abs(va - vb) <= max(0.05 * max(abs(va), abs(vb)), floor)
+                          or max(va, vb) == 0):
+                        verdict = 'same'
                     elif va < vb:
                         verdict = 'asmc'
                         better += counted
@@ -241,8 +249,10 @@ def comparison(metrics: dict[tuple[str, str], dict[str, Any]]) -> list[str]:
                                 f' | {verdict} |')
     summary = (f'`asmc` is better than the ITAE-tuned `pid` in {better} and worse in {worse} '
                'of the independent comparisons (speed, each segment once; differences within '
-               '5 % count as the same; the pressure rows are tied to the speed by the load line '
-               'and load-step\'s first segment repeats speed-regulation\'s). The paper '
+               '5 %, 1 % of the set point or 50 ms count as the same; for a load change the '
+               'overshoot on the way back, not the dip; the pressure rows are tied to the speed '
+               'by the load line and load-step\'s first segment repeats speed-regulation\'s). '
+               'The paper '
                'compares against a slow PID, which `pid-paper` reproduces; its "70-80 % '
                'faster" holds against that one, not against a tuned PI.')
     return [summary, '', *rows]

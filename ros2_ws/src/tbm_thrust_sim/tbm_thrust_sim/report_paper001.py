@@ -35,12 +35,20 @@ class Run:
     scenario: str
     zone: str
     attitude: str
+    sensors: str = 'ideal'
+
+
+SENSOR_SEED = 7
+"""Noise seed of the realistic-sensor run."""
 
 
 def runs() -> list[Run]:
-    """The ideal-moment run and the four zones-mode pairs."""
+    """The ideal-moment run, the four zones-mode pairs, and pid+smc with the realistic
+    sensors (a 1 Hz guidance fix, 1 s late: its own slow attitude loop, docs/MODEL.md)."""
     out = [Run('ideal-moment smc', 'attitude-rectification', *IDEAL)]
     out += [Run(f'zones {z}+{a}', 'attitude-rectification-zones', z, a) for z, a in PAIRS]
+    out.append(Run('realistic sensors, zones pid+smc', 'attitude-rectification-zones',
+                   'pid', 'smc', 'realistic'))
     return out
 
 
@@ -53,7 +61,7 @@ def _run(args: tuple[Run, str, float | None]) -> str:
     sets = [] if duration is None else [f'run.duration={duration}']
     result = api.run_scenario(run.scenario, run.zone, Path(out),
                               attitude_controller=run.attitude, overwrite=True, sets=sets,
-                              progress=False)
+                              progress=False, sensors=run.sensors, seed=SENSOR_SEED)
     api.require_complete(result)
     return str(result.bag)
 
@@ -68,8 +76,8 @@ def build(out: Path, duration: float | None = None, log: Callable[[str], None] =
     """Run every pair, write report.md, results.json and the two figures."""
     out.mkdir(parents=True, exist_ok=True)
     plan = runs()
-    jobs = [(r, str(out / 'runs' / r.label.replace(' ', '-').replace('+', '_')), duration)
-            for r in plan]
+    jobs = [(r, str(out / 'runs' / r.label.replace(', ', '-').replace(' ', '-')
+                     .replace('+', '_')), duration) for r in plan]
     for r in plan:
         log(f'run {r.scenario}: zones {r.zone}, attitude {r.attitude}')
     with ProcessPoolExecutor(max_workers=workers, initializer=api.worker_init,
@@ -81,7 +89,8 @@ def build(out: Path, duration: float | None = None, log: Callable[[str], None] =
         res = analysis.analyze_shield(Path(b))
         info = json.loads((Path(b).parent / 'run.json').read_text())
         results[r.label] = {'scenario': r.scenario, 'zone_controller': r.zone,
-                            'attitude_controller': r.attitude, 'wall_time_s':
+                            'attitude_controller': r.attitude, 'sensors': r.sensors,
+                            'wall_time_s':
                             info.get('wall_time_s'), 'events': info['final_state'].get(
                                 'events', []), **res}
         records[r.label] = analysis.load_attitude(Path(b))
@@ -167,6 +176,11 @@ def render(results: dict[str, Any], bound: float) -> str:
         '- Zone controllers `pid` and `asmc` give the same bands: in the machine mode both '
         'feed the PFCV and close the same chamber-pressure loop; they differ only in how the '
         'PPRV is driven to its setting.',
+        '- With the realistic sensors (the guidance system\'s pitch and yaw once a second, '
+        'a second late, σ 0.05 mm/m; docs/MODEL.md) no attitude loop can run at 16 rad/s: '
+        'the preset\'s loop runs at 0.2 rad/s (c = 0.05, ε = 0.1 1/s, rate observer '
+        '0.5 rad/s) and leaves the disturbance to the shield\'s open-loop response; its '
+        'bands are those of a real machine\'s sensing, not comparable with the paper\'s.',
         '- ideal-moment uses seed 001\'s own gains (δ = 0.02 / 0.01 mm/m/s): the moments act '
         'at once, so the paper\'s ~260 rad/s loop is possible there.', '',
         '![pitch](pitch.png)', '', '![yaw](yaw.png)', '']

@@ -41,6 +41,12 @@ def sensor_section(ideal: dict[tuple[str, str], dict[str, Any]],
                      + f' | ≤ {row[0].limit:g} {row[0].unit} |')
     missed = {f'{c} {s}': [t for t in targets(m, None, c) if not t.met]
               for c in ('asmc', 'pid') for s, m in (('ideal', ideal), ('realistic', real))}
+    rms = {c: max(seg['rms_ss'] for seg in real['speed-regulation', c]['speed'])
+           for c in ('asmc', 'pid')}
+    lines += ['', 'With the realistic sensors the true speed ripples at steady state (RMS, '
+              + ', '.join(f'{c} {v * 1e3:.4f} mm/s' for c, v in rms.items()) + '): an '
+              'overshoot below about 3× that is the noise\'s peak over the segment, not a '
+              'response to the step.']
     lines += ['', 'Targets missed: ' + ('; '.join(
         f'{k}: ' + ', '.join(f'{t.text} ({_cell(t)} vs ≤ {t.limit:g} {t.unit})' for t in v)
         for k, v in missed.items() if v) or 'none') + '.', '',

@@ -126,9 +126,12 @@ class ShieldScenario:
     uncertain: bool = True
     publish_rate: float = 20.0
     """Default recording rate (Hz) of these hour-long runs; ``--set run.publish_rate``."""
-    zone_defaults: tuple[tuple[str, float], ...] = (('machine_mode', 1.0),)
+    zone_defaults: tuple[tuple[str, float], ...] = (('machine_mode', 1.0),
+                                                    ('pressure_filter_bandwidth', 0.0))
     """Zone controller parameters these scenarios default (``--set controller.*`` wins): the
-    zones' part in the machine's cascade (docs/CONTROL.md)."""
+    zones' part in the machine's cascade (docs/CONTROL.md); no pressure low-pass (the ASMC's
+    is for its speed chain, which the machine mode does not use: it would only lag the
+    chamber-pressure loop)."""
     attitude_defaults: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), ('c_i', 1.0))
     """Attitude controller parameters they default: a loop designed for the zones' lag."""
     stroke_init: float = 0.1

@@ -90,16 +90,17 @@ class SensorPreset:
 PRESETS: dict[str, SensorPreset] = {
     'ideal': SensorPreset(SensorParams(), "exact readings every step (the papers' setting)"),
     'realistic': SensorPreset(
-        SensorParams(pressure_sigma=0.1 * BAR, pressure_resolution=0.1 * BAR,
+        SensorParams(pressure_sigma=0.1 * BAR, pressure_resolution=400 * BAR / (0.8 * 4096),
                      pressure_delay=1e-3, pressure_rate=1000.0,
                      stroke_sigma=1e-6, stroke_resolution=2e-6, stroke_delay=1e-3,
                      stroke_rate=1000.0,
                      attitude_sigma=0.05 * MM_M, attitude_resolution=0.01 * MM_M,
                      attitude_delay=1.0, attitude_rate=1.0),
-        '0-400 bar transducer, 12-bit input; magnetostrictive stroke sensor (SSI, 2 um); '
+        '0-400 bar transducer (4-20 mA, 12-bit input); magnetostrictive stroke sensor '
+        '(SSI, 2 um); '
         'laser guidance at 1 Hz, 1 s late (docs/MODEL.md)',
         attitude_controller=(('observer_bandwidth', 0.5), ('bandwidth', 0.2), ('c', 0.05),
-                             ('eps', 0.1), ('c_i', 0.0025)),
+                             ('eps', 0.1), ('c_i', 0.0025), ('model_from_setpoint', 1.0)),
         allocation=(('advance_observer_bandwidth', 2.0),)),
 }
 
