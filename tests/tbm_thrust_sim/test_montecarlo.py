@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,3 +60,35 @@ def test_members_are_reproducible() -> None:
     a, _ = montecarlo.members(3, vary, seed=9, plant=ZoneParams())
     b, _ = montecarlo.members(3, vary, seed=9, plant=ZoneParams())
     assert [dataclasses.asdict(p) for p in a] == [dataclasses.asdict(p) for p in b]
+
+
+def test_pressure_margin_is_the_set_point_minus_the_load_line() -> None:
+    """P_sp - (a v + b)/A per member and segment: 64 bar - (2e8 * 0.5e-3 + 1e5)/A for the
+    nominal member of load-step's first segment; a larger b lowers it by db/A."""
+    sc = scenarios.get('load-step')
+    p = ZoneParams()
+    factors = np.array([[1.0, 1.0, 1.0], [1.0, 1.2, 1.0]])
+    m = montecarlo.pressure_margins(sc, [p, p], factors)
+    assert m.shape == (2, 3)
+    assert m[0, 0] == pytest.approx(64e5 - (2e8 * 0.5e-3 + 1e5) / p.A)
+    assert m[0, 0] - m[1, 0] == pytest.approx(0.2 * 1e5 / p.A)
+    assert m[0, 1] == pytest.approx(74e5 - (2e8 * 0.5e-3 + 1.3e5) / p.A)
+
+
+def test_montecarlo_writes_one_row_per_member(tmp_path: Path) -> None:
+    import csv
+    out = tmp_path / 'mc'
+    montecarlo.run_montecarlo('load-step', 'pid', 3, ['plant.A=±10%', 'ground.b=±10%'], 5,
+                              out, sets=['run.duration=60'], sensors='realistic')
+    rows = list(csv.DictReader((out / 'runs.csv').open()))
+    assert [r['member'] for r in rows] == ['0', '1', '2']
+    assert {'plant.A', 'ground.b_factor', 'pressure_margin_Pa_0', 'speed_settling_s_1'} <= set(
+        rows[0])
+    plants, _ = montecarlo.members(3, montecarlo.parse_vary(
+        ['plant.A=±10%', 'ground.b=±10%']), 5, ZoneParams())
+    assert [float(r['plant.A']) for r in rows] == [p.A for p in plants]
+    import json
+    result = json.loads((out / 'montecarlo.json').read_text())
+    assert result['sensors']['preset'] == 'realistic'
+    feas = result['speed_where_feasible']
+    assert all(s['members'] + s['pressure_limited'] == 3 for s in feas)
