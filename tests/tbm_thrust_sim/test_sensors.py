@@ -128,3 +128,28 @@ def test_run_json_records_the_sensors_and_the_seed(realistic: Path) -> None:
     assert info['sensors']['preset'] == 'realistic'
     assert info['sensors']['stroke_sigma'] == sensors.PRESETS['realistic'].sensors.stroke_sigma
     assert info['parameters']['nominal'] == info['parameters']['plant']
+
+
+@pytest.mark.parametrize(('kwargs', 'match'), [
+    ({'sensors': 'perfect'}, 'unknown sensor preset'),
+    ({'sets': ['sensors.stroke_rate=300']}, r'sensors\.stroke_rate = 300 Hz must divide'),
+    ({'sets': ['sensors.pressure_sigma=-1']}, r'sensors\.pressure_sigma = -1 is out of range'),
+    ({'sets': ['nominal.E=-1']}, r'nominal\.E = -1 is out of range'),
+    ({'seed': -3}, r'--seed -3: allowed'),
+])
+def test_bad_sensor_and_nominal_input_is_one_error_before_anything_is_written(
+        kwargs: dict, match: str, tmp_path: Path) -> None:
+    out = tmp_path / 'never'
+    with pytest.raises(InputError, match=match):
+        api.run_scenario('speed-regulation', 'pid', out, progress=False, **kwargs)
+    assert not out.exists()
+
+
+def test_nominal_model_differs_from_the_plant_only_when_asked(tmp_path: Path) -> None:
+    import json
+    api.run_scenario('speed-regulation', 'pid', tmp_path / 'r', progress=False,
+                     sets=['plant.E=1.36e9', 'nominal.E=1.7e9', 'run.duration=1'])
+    info = json.loads((tmp_path / 'r' / 'run.json').read_text())
+    assert info['parameters']['plant']['E'] == 1.36e9
+    assert info['parameters']['nominal']['E'] == 1.7e9
+    assert info['parameters']['nominal']['A'] == info['parameters']['plant']['A']

@@ -175,7 +175,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     if not 0 <= seed < 2**63:
         raise InputError(f'--seed {seed}: allowed 0 .. 2^63 - 1')
     plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
-    nominal = with_overrides(plant, groups['nominal'], 'nominal.')
+    nominal = plant.nominal(groups['nominal'])
     preset = sensor_models.preset(sensors)
     sensor_p = sensor_models.sensor_params(sensors, groups['sensors'])
     health_p = with_overrides(HealthParams(), groups['health'], 'health.')

@@ -24,6 +24,7 @@ from tbm_thrust_sim import analysis, api, bag, runinfo, scenarios
 from tbm_thrust_sim.health import HealthParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
+from tbm_thrust_sim.sensors import SensorParams
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -75,7 +76,11 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
                   ('stratified ground (shield scenarios; --set ground.<name>=...)',
                    scenarios.GroundParams, 'ground.'),
                   ('health monitor tolerances (--set health.<name>=...)', HealthParams,
-                   'health.'))
+                   'health.'),
+                  ("sensors, ideal preset (--sensors NAME, then --set sensors.<name>=...)",
+                   SensorParams, 'sensors.'),
+                  ("the controllers' nominal model (--set nominal.<name>=...; default: the "
+                   'plant, as configured)', ZoneParams, 'nominal.'))
         for title, cls, prefix in groups:
             print(title)
             for key, default, unit, doc in describe(cls, prefix):

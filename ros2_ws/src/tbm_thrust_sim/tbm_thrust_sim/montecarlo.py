@@ -257,7 +257,7 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
     scenario = scenarios.get(scenario_name)
     groups = api.parse_sets(sets)
     configured = with_overrides(ZoneParams(), groups['plant'], 'plant.')
-    nominal = with_overrides(configured, groups['nominal'], 'nominal.')
+    nominal = configured.nominal(groups['nominal'])
     sensor_p = sensor_params(sensors, groups['sensors'])
     run = with_overrides(RunParams(), groups['run'], 'run.')
     for g in ('health', *api.SHIELD_ONLY):

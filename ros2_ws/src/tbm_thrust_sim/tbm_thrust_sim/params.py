@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 
-from tbm_thrust_control.spec import InputError, param, validate
+from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 
 LPM = 1e-3 / 60.0
 """One litre per minute in m^3/s."""
@@ -77,6 +78,14 @@ class ZoneParams:
             raise InputError(f'plant.substeps = {self.substeps:g} must be a whole number; '
                              'allowed: 1 .. 1000')
         check_ratings(self)
+
+    def nominal(self, overrides: Mapping[str, float]) -> ZoneParams:
+        """The controllers' model of this plant: these values with ``--set nominal.<name>``
+        overrides; errors name ``nominal.<name>``."""
+        try:
+            return with_overrides(self, overrides, 'nominal.')
+        except InputError as exc:  # the dataclass's own checks say plant.<name>
+            raise InputError(str(exc).replace('plant.', 'nominal.')) from None
 
     def initial_stroke(self, scenario_default: float) -> float:
         """The initial stroke, m: ``stroke_init``, or the scenario's when it is -1."""
