@@ -75,3 +75,28 @@ def test_zone_list() -> None:
             c.zone_list(bad)
     with pytest.raises(InputError, match='subset of 0, 1, 2, 3'):
         c.zone_list([4])
+
+
+def test_period_watch_ignores_a_timeout_but_names_a_real_mismatch() -> None:
+    """Issue case 9: a timeout's 2 h gap is no period mismatch; a plant at 2 ms under a 1 ms
+    controller is, and keeps being said (throttled); stamps off the grid too."""
+    w = c.PeriodWatch(H_NS, realtime=False)
+    stamps = [k * H_NS for k in range(20)] + [22 * H_NS] + [k * H_NS for k in range(23, 40)]
+    assert not any(w.observe(s, s) for s in stamps)
+    w2 = c.PeriodWatch(H_NS, realtime=False, every=10 * 2 * H_NS)
+    said = [w2.observe(k * 2 * H_NS, k * 2 * H_NS) for k in range(60)]
+    texts = [t for out in said for t in out]
+    assert len(texts) >= 4
+    assert all('steps every 0.002 s' in t for t in texts)
+    w3 = c.PeriodWatch(2 * H_NS, realtime=False)
+    assert any('not a multiple' in t for t in w3.observe(3 * H_NS, 0))
+
+
+def test_period_watch_says_when_a_realtime_controller_meets_a_lockstep_plant() -> None:
+    w = c.PeriodWatch(H_NS, realtime=True, window=1_000_000_000)
+    # lockstep: 1 ms steps arriving every 3 ms of wall time -> 0.33x real time
+    out = [t for k in range(2000) for t in w.observe(k * H_NS, 3 * k * H_NS)]
+    assert out
+    assert 'mode:=lockstep' in out[0]
+    ok = c.PeriodWatch(H_NS, realtime=True, window=1_000_000_000)
+    assert not [t for k in range(3000) for t in ok.observe(k * H_NS, k * H_NS)]

@@ -138,6 +138,8 @@ class AttitudeControllerNode(Node):
             lambda msg, i=i: self._on_input(f'state_{i}', msg), qos)
             for i in range(N_ZONES)] if self.zones_mode else [])
         self._last: list[Any] = []
+        self.steady = c.steady_clock()
+        self.period_watch = c.PeriodWatch(c.period_ns(self.h), realtime=self.mode == 'realtime')
         self.get_logger().info(
             f'{self.controller_name}, scenario {self.scenario.name} '
             f'({self.scenario.actuators}), {self.mode}, dt = {self.h:g} s')
@@ -168,6 +170,8 @@ class AttitudeControllerNode(Node):
             self._step(*step)
 
     def _step(self, stamp: int, inputs: dict[str, Any]) -> None:
+        for text in self.period_watch.observe(stamp, self.steady.now().nanoseconds):
+            self.get_logger().warn(text)
         sp = inputs['setpoint']
         zones = ([c.sensors_from(inputs[f'state_{i}']) for i in range(N_ZONES)]
                  if self.zones_mode else None)

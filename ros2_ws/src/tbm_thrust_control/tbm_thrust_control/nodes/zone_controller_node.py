@@ -124,7 +124,7 @@ class ZoneControllerNode(Node):
             lambda msg: self._on_input('setpoint', msg, ZoneSetpointData(
                 speed=msg.speed, pressure=msg.pressure)), qos)
         self._last: tuple[ZoneCommand, ControllerState] | None = None
-        self._warned_period = False
+        self.period_watch = c.PeriodWatch(self.h_ns, realtime=self.mode == 'realtime')
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(f'zone {i}: {self.controller_name}, {self.mode}, '
@@ -201,6 +201,7 @@ class ZoneControllerNode(Node):
         self.inputs = c.StepInputs(('state', 'setpoint'), lockstep=self.mode == 'lockstep',
                                    trigger='state')
         self._last = None
+        self.period_watch = c.PeriodWatch(self.h_ns, realtime=self.mode == 'realtime')
         self.get_logger().info(f'zone {self.zone_id}: {why}; starts with the next state')
 
     # -- the loop -----------------------------------------------------------------------------
@@ -222,12 +223,8 @@ class ZoneControllerNode(Node):
             self._step(step[0], step[1]['state'], step[1]['setpoint'])
 
     def _step(self, stamp: int, y: Any, sp: ZoneSetpointData) -> None:
-        if self._last is not None and not self._warned_period and self.inputs.lockstep:
-            gap = stamp - c.stamp_ns(self._last[0].header)
-            if gap != self.h_ns:
-                self._warned_period = True
-                self.get_logger().warn(f'states arrive every {gap * 1e-9:g} s but '
-                                       f'control_period = {self.h:g} s')
+        for text in self.period_watch.observe(stamp, self.steady.now().nanoseconds):
+            self.get_logger().warn(f'zone {self.zone_id}: {text}')
         cmd = self.controller.update(c.sim_time(stamp, self.h), sp, y)
         command = c.fill(ZoneCommand, m.zone_command(stamp, self.zone_id, cmd))
         status = c.fill(ControllerState, m.controller_state(

@@ -89,6 +89,68 @@ def cdr_stamp_ns(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nanosec
 
 
+class PeriodWatch:
+    """A controller's check of the plant's pace (pure Python; the nodes log what it returns).
+
+    ``observe(stamp, wall)`` once per step answered, stamps and wall time in ns; it returns
+    warnings, each kind at most once per ``every`` ns of wall time, for as long as the
+    problem lasts:
+
+    * ``period``: the plant's step is not this controller's ``control_period`` — a stamp that
+      is not a multiple of it, or a smallest gap between stamps (over at least ``min_steps``
+      steps) other than it. A timeout's longer gap alone is no mismatch.
+    * ``pace`` (realtime mode only): simulated time advancing at more than twice or less than
+      half the wall clock over ``window`` ns — the plant is in lockstep (or overloaded), and
+      a realtime controller takes the newest set point instead of the step's.
+    """
+
+    def __init__(self, h_ns: int, realtime: bool, every: int = 10_000_000_000,
+                 min_steps: int = 10, window: int = 5_000_000_000) -> None:
+        self.h_ns, self.realtime, self.every = h_ns, realtime, every
+        self.min_steps, self.window = min_steps, window
+        self.last: int | None = None
+        self.min_gap: int | None = None
+        self.gaps = 0
+        self.start: tuple[int, int] | None = None
+        self.said: dict[str, int] = {}
+
+    def _say(self, kind: str, wall: int, text: str, out: list[str]) -> None:
+        if wall - self.said.get(kind, -self.every) >= self.every:
+            self.said[kind] = wall
+            out.append(text)
+
+    def observe(self, stamp: int, wall: int) -> list[str]:
+        """Warnings for this step (usually none)."""
+        out: list[str] = []
+        h = self.h_ns
+        if stamp % h:
+            self._say('period', wall, f'the plant stamps t = {stamp * 1e-9:g} s, not a '
+                      f'multiple of control_period = {h * 1e-9:g} s: set the same '
+                      'control_period on the plant and this controller', out)
+        if self.last is not None and stamp > self.last:
+            gap = stamp - self.last
+            self.min_gap = gap if self.min_gap is None else min(self.min_gap, gap)
+            self.gaps += 1
+            if self.gaps >= self.min_steps and self.min_gap != h:
+                self._say('period', wall, f'the plant steps every {self.min_gap * 1e-9:g} s '
+                          f'but control_period = {h * 1e-9:g} s: the controller integrates '
+                          'with the wrong dt; set the same control_period on both', out)
+        if stamp != self.last:
+            self.last = stamp
+        if self.realtime:
+            if self.start is None or stamp < self.start[0]:
+                self.start = (stamp, wall)
+            elif wall - self.start[1] >= self.window:
+                pace = (stamp - self.start[0]) / (wall - self.start[1])
+                if pace > 2.0 or pace < 0.5:
+                    self._say('pace', wall, f'states arrive at {pace:.2g}x real time: the '
+                              'plant is not in realtime mode (lockstep?); run this '
+                              'controller with mode:=lockstep to answer each step with its '
+                              'own set point', out)
+                self.start = (stamp, wall)
+        return out
+
+
 class StepInputs:
     """The inputs a node needs for one step, matched by header stamp (the lockstep rule), or
     the newest of each (realtime).
