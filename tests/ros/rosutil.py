@@ -138,6 +138,16 @@ class Collector:
         return len(self.messages[topic])
 
 
+def set_parameter(ros: Any, client: Any, name: str, value: object) -> tuple[bool, str]:
+    """``ros2 param set`` through a SetParameters ``client``: (successful, reason)."""
+    from rcl_interfaces.srv import SetParameters
+    future = client.call_async(SetParameters.Request(
+        parameters=[p.to_parameter_msg() for p in params(**{name: value})]))
+    ros.spin_until(future.done, what=f'set {name}')
+    result = future.result().results[0]
+    return result.successful, result.reason
+
+
 def stamp(msg: Any) -> int:
     """Header stamp (or Clock time) of a message, ns."""
     t = getattr(msg, 'header', msg)

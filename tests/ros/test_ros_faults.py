@@ -202,11 +202,7 @@ def test_the_swap_guard_cannot_be_bypassed_through_idle_time() -> None:
         zc = next(n for n in ros.nodes if isinstance(n, ZoneControllerNode))
 
         def set_param(name: str, value: object) -> tuple[bool, str]:
-            future = client.call_async(SetParameters.Request(
-                parameters=[p.to_parameter_msg() for p in params(**{name: value})]))
-            ros.spin_until(future.done, what=f'set {name}')
-            result = future.result().results[0]
-            return result.successful, result.reason
+            return rosutil.set_parameter(ros, client, name, value)
 
         ros.spin_until(lambda: client.service_is_ready() and plant.n >= 200, timeout=60.0,
                        what='the loop to run')

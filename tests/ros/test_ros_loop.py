@@ -137,11 +137,7 @@ def test_controller_swap_by_parameter() -> None:
                 zones=[0], duration=duration, startup_delay=0.2, timeout=30.0)))
 
         def set_param(name: str, value: object) -> tuple[bool, str]:
-            future = client.call_async(SetParameters.Request(
-                parameters=[p.to_parameter_msg() for p in params(**{name: value})]))
-            ros.spin_until(future.done, what=f'set {name}')
-            result = future.result().results[0]
-            return result.successful, result.reason
+            return rosutil.set_parameter(ros, client, name, value)
 
         plant = plant_run(duration=3.0)
         ros.spin_until(lambda: client.service_is_ready() and plant.n >= 200, timeout=60.0,
