@@ -112,6 +112,21 @@ def build(out: Path, duration: float | None = None, log: Callable[[str], None] =
     return report
 
 
+def _realistic_lines(results: dict[str, Any]) -> list[str]:
+    """What the realistic-sensor runs' spectra show, in words."""
+    out = []
+    for label, r in results.items():
+        if r.get('sensors', 'ideal') == 'ideal':
+            continue
+        lines = ', '.join(f'{plane} {m["frequency"]:.2f} Hz ({m["amplitude"] / MM_PER_M:.3f} '
+                          f'mm/m{"" if m["explained"] else ", not the disturbance"})'
+                          for plane, m in r['attitude'].items())
+        out.append(f'- {label}: strongest spectral lines {lines}. A line that is not the '
+                   'disturbance is the loop\'s own, from the 1 Hz, 1 s late fixes (not '
+                   'investigated further); the band is mostly the guidance noise and that line.')
+    return out
+
+
 def render(results: dict[str, Any], bound: float) -> str:
     """The Markdown report (bands in mm/m); ``bound``: the open-loop amplitude w/(J w^2)."""
     duration = max(r['duration'] for r in results.values())
@@ -144,7 +159,7 @@ def render(results: dict[str, Any], bound: float) -> str:
                 f' | {m["transient"]:.1f} | {m["peak_initial"] / MM_PER_M:.3f} | '
                 f'{m["frequency"]:.2f}{"" if m["explained"] else " (not w)"} | '
                 f'{len(r["events"])} |')
-    short = duration < FULL_DURATION - 1e-6
+    short = duration < FULL_DURATION - 1.0  # the last sample is one publish period early
     lines += ['', f'Paper bands: pitch {PAPER_BAND["pitch"][0]:+.3f} … '
               f'{PAPER_BAND["pitch"][1]:+.3f} (width 0.050), yaw {PAPER_BAND["yaw"][0]:+.3f}'
               f' … {PAPER_BAND["yaw"][1]:+.3f} (width 0.025) mm/m. "÷ open loop": the '
@@ -163,7 +178,8 @@ def render(results: dict[str, Any], bound: float) -> str:
                 + '; inside the paper\'s band itself: '
                 + ('yes.' if inside[plane] else '**no**.'))
     lines += [
-        '- No limit cycle: after the transient the one spectral line of every error is the '
+        '- With the ideal sensors no limit cycle: after the transient the one spectral line '
+        'of every error is the '
         'disturbance\'s 10 rad/s (1.59 Hz)' + ('' if explained else ' — **except where marked '
                                                  '"not w"**') + '. Its peak to peak is above '
         'the paper\'s yaw band width: that is the physics bound, not a cycle. The shield '
@@ -176,6 +192,7 @@ def render(results: dict[str, Any], bound: float) -> str:
         '- Zone controllers `pid` and `asmc` give the same bands: in the machine mode both '
         'feed the PFCV and close the same chamber-pressure loop; they differ only in how the '
         'PPRV is driven to its setting.',
+        *_realistic_lines(results),
         '- With the realistic sensors (the guidance system\'s pitch and yaw once a second, '
         'a second late, σ 0.05 mm/m; docs/MODEL.md) no attitude loop can run at 16 rad/s: '
         'the preset\'s loop runs at 0.2 rad/s (c = 0.05, ε = 0.1 1/s, rate observer '
