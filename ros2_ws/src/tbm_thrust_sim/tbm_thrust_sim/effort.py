@@ -11,8 +11,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 from tbm_thrust_control.base import ZoneCommandData
 
 EDGE = 1e-9
@@ -23,21 +21,24 @@ class EffortMeter:
 
     def __init__(self, n: int, h: float, settle: float = 1.0) -> None:
         self.h, self.settle_steps = h, round(settle / h)
-        self.prev = np.zeros((n, 2))
-        self.tv = np.zeros((n, 2))
-        self.at_limit = np.zeros((n, 2))
+        self.prev = [0.0] * (2 * n)  # plain floats: a few zones, every step
+        self.tv = [0.0] * (2 * n)
+        self.at_limit = [0] * (2 * n)
         self.steps = 0
         self.counted = 0
 
     def add(self, cmds: Sequence[ZoneCommandData]) -> None:
         """One control step's commands."""
-        u = np.array([(c.pfcv_input, c.pprv_input) for c in cmds], dtype=float)
-        if self.steps:
-            self.tv += np.abs(u - self.prev)
-        if self.steps >= self.settle_steps:
-            self.at_limit += (u <= EDGE) | (u >= 1.0 - EDGE)
-            self.counted += 1
-        self.prev = u
+        first, counting = self.steps == 0, self.steps >= self.settle_steps
+        prev, tv, hits = self.prev, self.tv, self.at_limit
+        for i, c in enumerate(cmds):
+            for j, u in ((2 * i, c.pfcv_input), (2 * i + 1, c.pprv_input)):
+                if not first:
+                    tv[j] += abs(u - prev[j])
+                if counting and (u <= EDGE or u >= 1.0 - EDGE):
+                    hits[j] += 1
+                prev[j] = u
+        self.counted += counting
         self.steps += 1
 
     def summary(self) -> list[dict[str, Any]]:
@@ -45,9 +46,9 @@ class EffortMeter:
         settle time) and ``total_variation_per_s`` (1/s)."""
         T = max(self.steps - 1, 1) * self.h
         out = []
-        for i in range(len(self.prev)):
+        for i in range(len(self.prev) // 2):
             out.append({valve: {
-                'at_limit_fraction': float(self.at_limit[i, j] / max(self.counted, 1)),
-                'total_variation_per_s': float(self.tv[i, j] / T)}
+                'at_limit_fraction': float(self.at_limit[2 * i + j] / max(self.counted, 1)),
+                'total_variation_per_s': float(self.tv[2 * i + j] / T)}
                 for j, valve in enumerate(('pfcv', 'pprv'))})
         return out
