@@ -105,6 +105,7 @@ class LoadLineObserver:
         self.dt, self.area, self.a = dt, area, a
         self.x: Any = None
         self.F_hat: Any = 0.0
+        self._p_prev: Any = 0.0
 
     def _v(self, pressure: Any) -> Any:
         v = (pressure * self.area - self.F_hat) / self.a
@@ -138,8 +139,6 @@ class LoadLineObserver:
             self.x = self.x + self.dt * self._v(self._p_prev)
         return self._v(self._p_prev)
 
-    _p_prev: Any = 0.0
-
 
 def _finite_or(u: Any, held: Any) -> Any:
     """u where finite, else the held value (floats or arrays)."""
@@ -158,9 +157,12 @@ class ZoneEstimator:
         self.n = nominal
         self.k_p = 1.0 if pressure_bandwidth <= 0.0 else 1.0 - math.exp(-pressure_bandwidth * dt)
         self.p_f: Any = None
-        self.speed = AlphaBetaObserver(speed_bandwidth, dt)
-        self.load_line = (None if load_line_a is None else
-                          LoadLineObserver(speed_bandwidth, dt, nominal.A, load_line_a))
+        self.speed: AlphaBetaObserver | None = None
+        self.load_line: LoadLineObserver | None = None
+        if load_line_a is None:
+            self.speed = AlphaBetaObserver(speed_bandwidth, dt)
+        else:
+            self.load_line = LoadLineObserver(speed_bandwidth, dt, nominal.A, load_line_a)
         self.pfcv = ValveModel(nominal.K_sv, nominal.omega_n, nominal.zeta_n, dt, batch)
         self.pprv = ValveModel(nominal.K_sp, nominal.omega_m, nominal.zeta_m, dt, batch)
         self._pos: Any = (lambda x: x if x > 0.0 else 0.0) if batch is None else (
@@ -176,8 +178,11 @@ class ZoneEstimator:
         self.p_f = y.pressure if self.p_f is None else self.p_f + self.k_p * (y.pressure
                                                                             - self.p_f)
         P = self.p_f
-        v = (self.speed.update(y.stroke) if self.load_line is None else
-             self.load_line.update(y.stroke, P))
+        if self.load_line is not None:
+            v = self.load_line.update(y.stroke, P)
+        else:
+            assert self.speed is not None  # exactly one of the two observers exists
+            v = self.speed.update(y.stroke)
         return ZoneEstimate(pressure=P, speed=v,
                             stroke=y.stroke, pfcv_flow=pos(self.pfcv.value),
                             pprv_flow=self.n.K_r * pos(P - P1),
@@ -197,9 +202,9 @@ class ZoneEstimator:
 
     def hold(self, cmd: ZoneCommandData) -> None:
         """A period without a valid reading: predict, and advance the valves with ``cmd``."""
-        self.speed.predict()
-        if self.load_line is not None:
-            self.load_line.predict()
+        for observer in (self.speed, self.load_line):
+            if observer is not None:
+                observer.predict()
         self.commit(cmd)
 
 
@@ -218,7 +223,6 @@ class EstimatingController:
     def __init__(self, law: ZoneLaw, estimator: ZoneEstimator) -> None:
         self.law, self.estimator = law, estimator
         self.name = law.name
-        self.last_estimate: ZoneEstimate | None = None
 
     @property
     def params(self) -> object:
@@ -231,7 +235,6 @@ class EstimatingController:
         est = self.estimator.estimate(y)
         cmd = self.law.update(t, setpoint, est)
         self.estimator.commit(cmd)
-        self.last_estimate = est
         return cmd
 
     def hold(self, cmd: ZoneCommandData) -> None:
