@@ -17,7 +17,7 @@ setup(
     maintainer_email='tbm-thrust@example.org',
     description='TBM thrust-zone plant, scenarios, MCAP recording and embedded runner',
     license='Apache-2.0',
-    extras_require={'test': ['pytest']},
+    extras_require={'test': ['pytest'], 'distributed': ['distributed>=2024.1']},
     entry_points={
         'console_scripts': [
             'tbm-sim = tbm_thrust_sim.cli:main',

@@ -21,25 +21,19 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from tbm_thrust_control import registry
-from tbm_thrust_control.spec import InputError, parse_number, with_overrides
-from tbm_thrust_sim import analysis, bag, runinfo, scenarios
+from tbm_thrust_control.spec import InputError, parse_number
+from tbm_thrust_sim import analysis, bag, runinfo, runsetup, scenarios
 from tbm_thrust_sim import sensors as sensor_models
-from tbm_thrust_sim.attitude import AttitudeParams
-from tbm_thrust_sim.health import HealthMonitor, HealthParams, HealthViolationError
-from tbm_thrust_sim.params import ZoneParams, check_period
+from tbm_thrust_sim.health import HealthMonitor, HealthViolationError
+from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.plots import ZoneSeries, plot_zone_response
-from tbm_thrust_sim.runner import Progress, RunParams, build_controller, simulate, zone_model
+from tbm_thrust_sim.runner import Progress, simulate, zone_model
 from tbm_thrust_sim.shield_runner import (
-    allocation_params,
-    shield_controllers,
     shield_model,
     simulate_shield,
 )
 
-GROUPS = ('plant', 'controller', 'run', 'health', 'attitude', 'attitude_controller',
-          'allocation', 'ground', 'sensors', 'nominal')
-SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
+GROUPS, SHIELD_ONLY = runsetup.GROUPS, runsetup.SHIELD_ONLY
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
@@ -170,43 +164,17 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     monitor checks every step (:mod:`tbm_thrust_sim.health`); with ``strict`` the first
     violation stops the run (status ``stopped-on-violation``).
     """
-    scenario = scenarios.get_any(scenario_name)
     groups = parse_sets(sets)
-    if not 0 <= seed < 2**63:
-        raise InputError(f'--seed {seed}: allowed 0 .. 2^63 - 1')
-    plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
-    nominal = plant.nominal(groups['nominal'])
-    preset = sensor_models.preset(sensors)
-    sensor_p = sensor_models.sensor_params(sensors, groups['sensors'])
-    health_p = with_overrides(HealthParams(), groups['health'], 'health.')
-    run_defaults = RunParams()
-    if isinstance(scenario, scenarios.ShieldScenario):
-        run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
-    run = with_overrides(run_defaults, groups['run'], 'run.')
-    for channel in sensor_models.CHANNELS:
-        sensor_p.steps(channel, run.control_period)
-    check_period(plant, run.control_period, scenario.stroke_init)
-    shield = isinstance(scenario, scenarios.ShieldScenario)
-    if isinstance(scenario, scenarios.ShieldScenario):
-        ground = with_overrides(scenarios.GroundParams(), groups['ground'], 'ground.')
-        scenario = ground.apply(scenario)
-        attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
-        allocation = allocation_params({**dict(preset.allocation), **groups['allocation']},
-                                       attitude, nominal)
-        zone_ctrls, att_ctrl = shield_controllers(scenario, controller_name, attitude_controller,
-                                                  nominal, attitude, run, groups['controller'],
-                                                  groups['attitude_controller'],
-                                                  preset.controller, preset.attitude_controller)
+    setup = runsetup.prepare(scenario_name, controller_name, groups,
+                             attitude_controller=attitude_controller, sensors=sensors, seed=seed)
+    scenario, plant, nominal, run = setup.scenario, setup.plant, setup.nominal, setup.run
+    sensor_p, health_p, shield = setup.sensors, setup.health, setup.shield
+    if setup.shield:
+        _, attitude, allocation = setup.shield_parts()
+        zone_ctrls, att_ctrl = setup.shield_controllers()
         controller = zone_ctrls[0]
     else:
-        for g in SHIELD_ONLY:
-            if groups[g]:
-                raise InputError(f'--set {g}.*: only for shield scenarios ('
-                                 + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
-        defaults = registry.get(controller_name).defaults
-        zone_over = {**{k: v for k, v in preset.controller if hasattr(defaults, k)},
-                     **groups['controller']}
-        controller = build_controller(controller_name, zone_over, nominal, run)
+        controller = setup.zone_controller()
     prepare_out_dir(out, overwrite)
     bag_path = out / f'{scenario.name}.mcap'
     run_json = out / 'run.json'

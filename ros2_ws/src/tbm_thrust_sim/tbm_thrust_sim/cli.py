@@ -138,7 +138,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
     path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
                                      args.vary or [], args.seed, out, sets=args.set or [],
-                                     overwrite=args.overwrite, sensors=args.sensors)
+                                     overwrite=args.overwrite, sensors=args.sensors,
+                                     scheduler=args.scheduler)
     print(f'summary: {path}')
     print(f'plot:    {path.with_suffix(".png")}')
     return 0
@@ -220,6 +221,10 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument('--set', action='append', metavar='KEY=VALUE')
     mc.add_argument('--overwrite', action='store_true',
                     help='replace a Monte Carlo result already in --out')
+    mc.add_argument('--scheduler', metavar='ADDRESS',
+                    help='run the members on the Dask cluster at ADDRESS (tcp://host:8786), '
+                         'or "local" for a LocalCluster on this machine; default: in-process '
+                         '(same results either way)')
     mc.set_defaults(func=_cmd_montecarlo)
     rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
     rp.add_argument('paper', choices=['paper-000', 'paper-001'])

@@ -97,10 +97,11 @@ def _grounds(base: Ground, factors: np.ndarray) -> tuple[Ground, ...]:
 def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, float],
                    plants: Sequence[ZoneParams], ground_factors: np.ndarray,
                    run: RunParams, nominal: ZoneParams, sensors: SensorParams | None = None,
-                   seed: int = 0) -> list[ZoneRecord]:
+                   seed: int = 0, first: int = 0) -> list[ZoneRecord]:
     """Run every member; one :class:`ZoneRecord` per member (publish-rate samples). Each
     member reads its own sensors (``sensors``, ideal when None; noise from ``seed``, one
-    stream per member)."""
+    stream per member keyed by its index, the first being ``first``: a chunk of a sweep
+    reads what the whole batch would)."""
     n = len(plants)
     h = run.control_period
     model = ZoneModel(list(plants), h)
@@ -121,7 +122,7 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     duration = run.duration or scenario.duration
     n_steps, dec = round(duration / h), run.decimation
     rows = []
-    bank = SensorBank(sensors or SensorParams(), h, range(n), False, seed)
+    bank = SensorBank(sensors or SensorParams(), h, range(first, first + n), False, seed)
     truth = np.empty(2 * n)
     for step in range(n_steps):
         t = step * h
@@ -153,6 +154,28 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
     ps = np.array([r[5] for r in rows])
     return [ZoneRecord(zone_id=0, t=t_a, speed=v[k], pressure=p[k], pprv_pressure=p1[k],
                        speed_sp=vs, pressure_sp=ps) for k in range(n)]
+
+
+@dataclasses.dataclass(frozen=True)
+class ZoneBatch:
+    """Everything a chunk of a zone sweep needs (sent to the workers)."""
+
+    scenario: Scenario
+    controller: str
+    overrides: Mapping[str, float]
+    plants: Sequence[ZoneParams]
+    ground_factors: np.ndarray
+    run: RunParams
+    nominal: ZoneParams
+    sensors: SensorParams
+    seed: int
+
+    def __call__(self, members: range) -> list[ZoneRecord]:
+        """The records of ``members`` (a contiguous range of member indices)."""
+        sl = slice(members.start, members.stop)
+        return simulate_batch(self.scenario, self.controller, self.overrides,
+                              self.plants[sl], self.ground_factors[sl], self.run,
+                              self.nominal, self.sensors, self.seed, first=members.start)
 
 
 def pressure_margins(scenario: Scenario, plants: Sequence[ZoneParams],
@@ -247,10 +270,12 @@ def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
 
 def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: Sequence[str],
                    seed: int, out: Path, sets: Sequence[str] = (),
-                   overwrite: bool = False, sensors: str = 'ideal') -> Path:
-    """Validate, run the batch, write ``out/montecarlo.json`` and ``montecarlo.png`` (an
-    earlier result in ``out`` only with ``overwrite``)."""
-    from tbm_thrust_sim import api, scenarios
+                   overwrite: bool = False, sensors: str = 'ideal',
+                   scheduler: str | None = None) -> Path:
+    """Validate, run the batch (in this process, or in chunks on the Dask cluster at
+    ``scheduler``: :mod:`tbm_thrust_sim.sweep`), write ``out/montecarlo.json``, ``runs.csv``
+    and ``montecarlo.png`` (an earlier result in ``out`` only with ``overwrite``)."""
+    from tbm_thrust_sim import api, scenarios, sweep
     from tbm_thrust_sim.plots import plot_envelope
     if not 1 <= runs <= 100_000:
         raise InputError(f'--runs {runs}: allowed 1 .. 100000')
@@ -270,12 +295,14 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
     SensorBank(sensor_p, run.control_period, [0], False, seed)  # validates the sample steps
     for p in plants:
         check_period(p, run.control_period, scenario.stroke_init)
-    api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
-    records = simulate_batch(scenario, controller, groups['controller'], plants, factors,
-                             run, nominal, sensor_p, seed)
+    batch = ZoneBatch(scenario, controller, groups['controller'], plants, factors, run,
+                      nominal, sensor_p, seed)
+    with sweep.executor(scheduler) as run_members:
+        api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
+        records = run_members(batch, runs)
     margins = pressure_margins(scenario, plants, factors)
     result = {'scenario': scenario.name, 'controller': controller, 'runs': runs,
-              'seed': seed, 'vary': vary_items, 'overrides': groups,
+              'seed': seed, 'vary': vary_items, 'scheduler': scheduler, 'overrides': groups,
               'sensors': describe_sensors(sensors, sensor_p, seed),
               'metrics': summary(records),
               'speed_where_feasible': feasible_summary(scenario, records, margins),
