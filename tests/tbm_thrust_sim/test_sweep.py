@@ -58,3 +58,15 @@ def test_unreachable_scheduler_is_an_input_error_and_writes_nothing(tmp_path: Pa
     assert not (tmp_path / 'x').exists()
     with pytest.raises(InputError, match='allowed: local or an address'):
         _mc(tmp_path / 'x', 'somewhere', 'pid')
+
+
+def test_shield_sweep_on_the_cluster_equals_in_process(tmp_path: Path, cluster: object) -> None:
+    from tbm_thrust_sim import montecarlo_shield
+    args = ('attitude-rectification-zones', 'asmc', 'pid', 3, ['plant.K_sv=±10%'], 3)
+    sets = ['run.duration=3']
+    montecarlo_shield.run_montecarlo_shield(*args, tmp_path / 'a', sets=sets,  # type: ignore[arg-type]
+                                            sensors='realistic')
+    montecarlo_shield.run_montecarlo_shield(*args, tmp_path / 'b', sets=sets,  # type: ignore[arg-type]
+                                            sensors='realistic',
+                                            scheduler=cluster.scheduler_address)  # type: ignore[attr-defined]
+    assert (tmp_path / 'a' / 'runs.csv').read_text() == (tmp_path / 'b' / 'runs.csv').read_text()

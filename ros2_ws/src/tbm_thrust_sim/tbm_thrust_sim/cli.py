@@ -134,13 +134,20 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from tbm_thrust_sim import montecarlo
+    from tbm_thrust_sim import montecarlo, montecarlo_shield, scenarios
     out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
-    path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
-                                     args.vary or [], args.seed, out, sets=args.set or [],
-                                     overwrite=args.overwrite, sensors=args.sensors,
-                                     scheduler=args.scheduler)
+    if args.scenario in scenarios.SHIELD_SCENARIOS:
+        path = montecarlo_shield.run_montecarlo_shield(
+            args.scenario, args.controller, args.attitude_controller, args.runs,
+            args.vary or [], args.seed, out, sets=args.set or [], overwrite=args.overwrite,
+            sensors=args.sensors, scheduler=args.scheduler)
+    else:
+        path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
+                                         args.vary or [], args.seed, out, sets=args.set or [],
+                                         overwrite=args.overwrite, sensors=args.sensors,
+                                         scheduler=args.scheduler)
     print(f'summary: {path}')
+    print(f'runs:    {path.with_name("runs.csv")}')
     print(f'plot:    {path.with_suffix(".png")}')
     return 0
 
@@ -209,11 +216,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument('--allow-truncated', action='store_true',
                     help='plot the readable part of a truncated bag')
     pl.set_defaults(func=_cmd_plot)
-    mc = sub.add_parser('montecarlo', help='N runs at once with varied plant and ground')
+    mc = sub.add_parser('montecarlo', help='N runs with varied plant, shield and ground')
     mc.add_argument('scenario')
     mc.add_argument('--controller', default='pid')
+    mc.add_argument('--attitude-controller', default='smc',
+                    help='shield scenarios: the attitude controller (default smc)')
     mc.add_argument('--runs', type=int, default=100)
-    mc.add_argument('--vary', action='append', metavar='plant.P=±20%|ground.b=±10%')
+    mc.add_argument('--vary', action='append', metavar='plant.P=±20%|ground.b=±10%',
+                    help='zone scenarios: plant.<name>, ground.<a|b|df_amplitude>; shield '
+                         'scenarios: plant.<name>, attitude.<name>, ground.<a_scale|b_top|...>')
     mc.add_argument('--seed', type=int, default=0,
                     help='seed of the parameter draws and the sensor noise')
     mc.add_argument('--sensors', default='ideal', help='sensor preset (ideal, realistic)')

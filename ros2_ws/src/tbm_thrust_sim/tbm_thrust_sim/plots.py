@@ -272,3 +272,24 @@ def plot_envelope(path: str | Path, records: Sequence[Any], title: str) -> Path:
         _style(ax, name, f'{name} ({unit})')
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def plot_attitude_envelope(path: str | Path, results: Sequence[Any], title: str) -> Path:
+    """Shield Monte Carlo envelope: pitch and yaw tracking error (mm/m) over time, median
+    and 5-95 % / min-max bands over the members (``results``: montecarlo_shield's)."""
+    fig = Figure(figsize=(11.0, 4.5), dpi=DPI)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    n = min(len(r['trace_t']) for r in results)
+    t = np.asarray(results[0]['trace_t'][:n]) / 60.0
+    for ax, plane in zip(axes, ('pitch', 'yaw'), strict=True):
+        y = np.stack([np.asarray(r['trace'][plane][:n]) for r in results]) * 1e3
+        ax.fill_between(t, y.min(axis=0), y.max(axis=0), color='C0', alpha=0.15,
+                        label='min-max')
+        ax.fill_between(t, np.percentile(y, 5, axis=0), np.percentile(y, 95, axis=0),
+                        color='C0', alpha=0.35, label='5-95 %')
+        ax.plot(t, np.median(y, axis=0), color='C0', label='median')
+        _style(ax, f'{plane} error (set point - actual)', f'{plane} error (mm/m)')
+        ax.set_xlabel('time (min)')
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)

@@ -116,13 +116,13 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
         allocation = allocation_params({**dict(preset.allocation), **groups['allocation']},
                                        attitude, nominal)
         setup = RunSetup(scenario=ground.apply(scenario), attitude=attitude,
-                         allocation=allocation, **common)  # type: ignore[arg-type]
+                         allocation=allocation, **common)
         setup.shield_controllers()  # validates the controllers' names and overrides
         return setup
     for g in SHIELD_ONLY:
         if groups[g]:
             raise InputError(f'--set {g}.*: only for shield scenarios ('
                              + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
-    setup = RunSetup(scenario=scenario, **common)  # type: ignore[arg-type]
+    setup = RunSetup(scenario=scenario, **common)
     setup.zone_controller()
     return setup

@@ -1,0 +1,239 @@
+"""Monte Carlo of a shield scenario: N whole machines (four zones, their controllers, the
+attitude controller, the allocation) with drawn plant, shield and ground parameters.
+
+A member is exactly the run ``tbm-sim run SCENARIO --set …`` makes with the member's drawn
+values added to the sweep's ``--set`` items and its own ``--seed`` (:mod:`runsetup`): the
+``command`` column of ``runs.csv`` re-runs it alone, and its bag analyses to the row's metrics
+(test). Members run one after the other in this process, or in chunks on a Dask cluster
+(``--scheduler``, :mod:`tbm_thrust_sim.sweep`); every registered zone and attitude controller
+can be swept. Not vectorised over members: each member is one embedded run (its cost is the
+embedded runner's; ``scripts/bench.py`` measures it).
+
+Variations ``--vary G.NAME=±P%``, uniform in [1 - P, 1 + P] times the configured value:
+``plant.<name>`` (every zone's plant), ``attitude.<name>`` (shield body and ground reaction),
+``ground.a_scale``, and ``ground.b_<top|right|bottom|left>`` (that sector's constant load b
+of the first ground segment times the factor, applied as the offset ``ground.b_<sector>``:
+a stratified face). Metrics per member: seed 001's tracking metrics per plane
+(:mod:`tbm_thrust_sim.attitude_metrics`, rad), health violations, allocation saturation,
+strokes at the end.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tbm_thrust_control.spec import InputError
+from tbm_thrust_sim import api, messages, runsetup, scenarios, sweep
+from tbm_thrust_sim.attitude import AttitudeParams
+from tbm_thrust_sim.attitude_metrics import plane_metrics
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.shield_runner import simulate_shield
+
+_VARY = re.compile(r'^(plant|attitude|ground)\.(\w+)=(?:±|\+-|\+/-)(\d+(?:\.\d+)?)%$')
+GROUND_VARY = ('a_scale', *(f'b_{s}' for s in scenarios.SECTORS))
+TRACE_RATE = 1.0
+"""Rate (Hz) of the error traces kept per member for the envelope plot."""
+PLANES = ('pitch', 'yaw')
+METRICS = ('rms', 'peak_to_peak', 'transient', 'peak_initial')
+
+
+def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
+    """``['plant.V_dead=±20%', 'attitude.k0=±30%', 'ground.b_bottom=±20%']`` ->
+    {(group, name): spread}; a parameter may be varied once."""
+    fields = {'plant': {f.name for f in dataclasses.fields(ZoneParams)},
+              'attitude': {f.name for f in dataclasses.fields(AttitudeParams)},
+              'ground': set(GROUND_VARY)}
+    out: dict[tuple[str, str], float] = {}
+    for item in items:
+        m = _VARY.match(item.replace(' ', ''))
+        if not m:
+            raise InputError(f'--vary {item!r}: expected plant.<name>=±P%, attitude.<name>=±P% '
+                             f'or ground.<{"|".join(GROUND_VARY)}>=±P% with P in 0 .. 99')
+        group, name, pct = m.group(1), m.group(2), float(m.group(3)) / 100
+        if name not in fields[group]:
+            raise InputError(f'--vary {group}.{name}: unknown; allowed: '
+                             + ', '.join(f'{group}.{n}' for n in sorted(fields[group])))
+        if (group, name) in out:
+            raise InputError(f'--vary {item!r}: {group}.{name} is varied twice; give it once')
+        if not 0.0 <= pct < 1.0:
+            raise InputError(f'--vary {item!r}: the spread must be in 0 .. 99 %')
+        out[group, name] = pct
+    return out
+
+
+def member_seed(seed: int, k: int) -> int:
+    """Member k's sensor-noise seed (``--seed`` of its re-run), 0 .. 2^63 - 1."""
+    return int(np.random.SeedSequence([seed, k]).generate_state(1, np.uint64)[0] >> 1)
+
+
+def draw(n: int, vary: Mapping[tuple[str, str], float], seed: int,
+         setup: runsetup.RunSetup) -> list[dict[str, float]]:
+    """Per member the drawn ``--set`` values {'plant.V_dead': 0.0042, ...}, from ``seed``."""
+    scenario, attitude, _ = setup.shield_parts()
+    base_scenario = scenarios.SHIELD_SCENARIOS[scenario.name]
+    rng = np.random.default_rng(seed)
+    draws = {key: rng.uniform(1 - f, 1 + f, size=n) for key, f in sorted(vary.items())}
+    ground = setup.groups['ground']
+    out: list[dict[str, float]] = [{} for _ in range(n)]
+    for (group, name), d in draws.items():
+        for k in range(n):
+            if group == 'plant':
+                value = getattr(setup.plant, name) * d[k]
+            elif group == 'attitude':
+                value = getattr(attitude, name) * d[k]
+            elif name == 'a_scale':
+                value = ground.get('a_scale', 1.0) * d[k]
+            else:
+                b0 = base_scenario.segments[0].grounds[scenarios.SECTORS.index(name[2:])].b
+                value = ground.get(name, 0.0) + b0 * (d[k] - 1.0)
+            out[k][f'{group}.{name}'] = float(value)
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class ShieldSweep:
+    """The members of a shield sweep (sent to the workers): each member's ``--set`` items
+    and seed."""
+
+    scenario: str
+    controller: str
+    attitude_controller: str
+    sensors: str
+    sets: tuple[str, ...]
+    drawn: tuple[Mapping[str, float], ...]
+    seeds: tuple[int, ...]
+
+    def member_sets(self, k: int) -> list[str]:
+        """The ``--set`` items of member k: the sweep's, then its drawn values."""
+        return [*self.sets, *(f'{key}={value!r}' for key, value in self.drawn[k].items())]
+
+    def command(self, k: int) -> str:
+        """The ``tbm-sim run`` command that re-runs member k alone."""
+        sets = ' '.join(f'--set {s}' for s in self.member_sets(k))
+        return (f'tbm-sim run {self.scenario} --controller {self.controller} '
+                f'--attitude-controller {self.attitude_controller} --sensors {self.sensors} '
+                f'--seed {self.seeds[k]} {sets} --out runs/member-{k}')
+
+    def __call__(self, members: range) -> list[dict[str, Any]]:
+        return [run_member(self, k) for k in members]
+
+
+class _Samples:
+    """A sink keeping the attitude and its set point (the truth, as analyze reads a bag)."""
+
+    def __init__(self) -> None:
+        self.att: list[tuple[int, float, float]] = []
+        self.sp: list[tuple[int, float, float]] = []
+
+    def __call__(self, topic: str, schema: str, msg: dict, stamp: int) -> None:
+        if topic == messages.ATTITUDE:
+            self.att.append((stamp, msg['pitch'], msg['yaw']))
+        elif topic == messages.ATTITUDE_SETPOINT_TOPIC:
+            self.sp.append((stamp, msg['pitch'], msg['yaw']))
+
+
+def run_member(sw: ShieldSweep, k: int) -> dict[str, Any]:
+    """Member k: its metrics (SI) and its error traces at :data:`TRACE_RATE`."""
+    setup = runsetup.prepare(sw.scenario, sw.controller, api.parse_sets(sw.member_sets(k)),
+                             attitude_controller=sw.attitude_controller, sensors=sw.sensors,
+                             seed=sw.seeds[k])
+    scenario, attitude, allocation = setup.shield_parts()
+    zcs, att = setup.shield_controllers()
+    samples = _Samples()
+    final = simulate_shield(scenario, zcs, att, setup.plant, attitude, allocation, setup.run,
+                            samples, health=setup.health, sensors=setup.sensors,
+                            seed=setup.seed)
+    a, s = np.array(samples.att, dtype=float), np.array(samples.sp, dtype=float)
+    t = a[:, 0] * 1e-9
+    err = {plane: s[:, i + 1] - a[:, i + 1] for i, plane in enumerate(PLANES)}
+    w_hz = (attitude.w_omega / (2 * math.pi),)
+    every = max(1, round(setup.run.publish_rate / TRACE_RATE))
+    return {'member': k, 'seed': sw.seeds[k],
+            **{plane: plane_metrics(t, err[plane], w_hz).to_dict() for plane in PLANES},
+            'violations': len(final['violations']),
+            'allocation_saturated_steps': final['allocation_saturated_steps'],
+            'strokes_end': final['strokes'],
+            'trace_t': t[::every].tolist(),
+            'trace': {plane: err[plane][::every].tolist() for plane in PLANES}}
+
+
+def _stats(values: Sequence[float]) -> dict[str, float]:
+    v = np.asarray(values, dtype=float)
+    return {'mean': float(v.mean()), 'std': float(v.std()), 'p5': float(np.percentile(v, 5)),
+            'p50': float(np.percentile(v, 50)), 'p95': float(np.percentile(v, 95)),
+            'min': float(v.min()), 'max': float(v.max())}
+
+
+def summary(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Distribution of each plane's metrics over the members (rad, s), and counts."""
+    return {**{plane: {m: _stats([r[plane][m] for r in results]) for m in METRICS}
+               for plane in PLANES},
+            'members_with_violations': sum(1 for r in results if r['violations']),
+            'allocation_saturated_steps': _stats([r['allocation_saturated_steps']
+                                                  for r in results])}
+
+
+def write_runs_csv(path: Path, sw: ShieldSweep, results: Sequence[Mapping[str, Any]]) -> None:
+    """One row per member: its seed, drawn values (SI), metrics and re-run command."""
+    keys = sorted(sw.drawn[0]) if sw.drawn else []
+    with path.open('w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['member', 'seed', *keys,
+                    *[f'{p}_{m}_rad' if m != 'transient' else f'{p}_{m}_s'
+                      for p in PLANES for m in METRICS],
+                    'violations', 'allocation_saturated_steps', 'command'])
+        for r in results:
+            k = r['member']
+            w.writerow([k, r['seed'], *[repr(sw.drawn[k][key]) for key in keys],
+                        *[repr(r[p][m]) for p in PLANES for m in METRICS],
+                        r['violations'], r['allocation_saturated_steps'], sw.command(k)])
+
+
+def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controller: str,
+                          runs: int, vary_items: Sequence[str], seed: int, out: Path,
+                          sets: Sequence[str] = (), overwrite: bool = False,
+                          sensors: str = 'ideal', scheduler: str | None = None) -> Path:
+    """Validate, run the members, write ``out/montecarlo.json``, ``runs.csv`` and
+    ``montecarlo.png``."""
+    from tbm_thrust_sim.plots import plot_attitude_envelope
+    if not 1 <= runs <= 100_000:
+        raise InputError(f'--runs {runs}: allowed 1 .. 100000')
+    if not 0 <= seed <= runsetup.SEED_MAX:
+        raise InputError(f'--seed {seed}: allowed 0 .. {runsetup.SEED_MAX}')
+    setup = runsetup.prepare(scenario_name, controller, api.parse_sets(sets),
+                             attitude_controller=attitude_controller, sensors=sensors)
+    vary = parse_vary(vary_items)
+    drawn = draw(runs, vary, seed, setup)
+    sw = ShieldSweep(scenario_name, controller, attitude_controller, sensors, tuple(sets),
+                     tuple(drawn), tuple(member_seed(seed, k) for k in range(runs)))
+    for k in range(runs):  # every member valid before anything runs
+        try:
+            runsetup.prepare(scenario_name, controller, api.parse_sets(sw.member_sets(k)),
+                             attitude_controller=attitude_controller, sensors=sensors)
+        except InputError as exc:
+            raise InputError(f'--vary: run {k} draws {exc}; narrow the spread') from None
+    with sweep.executor(scheduler) as run_members:
+        api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
+        results = run_members(sw, runs)
+    result = {'scenario': scenario_name, 'controller': controller,
+              'attitude_controller': attitude_controller, 'runs': runs, 'seed': seed,
+              'vary': list(vary_items), 'sets': list(sets), 'scheduler': scheduler,
+              'sensors': sensors, 'metrics': summary(results), 'versions': api.versions(),
+              'note': 'metrics from in-memory samples at the publish rate (rad, s); runs.csv '
+                      'has one row per member with the command that re-runs it'}
+    target = out / 'montecarlo.json'
+    target.write_text(json.dumps(result, indent=2) + '\n')
+    write_runs_csv(out / 'runs.csv', sw, results)
+    plot_attitude_envelope(out / 'montecarlo.png', results,
+                           f'{scenario_name} / {controller}+{attitude_controller}: {runs} runs, '
+                           + ', '.join(vary_items))
+    return target

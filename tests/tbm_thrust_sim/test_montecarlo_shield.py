@@ -1,0 +1,83 @@
+"""Shield Monte Carlo: a member is the run its command makes; the sweep's rows are traceable."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shlex
+from pathlib import Path
+
+import pytest
+
+from tbm_thrust_control.spec import InputError
+from tbm_thrust_sim import analysis, api, montecarlo_shield
+from tbm_thrust_sim.params import ZoneParams
+
+SETS = ['run.duration=6', 'run.publish_rate=20']
+VARY = ['plant.V_dead=±20%', 'attitude.k0=±30%', 'ground.b_bottom=±20%']
+
+
+@pytest.fixture(scope='module')
+def sweep_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('mc') / 'mc'
+    montecarlo_shield.run_montecarlo_shield('attitude-rectification-zones', 'pid', 'smc', 3,
+                                            VARY, 5, out, sets=SETS, sensors='realistic')
+    return out
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    with (out / 'runs.csv').open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_members_differ_and_carry_their_draws(sweep_dir: Path) -> None:
+    rows = _rows(sweep_dir)
+    assert [r['member'] for r in rows] == ['0', '1', '2']
+    for key in ('plant.V_dead', 'attitude.k0', 'ground.b_bottom'):
+        assert len({r[key] for r in rows}) == 3
+    v_dead = ZoneParams().V_dead
+    assert all(0.8 * v_dead <= float(r['plant.V_dead']) <= 1.2 * v_dead for r in rows)
+    assert max(abs(float(r['ground.b_bottom'])) for r in rows) <= 0.2 * 100e3
+    assert len({r['seed'] for r in rows}) == 3
+    result = json.loads((sweep_dir / 'montecarlo.json').read_text())
+    assert result['runs'] == 3
+    assert result['metrics']['pitch']['rms']['min'] <= result['metrics']['pitch']['rms']['max']
+    assert (sweep_dir / 'montecarlo.png').stat().st_size > 10_000
+
+
+def test_a_member_rerun_alone_gives_its_row(sweep_dir: Path, tmp_path: Path) -> None:
+    """runs.csv's command, run through the CLI's function, records a bag whose analysis
+    equals the member's metrics to the last bit."""
+    row = _rows(sweep_dir)[1]
+    argv = shlex.split(row['command'])
+    assert argv[:3] == ['tbm-sim', 'run', 'attitude-rectification-zones']
+    sets = [argv[i + 1] for i, a in enumerate(argv) if a == '--set']
+    seed = int(argv[argv.index('--seed') + 1])
+    api.run_scenario('attitude-rectification-zones', 'pid', tmp_path / 'm1',
+                     attitude_controller='smc', sets=sets, sensors='realistic', seed=seed,
+                     progress=False)
+    planes = analysis.analyze_shield(tmp_path / 'm1')['attitude']
+    for plane in montecarlo_shield.PLANES:
+        for m in montecarlo_shield.METRICS:
+            unit = 's' if m == 'transient' else 'rad'
+            assert repr(planes[plane][m]) == row[f'{plane}_{m}_{unit}'], (plane, m)
+
+
+@pytest.mark.parametrize(('item', 'match'), [
+    ('attitude.nope=±10%', 'unknown; allowed: attitude.'),
+    ('ground.b=±10%', 'ground.b: unknown'),
+    ('plant.V_dead=10%', 'expected plant'),
+    ('plant.V_dead=±120%', 'spread must be in 0 .. 99'),
+])
+def test_bad_vary_is_one_line(item: str, match: str, tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=match):
+        montecarlo_shield.run_montecarlo_shield('attitude-rectification-zones', 'pid', 'smc',
+                                                2, [item], 0, tmp_path / 'x', sets=SETS)
+    assert not (tmp_path / 'x').exists()
+
+
+def test_a_draw_outside_a_range_names_the_member(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r'--vary: run \d+ draws'):
+        montecarlo_shield.run_montecarlo_shield('attitude-rectification-zones', 'pid', 'smc',
+                                                20, ['attitude.e_g=±90%'], 0, tmp_path / 'x',
+                                                sets=[*SETS, 'attitude.e_g=0.99'])
