@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
-"""Benchmarks (not tests): print a table of real-time factors, per-step costs and memory.
+"""Benchmarks (not tests): real-time factors, per-step costs, memory, whole-process times,
+and at the end a table of every goal beside its measured figure, met or not.
 
-    .venv/bin/python scripts/bench.py            # ~2 min on 2 cores
-    .venv/bin/python scripts/bench.py --long     # + peak memory of a full 60-min shield run
+    .venv/bin/python scripts/bench.py            # ~5 min on 2 cores
+    .venv/bin/python scripts/bench.py --long     # + a full 60-min shield run and both reports
 
 Real-time factor (RTF) = simulated seconds per wall second. Alongside: scipy Radau on the same
 zone model (tight tolerances, the reference of the plant tests), so the figures compare as
-ratios across machines. Goals (issue 6): one zone at 1 kHz >= 200x real time, 4 zones +
-attitude >= 100x, a batch of 100 speed-regulation runs >= 2000x in aggregate.
+ratios across machines. Goals: one zone recorded at 100 Hz >= 300x real time (pid and asmc);
+the 60-min attitude-rectification-zones run recorded at 20 Hz <= 10 s of wall time (>= 360x),
+>= 1000x without recording; a Monte Carlo of 100 such runs >= 5000x in aggregate;
+report paper-001 <= 60 s, paper-000 <= 30 s; numba's first-run compile time stated.
 """
 
 from __future__ import annotations
@@ -38,7 +41,21 @@ from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, 
 from tbm_thrust_sim.zone import ZoneModel, initial_state
 
 SIM_SECONDS = 20.0
+SHIELD_SECONDS = 120.0
 N_UPDATES = 20_000
+GOALS: list[tuple[str, str, str, bool]] = []
+"""(what, measured, goal, met) rows of the final table."""
+
+
+def goal(what: str, measured: str, target: str, met: bool) -> None:
+    GOALS.append((what, measured, target, met))
+
+
+def whole_process(argv: list[str], env: dict[str, str] | None = None) -> float:
+    """Wall time of a command as a user runs it (interpreter start-up and imports included)."""
+    t0 = time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True, env=env)
+    return time.perf_counter() - t0
 
 
 def timed(fn: Callable[..., object], *args: object) -> float:
@@ -63,6 +80,20 @@ def zone_runs() -> None:
             wall = timed(runner.simulate, scen, c, plant, run, ignore)
             row(f'zone {scen.name} / {ctrl} (no recording)', SIM_SECONDS, wall,
                 round(SIM_SECONDS / run.control_period), 'goal >= 200x')
+
+
+def zone_recorded() -> None:
+    """One zone through the whole of ``tbm-sim run`` (bag at 100 Hz, run.json, health)."""
+    from tbm_thrust_sim.api import run_scenario
+    for ctrl in ('pid', 'asmc'):
+        with tempfile.TemporaryDirectory() as d:
+            wall = timed(lambda c=ctrl, d=d: run_scenario(
+                'speed-regulation', c, Path(d) / 'r', sets=[f'run.duration={SIM_SECONDS}'],
+                progress=False))
+        rtf = SIM_SECONDS / wall
+        row(f'zone speed-regulation / {ctrl}, tbm-sim run, bag at 100 Hz', SIM_SECONDS, wall,
+            round(SIM_SECONDS / 1e-3), 'goal >= 300x')
+        goal(f'one zone recorded at 100 Hz, `{ctrl}`', f'{rtf:.0f}x', '>= 300x', rtf >= 300)
 
 
 def recording() -> None:
@@ -102,8 +133,80 @@ def shield_runs() -> None:
             zcs, ac = shield_controllers(scen, ctrl, 'smc', plant, att, run)
             alloc = allocation_params({}, att, plant)
             wall = timed(simulate_shield, scen, zcs, ac, plant, att, alloc, run, ignore)
-            row(f'4 zones + attitude {name} / {ctrl}', SIM_SECONDS, wall,
-                round(SIM_SECONDS / run.control_period), 'goal >= 100x')
+            rtf = SIM_SECONDS / wall
+            row(f'4 zones + attitude {name} / {ctrl}, no recording', SIM_SECONDS, wall,
+                round(SIM_SECONDS / run.control_period), 'goal >= 1000x')
+            if name.endswith('zones'):
+                goal(f'60-min zones run without recording, `{ctrl}` zones', f'{rtf:.1f}x',
+                     '>= 1000x', rtf >= 1000)
+
+
+def shield_recorded(long: bool) -> None:
+    """The 60-min attitude-rectification-zones run through ``tbm-sim run`` (bag at 20 Hz):
+    its first SHIELD_SECONDS, the hour extrapolated (the loop's cost per step is constant),
+    or the whole hour with --long."""
+    from tbm_thrust_sim.api import run_scenario
+    seconds = 3600.0 if long else SHIELD_SECONDS
+    with tempfile.TemporaryDirectory() as d:
+        wall = timed(lambda: run_scenario('attitude-rectification-zones', 'pid', Path(d) / 'r',
+                                          sets=[f'run.duration={seconds}'], progress=False))
+    row(f'zones run, tbm-sim run, bag at 20 Hz, {seconds:.0f} s', seconds, wall,
+        round(seconds / 1e-3), 'goal >= 360x')
+    hour = wall * 3600.0 / seconds
+    how = 'measured' if long else f'from {seconds:.0f} s'
+    goal('60-min `attitude-rectification-zones` recorded at 20 Hz, wall time',
+         f'{hour:.0f} s ({how})', '<= 10 s', hour <= 10)
+
+
+def shield_montecarlo() -> None:
+    """4 members of attitude-rectification-zones, 30 s each, in-process and on a local Dask
+    cluster (one worker per core)."""
+    from tbm_thrust_sim.montecarlo_shield import run_montecarlo_shield
+    n, seconds = 4, 30.0
+    for scheduler in (None, 'local'):
+        with tempfile.TemporaryDirectory() as d:
+            wall = timed(lambda d=d, s=scheduler: run_montecarlo_shield(
+                'attitude-rectification-zones', 'pid', 'smc', n, ['plant.V_dead=±20%'], 0,
+                Path(d) / 'mc', sets=[f'run.duration={seconds}'], scheduler=s))
+        agg = n * seconds / wall
+        label = 'in-process' if scheduler is None else 'Dask LocalCluster'
+        print(f'{"shield montecarlo, 4 x 30 s, " + label:52} {agg:9.1f}x aggregate '
+              '(start-up included)  goal >= 5000x')
+        goal(f'shield Monte Carlo, aggregate ({label}, 4 x 30 s)', f'{agg:.1f}x', '>= 5000x',
+             agg >= 5000)
+
+
+def compile_time() -> None:
+    """numba's first run (empty cache) against a cached run of the same short command."""
+    tbm = str(Path(sys.executable).with_name('tbm-sim'))
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, 'NUMBA_CACHE_DIR': cache}
+        argv = [tbm, 'run', 'attitude-rectification-zones', '--set', 'run.duration=0.1',
+                '--overwrite', '--out', f'{d}/r']
+        first = whole_process(argv, env)
+        cached = whole_process(argv, env)
+    print(f'{"tbm-sim run (0.1 s), first run / numba cache warm":52} {first:9.1f} s / '
+          f'{cached:.1f} s  (compile ~{first - cached:.1f} s)')
+    goal('numba compilation, first run (cached afterwards)',
+         f'{first - cached:.1f} s (whole process {first:.1f} s, cached {cached:.1f} s)',
+         'stated', True)
+
+
+def readme_commands(long: bool) -> None:
+    """Whole-process wall time of the README's main commands."""
+    tbm = str(Path(sys.executable).with_name('tbm-sim'))
+    with tempfile.TemporaryDirectory() as d:
+        out = f'{d}/speed-regulation-pid'
+        for argv in ([tbm, 'run', 'speed-regulation', '--controller', 'pid', '--out', out],
+                     [tbm, 'analyze', out], [tbm, 'plot', out]):
+            wall = whole_process(argv)
+            print(f'{" ".join(["tbm-sim", *argv[1:3]]):52} {wall:9.1f} s whole process')
+        if long:
+            for paper, target in (('paper-000', 30.0), ('paper-001', 60.0)):
+                wall = whole_process([tbm, 'report', paper, '--out', f'{d}/{paper}'])
+                print(f'{"tbm-sim report " + paper:52} {wall:9.0f} s whole process')
+                goal(f'`report {paper}`', f'{wall:.0f} s', f'<= {target:.0f} s',
+                     wall <= target)
 
 
 def batch() -> None:
@@ -157,7 +260,8 @@ def memory(long: bool) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--long', action='store_true',
-                        help='also the peak memory of a full 60-min shield run (~10 min)')
+                        help='also a full 60-min shield run, its peak memory, and both reports '
+                             '(~1 h)')
     args = parser.parse_args()
     import numba
     print(f'machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; '
@@ -173,9 +277,20 @@ def main() -> int:
     zone_runs()
     controller_costs()
     recording()
+    zone_recorded()
     shield_runs()
+    shield_recorded(args.long)
     batch()
+    shield_montecarlo()
+    compile_time()
+    readme_commands(args.long)
     memory(args.long)
+    print('\n| goal | measured | target | |\n|---|---|---|---|')
+    for what, measured, target, met in GOALS:
+        print(f'| {what} | {measured} | {target} | {"met" if met else "**not met**"} |')
+    if not args.long:
+        print('| `report paper-000` / `report paper-001` | run with --long | <= 30 s / <= 60 s '
+              '| not measured here |')
     return 0
 
 
