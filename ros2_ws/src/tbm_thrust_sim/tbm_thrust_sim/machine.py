@@ -107,7 +107,8 @@ class MachineState:
 
     def copy(self) -> MachineState:
         """A deep copy (the kernel works in place)."""
-        return MachineState(*(np.array(a, copy=True) for a in dataclasses.astuple(self)))
+        return MachineState(self.Z.copy(), self.S.copy(), self.contact.copy(), self.u1.copy(),
+                            self.u2.copy(), self.rejected.copy(), self.events.copy())
 
 
 class MachineModel:
