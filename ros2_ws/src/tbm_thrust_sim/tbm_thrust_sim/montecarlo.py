@@ -39,28 +39,32 @@ from tbm_thrust_sim.sensors import SensorBank, SensorParams, describe_sensors, s
 from tbm_thrust_sim.zone import BatchGround, Ground, ZoneModel, initial_state
 
 GROUND_FIELDS = ('a', 'b', 'df_amplitude')
-_VARY = re.compile(r'^(plant|ground)\.(\w+)=(?:±|\+-|\+/-)(\d+(?:\.\d+)?)%$')
 SEED_MAX = 2**63 - 1
 
 
-def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
+def parse_vary(items: Sequence[str], fields: Mapping[str, Sequence[str]] | None = None
+               ) -> dict[tuple[str, str], float]:
     """``['plant.V_dead=±20%', 'ground.b=+-10%']`` -> {('plant', 'V_dead'): 0.2,
     ('ground', 'b'): 0.1}. The ± (or +-) is required: the spread is symmetric; a parameter
-    may be varied once."""
+    may be varied once. ``fields``: the names each group allows (default: a zone sweep's,
+    every plant parameter and ground.<a|b|df_amplitude>)."""
+    if fields is None:
+        fields = {'plant': [f.name for f in dataclasses.fields(ZoneParams)],
+                  'ground': GROUND_FIELDS}
+    pattern = re.compile(rf'^({"|".join(fields)})\.(\w+)=(?:±|\+-|\+/-)(\d+(?:\.\d+)?)%$')
+    expected = ' or '.join(f'{g}.<{"|".join(n) if len(n) <= 5 else "name"}>=±P%'
+                           for g, n in fields.items())
     out: dict[tuple[str, str], float] = {}
     for item in items:
-        m = _VARY.match(item.replace(' ', ''))
+        m = pattern.match(item.replace(' ', ''))
         if not m:
-            raise InputError(f'--vary {item!r}: expected plant.<name>=±P% or '
-                             f'ground.<{"|".join(GROUND_FIELDS)}>=±P% with P in 0 .. 99')
+            raise InputError(f'--vary {item!r}: expected {expected} with P in 0 .. 99')
         group, name, pct = m.group(1), m.group(2), float(m.group(3)) / 100
+        if name not in fields[group]:
+            raise InputError(f'--vary {group}.{name}: unknown; allowed: '
+                             + ', '.join(f'{group}.{n}' for n in sorted(fields[group])))
         if (group, name) in out:
             raise InputError(f'--vary {item!r}: {group}.{name} is varied twice; give it once')
-        if group == 'ground' and name not in GROUND_FIELDS:
-            raise InputError(f'--vary ground.{name}: allowed: '
-                             + ', '.join(f'ground.{g}' for g in GROUND_FIELDS))
-        if group == 'plant' and name not in {f.name for f in dataclasses.fields(ZoneParams)}:
-            raise InputError(f'--vary plant.{name}: unknown plant parameter')
         if not 0.0 <= pct < 1.0:
             raise InputError(f'--vary {item!r}: the spread must be in 0 .. 99 %')
         out[group, name] = pct

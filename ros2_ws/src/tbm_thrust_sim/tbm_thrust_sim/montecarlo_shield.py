@@ -24,7 +24,6 @@ import csv
 import dataclasses
 import json
 import math
-import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,13 +31,12 @@ from typing import Any
 import numpy as np
 
 from tbm_thrust_control.spec import InputError
-from tbm_thrust_sim import api, messages, runsetup, scenarios, sweep
+from tbm_thrust_sim import api, messages, montecarlo, runsetup, scenarios, sweep
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.attitude_metrics import plane_metrics
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.shield_runner import simulate_shield
 
-_VARY = re.compile(r'^(plant|attitude|ground)\.(\w+)=(?:±|\+-|\+/-)(\d+(?:\.\d+)?)%$')
 GROUND_VARY = ('a_scale', *(f'b_{s}' for s in scenarios.SECTORS))
 TRACE_RATE = 1.0
 """Rate (Hz) of the error traces kept per member for the envelope plot."""
@@ -48,26 +46,11 @@ METRICS = ('rms', 'peak_to_peak', 'transient', 'peak_initial')
 
 def parse_vary(items: Sequence[str]) -> dict[tuple[str, str], float]:
     """``['plant.V_dead=±20%', 'attitude.k0=±30%', 'ground.b_bottom=±20%']`` ->
-    {(group, name): spread}; a parameter may be varied once."""
-    fields = {'plant': {f.name for f in dataclasses.fields(ZoneParams)},
-              'attitude': {f.name for f in dataclasses.fields(AttitudeParams)},
-              'ground': set(GROUND_VARY)}
-    out: dict[tuple[str, str], float] = {}
-    for item in items:
-        m = _VARY.match(item.replace(' ', ''))
-        if not m:
-            raise InputError(f'--vary {item!r}: expected plant.<name>=±P%, attitude.<name>=±P% '
-                             f'or ground.<{"|".join(GROUND_VARY)}>=±P% with P in 0 .. 99')
-        group, name, pct = m.group(1), m.group(2), float(m.group(3)) / 100
-        if name not in fields[group]:
-            raise InputError(f'--vary {group}.{name}: unknown; allowed: '
-                             + ', '.join(f'{group}.{n}' for n in sorted(fields[group])))
-        if (group, name) in out:
-            raise InputError(f'--vary {item!r}: {group}.{name} is varied twice; give it once')
-        if not 0.0 <= pct < 1.0:
-            raise InputError(f'--vary {item!r}: the spread must be in 0 .. 99 %')
-        out[group, name] = pct
-    return out
+    {(group, name): spread} (:func:`montecarlo.parse_vary` with the shield's groups)."""
+    return montecarlo.parse_vary(items, {
+        'plant': [f.name for f in dataclasses.fields(ZoneParams)],
+        'attitude': [f.name for f in dataclasses.fields(AttitudeParams)],
+        'ground': GROUND_VARY})
 
 
 def member_seed(seed: int, k: int) -> int:
