@@ -92,3 +92,25 @@ def test_montecarlo_writes_one_row_per_member(tmp_path: Path) -> None:
     assert result['sensors']['preset'] == 'realistic'
     feas = result['speed_where_feasible']
     assert all(s['members'] + s['pressure_limited'] == 3 for s in feas)
+
+
+@pytest.mark.parametrize('err_p', [1e-3, 5e3])
+def test_members_are_checked_like_a_single_run(err_p: float) -> None:
+    """The batch's health monitor finds in each member the kinds of violation the single
+    run's monitor finds (a tight integrator tolerance: every member; the default: none)."""
+    from tbm_thrust_sim.health import HealthMonitor, HealthParams
+    scen = scenarios.compressed(scenarios.get('load-step'), 2.0)
+    nominal = ZoneParams()
+    hp = HealthParams(err_p=err_p, err_rel=0.0 if err_p < 1 else 1e-3)
+    plants, factors = montecarlo.members(3, montecarlo.parse_vary(['plant.E=±30%']), 1,
+                                         nominal)
+    run = runner.RunParams()
+    records = montecarlo.simulate_batch(scen, 'pid', {}, plants, factors, run, nominal,
+                                        health=hp)
+    for k, rec in enumerate(records):
+        mon = HealthMonitor(runner.zone_model(plants[k], run), [0], lambda *a: None,
+                            params=hp, warn=None)
+        runner.simulate(scen, runner.build_controller('pid', {}, nominal, run), plants[k],
+                        run, lambda *a: None, health=mon)
+        assert rec.violations == tuple(sorted(mon.kinds_by_zone.get(0, ())))
+    assert all(r.violations for r in records) == (err_p < 1)

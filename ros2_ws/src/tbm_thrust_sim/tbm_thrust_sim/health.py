@@ -199,6 +199,8 @@ class HealthMonitor:
         self.h = 2.0 * self.half.h
         self.first: dict[str, dict[str, Any]] = {}
         self.counts: dict[str, int] = {}
+        self.kinds_by_zone: dict[int, set[str]] = {}
+        """The kinds of violation each zone id had (a Monte Carlo batch: each member's)."""
         self._active: set[tuple[int, int]] = set()
         self._last_diag: dict[tuple[int, int], float] = {}
         self.t_checked = 0.0
@@ -281,13 +283,12 @@ class HealthMonitor:
         finite = np.isfinite(err_p)
         if finite.any():
             self.max_error = max(self.max_error, float(np.max(err_p[finite])))
-        if bad.any():
-            i = int(np.argmax(bad))
+        for i in np.flatnonzero(bad):  # every zone (every member of a batch) on its own
             if err_p[i] > tol_p[i] or not math.isfinite(float(err_p[i])):
                 value, limit = float(err_p[i]), float(tol_p[i])
             else:  # the stroke's estimate, shown in the pressure's unit scale
                 value, limit = float(err_s[i]), self.hp.err_stroke
-            self._violation(t + self.h, INTEGRATOR, i, value, limit,
+            self._violation(t + self.h, INTEGRATOR, int(i), value, limit,
                             stroke=not err_p[i] > tol_p[i])
 
     def _report(self, t: float, bits: int, arrays: Arrays) -> None:
@@ -310,6 +311,7 @@ class HealthMonitor:
             quantity, unit, scale = 'step-doubling stroke error', 'm', 1.0
         zid = self.zone_ids[i]
         self.counts[name] = self.counts.get(name, 0) + 1
+        self.kinds_by_zone.setdefault(zid, set()).add(name)
         key = (kind, i)
         onset = key not in self._active
         self._active.add(key)

@@ -32,6 +32,7 @@ from tbm_thrust_control.machine_mode import ZoneNominal
 from tbm_thrust_control.pid import PidController
 from tbm_thrust_control.spec import InputError, with_overrides
 from tbm_thrust_sim.analysis import ZoneRecord, analyze_zone
+from tbm_thrust_sim.health import HealthMonitor, HealthParams
 from tbm_thrust_sim.params import ZoneParams, check_period
 from tbm_thrust_sim.runner import RunParams
 from tbm_thrust_sim.scenarios import Scenario
@@ -98,17 +99,33 @@ def _grounds(base: Ground, factors: np.ndarray) -> tuple[Ground, ...]:
                                      df_amplitude=base.df_amplitude * f[2]) for f in factors)
 
 
+@dataclasses.dataclass
+class MemberRecord(ZoneRecord):
+    """A member's :class:`ZoneRecord` and the kinds of health violation it had."""
+
+    violations: tuple[str, ...] = ()
+
+
+def _ignore(*args: object) -> None:
+    """A sink for the batch's health monitor (violations are kept per member instead)."""
+
+
 def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, float],
                    plants: Sequence[ZoneParams], ground_factors: np.ndarray,
                    run: RunParams, nominal: ZoneParams, sensors: SensorParams | None = None,
-                   seed: int = 0, first: int = 0) -> list[ZoneRecord]:
-    """Run every member; one :class:`ZoneRecord` per member (publish-rate samples). Each
+                   seed: int = 0, first: int = 0,
+                   health: HealthParams | None = None) -> list[MemberRecord]:
+    """Run every member; one :class:`MemberRecord` per member (publish-rate samples). Each
     member reads its own sensors (``sensors``, ideal when None; noise from ``seed``, one
     stream per member keyed by its index, the first being ``first``: a chunk of a sweep
-    reads what the whole batch would)."""
+    reads what the whole batch would). The plant's health monitor (``health``, default
+    tolerances when None) checks every member after every step, the integrator's error at
+    every published sample, as in a single run."""
     n = len(plants)
     h = run.control_period
     model = ZoneModel(list(plants), h)
+    monitor = HealthMonitor(model, list(range(first, first + n)), _ignore, params=health,
+                            warn=None)
     x = initial_state(plants[0], batch=n)
     x = dataclasses.replace(x, x=x.x.copy())
     x.x[:, 4] = [p.P_init for p in plants]
@@ -151,13 +168,17 @@ def simulate_batch(scenario: Scenario, controller: str, overrides: Mapping[str, 
         if step % dec == 0:
             rows.append((t, np.array(y.speed, dtype=float), np.array(y.pressure, dtype=float),
                          np.array(y.pprv_pressure, dtype=float), seg.speed, seg.pressure))
-        x = model.step(x, u1, u2, grounds, t)
+        x_next = model.step(x, u1, u2, grounds, t)
+        monitor.after_step(t, x, x_next, u1, u2, grounds, estimate=step % dec == 0)
+        x = x_next
     t_a = np.array([r[0] for r in rows])
     v, p, p1 = (np.stack([r[i] for r in rows], axis=1) for i in (1, 2, 3))
     vs = np.array([r[4] for r in rows])
     ps = np.array([r[5] for r in rows])
-    return [ZoneRecord(zone_id=0, t=t_a, speed=v[k], pressure=p[k], pprv_pressure=p1[k],
-                       speed_sp=vs, pressure_sp=ps) for k in range(n)]
+    return [MemberRecord(zone_id=0, t=t_a, speed=v[k], pressure=p[k], pprv_pressure=p1[k],
+                         speed_sp=vs, pressure_sp=ps,
+                         violations=tuple(sorted(monitor.kinds_by_zone.get(first + k, ()))))
+            for k in range(n)]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,13 +194,15 @@ class ZoneBatch:
     nominal: ZoneParams
     sensors: SensorParams
     seed: int
+    health: HealthParams
 
-    def __call__(self, members: range) -> list[ZoneRecord]:
+    def __call__(self, members: range) -> list[MemberRecord]:
         """The records of ``members`` (a contiguous range of member indices)."""
         sl = slice(members.start, members.stop)
         return simulate_batch(self.scenario, self.controller, self.overrides,
                               self.plants[sl], self.ground_factors[sl], self.run,
-                              self.nominal, self.sensors, self.seed, first=members.start)
+                              self.nominal, self.sensors, self.seed, first=members.start,
+                              health=self.health)
 
 
 def pressure_margins(scenario: Scenario, plants: Sequence[ZoneParams],
@@ -222,11 +245,12 @@ def feasible_summary(scenario: Scenario, records: Sequence[ZoneRecord],
     return out
 
 
-def write_runs_csv(path: Path, scenario: Scenario, records: Sequence[ZoneRecord],
+def write_runs_csv(path: Path, scenario: Scenario, records: Sequence[MemberRecord],
                    plants: Sequence[ZoneParams], ground_factors: np.ndarray,
                    vary: Mapping[tuple[str, str], float], margins: np.ndarray) -> None:
     """One row per member: the drawn parameters (SI), and per segment its pressure margin
-    and speed settling time / RMS — a bad member can be traced and re-run alone."""
+    and speed settling time / RMS, and the kinds of health violation it had — a bad member
+    can be traced and re-run alone."""
     import csv
     plant_names = sorted(n for g, n in vary if g == 'plant')
     ground_names = [n for n in GROUND_FIELDS if ('ground', n) in vary]
@@ -234,7 +258,8 @@ def write_runs_csv(path: Path, scenario: Scenario, records: Sequence[ZoneRecord]
     head = (['member', *[f'plant.{n}' for n in plant_names],
              *[f'ground.{n}_factor' for n in ground_names]]
             + [f'{c}_{i}' for i in range(len(per[0]))
-               for c in ('pressure_margin_Pa', 'speed_settling_s', 'speed_rms_ss_m_s')])
+               for c in ('pressure_margin_Pa', 'speed_settling_s', 'speed_rms_ss_m_s')]
+            + ['health_violations'])
     with path.open('w', newline='') as f:
         w = csv.writer(f)
         w.writerow(head)
@@ -245,7 +270,7 @@ def write_runs_csv(path: Path, scenario: Scenario, records: Sequence[ZoneRecord]
                 j = scenario.segments.index(scenario.segment_at(seg['t_start']))
                 row += [margins[k, j], '' if seg['settling_time'] is None
                         else seg['settling_time'], seg['rms_ss']]
-            w.writerow(row)
+            w.writerow([*row, ';'.join(records[k].violations)])
 
 
 def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
@@ -289,9 +314,11 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
     nominal = configured.nominal(groups['nominal'])
     sensor_p = sensor_params(sensors, groups['sensors'])
     run = with_overrides(RunParams(), groups['run'], 'run.')
-    for g in ('health', *api.SHIELD_ONLY):
+    for g in api.SHIELD_ONLY:
         if groups[g]:
-            raise InputError(f'--set {g}.*: not for montecarlo (plant, controller, run only)')
+            raise InputError(f'--set {g}.*: only for shield scenarios ('
+                             + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
+    health = with_overrides(HealthParams(), groups['health'], 'health.')
     registry.make(controller, groups['controller'], run.control_period,
                   dataclasses.asdict(nominal))  # validates name and overrides
     vary = parse_vary(vary_items)
@@ -300,7 +327,7 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
     for p in plants:
         check_period(p, run.control_period, scenario.stroke_init)
     batch = ZoneBatch(scenario, controller, groups['controller'], plants, factors, run,
-                      nominal, sensor_p, seed)
+                      nominal, sensor_p, seed, health)
     with sweep.executor(scheduler) as run_members:
         api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
         records = run_members(batch, runs)
@@ -309,6 +336,7 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
               'seed': seed, 'vary': vary_items, 'scheduler': scheduler, 'overrides': groups,
               'sensors': describe_sensors(sensors, sensor_p, seed),
               'metrics': summary(records),
+              'members_with_violations': sum(1 for r in records if r.violations),
               'speed_where_feasible': feasible_summary(scenario, records, margins),
               'versions': api.versions(),
               'note': 'metrics from in-memory samples at the publish rate'}
