@@ -81,3 +81,51 @@ def test_a_draw_outside_a_range_names_the_member(tmp_path: Path) -> None:
         montecarlo_shield.run_montecarlo_shield('attitude-rectification-zones', 'pid', 'smc',
                                                 20, ['attitude.e_g=±90%'], 0, tmp_path / 'x',
                                                 sets=[*SETS, 'attitude.e_g=0.99'])
+
+
+def _sweep(out: Path, **kw: object) -> Path:
+    return montecarlo_shield.run_montecarlo_shield(
+        'attitude-rectification-zones', 'pid', 'smc', 3, ['plant.V_dead=±20%'], 2, out,
+        sets=['run.duration=2'], **kw)  # type: ignore[arg-type]
+
+
+def test_an_interrupted_sweep_keeps_its_members_and_resumes(tmp_path: Path,
+                                                            monkeypatch: pytest.MonkeyPatch
+                                                            ) -> None:
+    """Ctrl-C after the second member: members.jsonl keeps two; --resume runs only the
+    third, and the result equals an uninterrupted sweep's."""
+    whole = tmp_path / 'whole'
+    _sweep(whole)
+    out = tmp_path / 'cut'
+    real = montecarlo_shield.run_member
+    calls: list[int] = []
+
+    def interrupt_third(sw: montecarlo_shield.ShieldSweep, k: int) -> dict:
+        calls.append(k)
+        if k == 2:
+            raise KeyboardInterrupt
+        return real(sw, k)
+    monkeypatch.setattr(montecarlo_shield, 'run_member', interrupt_third)
+    with pytest.raises(KeyboardInterrupt):
+        _sweep(out)
+    lines = (out / montecarlo_shield.MEMBERS).read_text().splitlines()
+    assert len(lines) == 3 and not (out / 'montecarlo.json').exists()  # header + 2 members
+    with pytest.raises(InputError, match=r'unfinished Monte Carlo \(2 of 3 members\)'):
+        _sweep(out)
+    with pytest.raises(InputError, match='differs in seed'):
+        montecarlo_shield.run_montecarlo_shield(
+            'attitude-rectification-zones', 'pid', 'smc', 3, ['plant.V_dead=±20%'], 9, out,
+            sets=['run.duration=2'], resume=True)
+    monkeypatch.setattr(montecarlo_shield, 'run_member', real)
+    calls.clear()
+    log: list[str] = []
+    monkeypatch.setattr(montecarlo_shield, 'run_member',
+                        lambda sw, k: (calls.append(k), real(sw, k))[1])
+    _sweep(out, resume=True, log=log.append)
+    assert calls == [2]
+    assert log and '(3/3' in log[-1]
+    assert (out / 'runs.csv').read_text() == (whole / 'runs.csv').read_text()
+    with pytest.raises(InputError, match='already holds a result'):
+        _sweep(out)
+    with pytest.raises(InputError, match='holds no unfinished'):
+        _sweep(tmp_path / 'none', resume=True)

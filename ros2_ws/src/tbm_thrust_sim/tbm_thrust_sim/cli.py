@@ -140,8 +140,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         path = montecarlo_shield.run_montecarlo_shield(
             args.scenario, args.controller, args.attitude_controller, args.runs,
             args.vary or [], args.seed, out, sets=args.set or [], overwrite=args.overwrite,
-            sensors=args.sensors, scheduler=args.scheduler)
+            sensors=args.sensors, scheduler=args.scheduler, resume=args.resume,
+            log=lambda line: print(line, file=sys.stderr))
     else:
+        if args.resume:
+            raise InputError('--resume: for shield scenarios (a zone sweep is one batch)')
         path = montecarlo.run_montecarlo(args.scenario, args.controller, args.runs,
                                          args.vary or [], args.seed, out, sets=args.set or [],
                                          overwrite=args.overwrite, sensors=args.sensors,
@@ -232,6 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument('--set', action='append', metavar='KEY=VALUE')
     mc.add_argument('--overwrite', action='store_true',
                     help='replace a Monte Carlo result already in --out')
+    mc.add_argument('--resume', action='store_true',
+                    help='shield scenarios: continue an interrupted sweep in --out (the '
+                         'members it finished are kept; same arguments required)')
     mc.add_argument('--scheduler', metavar='ADDRESS',
                     help='run the members on the Dask cluster at ADDRESS (tcp://host:8786), '
                          'or "local" for a LocalCluster on this machine; default: in-process '

@@ -330,7 +330,8 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
                       nominal, sensor_p, seed, health)
     with sweep.executor(scheduler) as run_members:
         api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
-        records = run_members(batch, runs)
+        records = run_members(batch, lambda threads: [range(runs)] if threads == 1
+                              else sweep.chunks(runs, 4 * threads))
     margins = pressure_margins(scenario, plants, factors)
     result = {'scenario': scenario.name, 'controller': controller, 'runs': runs,
               'seed': seed, 'vary': vary_items, 'scheduler': scheduler, 'overrides': groups,

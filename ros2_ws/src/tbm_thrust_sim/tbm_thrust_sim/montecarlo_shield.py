@@ -24,7 +24,8 @@ import csv
 import dataclasses
 import json
 import math
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -181,17 +182,73 @@ def write_runs_csv(path: Path, sw: ShieldSweep, results: Sequence[Mapping[str, A
                         r['violations'], r['allocation_saturated_steps'], sw.command(k)])
 
 
+MEMBERS = 'members.jsonl'
+"""Each finished member's result, one JSON line each after a header line with the sweep's
+definition: an interrupted sweep loses nothing and ``--resume`` continues it."""
+
+
+def _definition(scenario: str, controller: str, attitude_controller: str, runs: int,
+                vary: Sequence[str], seed: int, sets: Sequence[str], sensors: str
+                ) -> dict[str, Any]:
+    v = api.versions()
+    return {'scenario': scenario, 'controller': controller,
+            'attitude_controller': attitude_controller, 'runs': runs, 'vary': list(vary),
+            'seed': seed, 'sets': list(sets), 'sensors': sensors,
+            'code': {k: v.get(k, '') for k in ('tbm_thrust_sim', 'tbm_thrust_control', 'git')}}
+
+
+def _done_members(out: Path, definition: dict[str, Any], resume: bool, overwrite: bool
+                  ) -> dict[int, dict[str, Any]]:
+    """The members an earlier, unfinished sweep of the same definition left in ``out``
+    (with ``resume``); InputError where continuing or starting over needs to be asked."""
+    path = out / MEMBERS
+    if overwrite or (not resume and (out / 'montecarlo.json').exists()):
+        return {}  # starting over, or a finished result prepare_out_dir guards
+    if not path.exists():
+        if resume:
+            raise InputError(f'--resume: {out} holds no unfinished Monte Carlo ({MEMBERS})')
+        return {}
+    lines = path.read_text().splitlines()
+    try:
+        header = json.loads(lines[0])['sweep'] if lines else None
+        done = {}
+        for line in lines[1:]:
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:  # a line cut short by a kill: that member reruns
+                continue
+            done[int(r['member'])] = r
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise InputError(f'--out {out}: {MEMBERS} is not a Monte Carlo record; choose another '
+                         'directory or pass --overwrite') from None
+    if not resume:
+        raise InputError(f'--out {out}: holds an unfinished Monte Carlo ({len(done)} of '
+                         f'{header["runs"] if header else "?"} members); --resume continues '
+                         'it, --overwrite starts over')
+    if header != definition:
+        diff = sorted(k for k in definition if not header or header.get(k) != definition[k])
+        raise InputError(f'--resume: the sweep in {out} differs in {", ".join(diff)}; give the '
+                         'same arguments (and code) or start over with --overwrite')
+    return done
+
+
 def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controller: str,
                           runs: int, vary_items: Sequence[str], seed: int, out: Path,
                           sets: Sequence[str] = (), overwrite: bool = False,
-                          sensors: str = 'ideal', scheduler: str | None = None) -> Path:
-    """Validate, run the members, write ``out/montecarlo.json``, ``runs.csv`` and
-    ``montecarlo.png``."""
+                          sensors: str = 'ideal', scheduler: str | None = None,
+                          resume: bool = False,
+                          log: Callable[[str], None] | None = None) -> Path:
+    """Validate, run the members (each finished one appended to ``out/members.jsonl``;
+    ``resume``: only those an interrupted sweep of the same definition did not finish),
+    write ``out/montecarlo.json``, ``runs.csv`` and ``montecarlo.png``. ``log``: a
+    progress line per finished member."""
     from tbm_thrust_sim.plots import plot_attitude_envelope
     if not 1 <= runs <= 100_000:
         raise InputError(f'--runs {runs}: allowed 1 .. 100000')
     if not 0 <= seed <= runsetup.SEED_MAX:
         raise InputError(f'--seed {seed}: allowed 0 .. {runsetup.SEED_MAX}')
+    if resume and overwrite:
+        raise InputError('--resume and --overwrite exclude each other')
     setup = runsetup.prepare(scenario_name, controller, api.parse_sets(sets),
                              attitude_controller=attitude_controller, sensors=sensors)
     vary = parse_vary(vary_items)
@@ -204,9 +261,29 @@ def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controll
                              attitude_controller=attitude_controller, sensors=sensors)
         except InputError as exc:
             raise InputError(f'--vary: run {k} draws {exc}; narrow the spread') from None
+    definition = _definition(scenario_name, controller, attitude_controller, runs, vary_items,
+                             seed, sets, sensors)
+    done = _done_members(out, definition, resume, overwrite)
+    todo = [k for k in range(runs) if k not in done]
     with sweep.executor(scheduler) as run_members:
-        api.prepare_out_dir(out, overwrite, marker='montecarlo.json')
-        results = run_members(sw, runs)
+        api.prepare_out_dir(out, overwrite or resume, marker='montecarlo.json')
+        if not resume:
+            (out / MEMBERS).write_text(json.dumps({'sweep': definition}) + '\n')
+        t0 = time.monotonic()
+        with (out / MEMBERS).open('a') as record:
+            def finished(part: range, results: list[dict[str, Any]]) -> None:
+                for r in results:
+                    record.write(json.dumps(r) + '\n')
+                    done[r['member']] = r
+                record.flush()
+                if log is not None:
+                    n_new = len(done) - (runs - len(todo))
+                    el = time.monotonic() - t0
+                    eta = el / n_new * (runs - len(done)) if n_new else math.nan
+                    log(f'montecarlo: member {part.start} done ({len(done)}/{runs}, '
+                        f'{el / 60:.1f} min, ~{eta / 60:.1f} min to go)')
+            run_members(sw, lambda threads: [range(k, k + 1) for k in todo], finished)
+    results = [done[k] for k in range(runs)]
     result = {'scenario': scenario_name, 'controller': controller,
               'attitude_controller': attitude_controller, 'runs': runs, 'seed': seed,
               'vary': list(vary_items), 'sets': list(sets), 'scheduler': scheduler,
@@ -214,9 +291,9 @@ def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controll
               'note': 'metrics from in-memory samples at the publish rate (rad, s); runs.csv '
                       'has one row per member with the command that re-runs it'}
     target = out / 'montecarlo.json'
-    target.write_text(json.dumps(result, indent=2) + '\n')
     write_runs_csv(out / 'runs.csv', sw, results)
     plot_attitude_envelope(out / 'montecarlo.png', results,
                            f'{scenario_name} / {controller}+{attitude_controller}: {runs} runs, '
                            + ', '.join(vary_items))
+    target.write_text(json.dumps(result, indent=2) + '\n')
     return target

@@ -77,26 +77,45 @@ def client(scheduler: str) -> Iterator[Any]:
             cluster.close()
 
 
-MemberFn = Callable[[range], list[Any]]
+ChunkFn = Callable[[range], list[Any]]
+Cut = Callable[[int], list[range]]
+"""Chunks of members for a number of worker threads (1: in this process)."""
+OnDone = Callable[[range, list[Any]], None]
 
 
-def _in_process(fn: MemberFn, n: int) -> list[Any]:
-    return fn(range(n))
+def _in_process(fn: ChunkFn, cut: Cut, on_done: OnDone | None = None) -> list[Any]:
+    out = []
+    for part in cut(1):
+        result = fn(part)
+        if on_done is not None:
+            on_done(part, result)
+        out.extend(result)
+    return out
 
 
 @contextlib.contextmanager
-def executor(scheduler: str | None) -> Iterator[Callable[[MemberFn, int], list[Any]]]:
-    """``run(fn, n)``: the per-member results of ``fn`` over members ``range(n)``, in member
-    order — one call ``fn(range(n))`` in this process (``scheduler`` None), or ``fn`` on
-    contiguous chunks of members (4 per worker thread) on the Dask cluster at ``scheduler``,
-    connected (and its workers checked) before the body runs, so a bad address fails before
-    anything is written."""
+def executor(scheduler: str | None) -> Iterator[Callable[..., list[Any]]]:
+    """``run(fn, cut, on_done=None)``: the results of ``fn`` (one list per chunk of
+    members) over the chunks ``cut(threads)`` gives, concatenated in chunk order — in this
+    process one chunk after the other (``scheduler`` None, threads = 1), or on the Dask
+    cluster at ``scheduler`` (threads: the cluster's worker threads), connected and its
+    workers checked before the body runs, so a bad address fails before anything is
+    written. ``on_done(chunk, result)`` sees each chunk as it finishes (any order on a
+    cluster)."""
     if scheduler is None:
         yield _in_process
         return
     with client(scheduler) as c:
-        def run(fn: MemberFn, n: int) -> list[Any]:
-            threads = sum(c.nthreads().values())
-            futures = c.map(fn, chunks(n, 4 * threads), pure=False)
-            return [r for part in c.gather(futures) for r in part]
+        def run(fn: ChunkFn, cut: Cut, on_done: OnDone | None = None) -> list[Any]:
+            from dask.distributed import as_completed
+            parts = cut(sum(c.nthreads().values()))
+            futures = c.map(fn, parts, pure=False)
+            index = {f.key: k for k, f in enumerate(futures)}
+            results: list[list[Any]] = [[] for _ in parts]
+            for fut in as_completed(futures):
+                k = index[fut.key]
+                results[k] = fut.result()
+                if on_done is not None:
+                    on_done(parts[k], results[k])
+            return [r for part in results for r in part]
         yield run
