@@ -109,7 +109,8 @@ def test_an_interrupted_sweep_keeps_its_members_and_resumes(tmp_path: Path,
     with pytest.raises(KeyboardInterrupt):
         _sweep(out)
     lines = (out / montecarlo_shield.MEMBERS).read_text().splitlines()
-    assert len(lines) == 3 and not (out / 'montecarlo.json').exists()  # header + 2 members
+    assert len(lines) == 3
+    assert not (out / 'montecarlo.json').exists()
     with pytest.raises(InputError, match=r'unfinished Monte Carlo \(2 of 3 members\)'):
         _sweep(out)
     with pytest.raises(InputError, match='differs in seed'):
@@ -123,7 +124,8 @@ def test_an_interrupted_sweep_keeps_its_members_and_resumes(tmp_path: Path,
                         lambda sw, k: (calls.append(k), real(sw, k))[1])
     _sweep(out, resume=True, log=log.append)
     assert calls == [2]
-    assert log and '(3/3' in log[-1]
+    assert log
+    assert '(3/3' in log[-1]
     assert (out / 'runs.csv').read_text() == (whole / 'runs.csv').read_text()
     with pytest.raises(InputError, match='already holds a result'):
         _sweep(out)

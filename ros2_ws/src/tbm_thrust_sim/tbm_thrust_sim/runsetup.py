@@ -107,22 +107,25 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
     for channel in sensor_models.CHANNELS:
         sensor_p.steps(channel, run.control_period)
     check_period(plant, run.control_period, scenario.stroke_init)
-    common = {'controller': controller, 'attitude_controller': attitude_controller,
-              'groups': groups, 'plant': plant, 'nominal': nominal, 'sensors_name': sensors,
-              'sensors': sensor_p, 'health': health_p, 'run': run, 'seed': seed}
+    attitude: AttitudeParams | None = None
+    allocation: tuple[AllocationParams, LoadEstimateParams] | None = None
     if isinstance(scenario, scenarios.ShieldScenario):
-        ground = with_overrides(scenarios.GroundParams(), groups['ground'], 'ground.')
+        scenario = with_overrides(scenarios.GroundParams(), groups['ground'],
+                                  'ground.').apply(scenario)
         attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
         allocation = allocation_params({**dict(preset.allocation), **groups['allocation']},
                                        attitude, nominal)
-        setup = RunSetup(scenario=ground.apply(scenario), attitude=attitude,
-                         allocation=allocation, **common)
-        setup.shield_controllers()  # validates the controllers' names and overrides
-        return setup
-    for g in SHIELD_ONLY:
-        if groups[g]:
-            raise InputError(f'--set {g}.*: only for shield scenarios ('
-                             + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
-    setup = RunSetup(scenario=scenario, **common)
-    setup.zone_controller()
+    else:
+        for g in SHIELD_ONLY:
+            if groups[g]:
+                raise InputError(f'--set {g}.*: only for shield scenarios ('
+                                 + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
+    setup = RunSetup(scenario=scenario, controller=controller,
+                     attitude_controller=attitude_controller, groups=groups, plant=plant,
+                     nominal=nominal, sensors_name=sensors, sensors=sensor_p, health=health_p,
+                     run=run, seed=seed, attitude=attitude, allocation=allocation)
+    if setup.shield:  # validates the controllers' names and overrides
+        setup.shield_controllers()
+    else:
+        setup.zone_controller()
     return setup
