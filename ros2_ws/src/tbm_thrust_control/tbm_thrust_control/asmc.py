@@ -43,6 +43,7 @@ paper's unweighted values. Deviations from the paper (docs/CONTROL.md explains e
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections.abc import Mapping
@@ -288,6 +289,33 @@ class AsmcController:
         u2, sat2 = self._pressure(setpoint.pressure / MPA, y)
         self.saturated = sat1 or sat2
         return ZoneCommandData(pfcv_input=u1, pprv_input=u2)
+
+    def initialize(self, t: float, setpoint: ZoneSetpointData, y: ZoneEstimate,
+                   command: ZoneCommandData) -> None:
+        """Bumpless hand-over (base.ZoneController.initialize): one update on the estimate y
+        seeds the reference filters at the measurement, the DSC filters at their inputs and
+        the load estimate from the force balance; the load estimate d_hat is then set so that
+        the speed law's output at y is the applied PFCV command (the law is affine in d_hat
+        while unsaturated: two probes give the slope), and in machine mode the chamber
+        loop's integrator is back-computed."""
+        if self.feed is not None and self.chamber is not None:
+            self.update(t, setpoint, y)  # seeds the filters
+            self.chamber.initialize(setpoint.pressure, y, command.pprv_input)
+            return
+        fresh = copy.deepcopy(self.__dict__)
+        n = self.nom
+
+        def speed_output(d_hat: float) -> float:
+            self.__dict__.update(copy.deepcopy(fresh))
+            self.d_hat = d_hat
+            return self._speed(setpoint.speed / MM_S, y)[0]
+
+        d0 = n.As * y.pressure / MPA  # the force balance, as the first update starts
+        u0 = speed_output(d0)
+        step = 1e-3 * max(abs(d0), 1.0)
+        slope = (speed_output(d0 + step) - u0) / step
+        speed_output(d0 if slope == 0.0 else d0 + (command.pfcv_input - u0) / slope)
+        self._pressure(setpoint.pressure / MPA, y)
 
     def _speed(self, v_set: float, y: ZoneEstimate) -> tuple[float, bool]:
         p, n, dt, th = self.params, self.nom, self.dt, self.tau_hat

@@ -81,6 +81,10 @@ class ZoneLaw(Protocol):
         """Internal state after the last update, for ControllerState."""
         ...
 
+    # Optional: ``initialize(t, setpoint, y: ZoneEstimate, command)`` — the bumpless
+    # hand-over (see ZoneController.initialize); a law without it starts from its own
+    # initial state.
+
 
 class ZoneController(Protocol):
     """A speed-pressure controller of one thrust zone as the runner and the nodes see it:
@@ -95,6 +99,17 @@ class ZoneController(Protocol):
 
     def status(self) -> ControllerStatus:
         """Internal state after the last update, for ControllerState."""
+        ...
+
+    def initialize(self, t: float, setpoint: ZoneSetpointData, y: ZoneSensorsData,
+                   command: ZoneCommandData, previous: object | None = None) -> None:
+        """Bumpless hand-over at a step boundary: ``command`` was applied over [t, t + dt)
+        (computed by ``previous``, the outgoing controller, from ``setpoint`` and the
+        readings ``y`` at t). Afterwards this controller is in the state it would be in had
+        it computed that command itself — its estimator takes over the outgoing one's
+        estimates (or, without ``previous``, starts from ``y`` with its valve models at the
+        command's steady state), its law back-computes its integrators / seeds its filters and
+        load estimate — so its first update, at t + dt, continues from ``command``."""
         ...
 
 
@@ -143,6 +158,18 @@ class GuardedController:
             return self._command
         self._command = self.inner.update(t, self._setpoint, y)
         return self._command
+
+    def initialize(self, t: float, setpoint: ZoneSetpointData, y: ZoneSensorsData,
+                   command: ZoneCommandData, previous: object | None = None) -> None:
+        """Hand-over (:meth:`ZoneController.initialize`): the held set point and command are
+        the applied ones; the outgoing guard's rejection count carries on."""
+        prev = previous.inner if isinstance(previous, GuardedController) else previous
+        if isinstance(previous, GuardedController):
+            self.rejected = previous.rejected
+        self._setpoint, self._command = setpoint, command
+        init = getattr(self.inner, 'initialize', None)
+        if init is not None:
+            init(t, setpoint, y, command, prev)
 
     def status(self) -> ControllerStatus:
         """The inner status with the rejection count."""

@@ -19,6 +19,7 @@ need not match the plant.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from typing import Any
@@ -207,6 +208,41 @@ class ZoneEstimator:
                 observer.predict()
         self.commit(cmd)
 
+    def adopt(self, other: ZoneEstimator) -> None:
+        """Take over ``other``'s estimates (a controller hand-over): the filtered pressure,
+        the position and speed of its observer (converted where the observers differ:
+        F_hat = P A - a v), the valve models' states and the last command. The gains stay
+        this estimator's own."""
+        self.p_f, self._last_u = other.p_f, other._last_u
+        for mine, theirs in ((self.pfcv, other.pfcv), (self.pprv, other.pprv)):
+            mine.y, mine.yd = theirs.y, theirs.yd
+        if other.load_line is not None:
+            x, p_prev = other.load_line.x, other.load_line._p_prev
+            v = other.load_line._v(p_prev) if x is not None else 0.0
+        else:
+            assert other.speed is not None
+            x, v, p_prev = other.speed.x, other.speed.rate, other.p_f
+        if self.load_line is not None:
+            ll = self.load_line
+            ll.x, ll._p_prev = x, p_prev
+            ll.F_hat = (ll.F_hat if x is None else
+                        (other.load_line.F_hat if other.load_line is not None
+                         and other.load_line.a == ll.a else p_prev * ll.area - ll.a * v))
+        else:
+            assert self.speed is not None
+            self.speed.x, self.speed.rate = x, v
+
+    def seed(self, y: ZoneSensorsData, cmd: ZoneCommandData) -> ZoneEstimate:
+        """Start from the readings ``y`` with the valve models at the steady state of
+        ``cmd`` (a hand-over without the outgoing estimator): the estimate at y, ``cmd``
+        committed."""
+        for model, u, K in ((self.pfcv, cmd.pfcv_input, self.n.K_sv),
+                            (self.pprv, cmd.pprv_input, self.n.K_sp)):
+            model.y, model.yd = K * self._clip(u), 0.0
+        est = self.estimate(y)
+        self.commit(cmd)
+        return est
+
 
 def zone_estimator(params: EstimatorParams, nominal: ZoneNominal, dt: float,
                    batch: int | None = None) -> ZoneEstimator:
@@ -223,6 +259,8 @@ class EstimatingController:
     def __init__(self, law: ZoneLaw, estimator: ZoneEstimator) -> None:
         self.law, self.estimator = law, estimator
         self.name = law.name
+        self.last_estimate: ZoneEstimate | None = None
+        """The estimate of the last update (what a hand-over gives the incoming law)."""
 
     @property
     def params(self) -> object:
@@ -235,7 +273,23 @@ class EstimatingController:
         est = self.estimator.estimate(y)
         cmd = self.law.update(t, setpoint, est)
         self.estimator.commit(cmd)
+        self.last_estimate = est
         return cmd
+
+    def initialize(self, t: float, setpoint: ZoneSetpointData, y: ZoneSensorsData,
+                   command: ZoneCommandData, previous: object | None = None) -> None:
+        """Hand-over (base.ZoneController.initialize): the estimator takes over the outgoing
+        controller's estimates (an EstimatingController that has run), else seeds itself
+        from ``y`` and ``command``; the law is initialised on that estimate at t."""
+        if isinstance(previous, EstimatingController) and previous.last_estimate is not None:
+            self.estimator.adopt(previous.estimator)
+            est = previous.last_estimate
+        else:
+            est = self.estimator.seed(y, command)
+        self.last_estimate = est
+        init = getattr(self.law, 'initialize', None)
+        if init is not None:
+            init(t, setpoint, est, command)
 
     def hold(self, cmd: ZoneCommandData) -> None:
         """The period's readings were rejected and ``cmd`` is held (GuardedController)."""
@@ -277,4 +331,45 @@ class MeasuredAttitudeController:
     def status(self) -> Any:
         """The law's status."""
         return self.law.status()
+
+    def initialize(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
+                   moments: tuple[float, float], previous: object | None = None) -> None:
+        """Bumpless hand-over at a step boundary: ``moments`` were applied over [t, t + dt)
+        (the outgoing controller's, from the set point and the readings at t). The observers
+        take over ``previous``'s (or start at the readings); one update on a copy seeds the
+        law's set-point filters; then each plane's integrator (``integral``, which both laws
+        have) is solved for so that the law's output at t is the applied moment (the
+        output is affine in it, piecewise for the SMC's boundary layer: a secant step and
+        one refinement), leaving the law in the state after that update."""
+        if isinstance(previous, MeasuredAttitudeController):
+            for mine, theirs in zip(self.observers, previous.observers, strict=True):
+                mine.x, mine.rate = theirs.x, theirs.rate
+            x_hat = [float(o.x if o.x is not None else x)
+                     for o, x in zip(self.observers, (pitch, yaw), strict=True)]
+            rates = [float(o.rate) for o in self.observers]
+        else:
+            rates = [float(o.update(x)) for o, x in zip(self.observers, (pitch, yaw),
+                                                         strict=True)]
+            x_hat = [float(o.x) for o in self.observers]
+        law = self.law
+        if not hasattr(law, 'integral'):
+            law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1], rates[0], rates[1])
+            return
+        fresh = copy.deepcopy(law.__dict__)
+
+        def output(integral: list[float]) -> tuple[float, float]:
+            law.__dict__.update(copy.deepcopy(fresh))
+            law.integral = list(integral)
+            out: tuple[float, float] = law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1],
+                                                  rates[0], rates[1])
+            return out
+
+        guess = [0.0, 0.0]
+        for _ in range(2):
+            m0 = output(guess)
+            probe = [g + 1e-6 * max(abs(g), 1e-3) for g in guess]
+            m1 = output(probe)
+            guess = [g if p == g or a == b else g + (target - a) * (p - g) / (b - a)
+                     for g, p, a, b, target in zip(guess, probe, m0, m1, moments, strict=True)]
+        output(guess)
 

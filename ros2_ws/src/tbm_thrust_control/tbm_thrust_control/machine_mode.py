@@ -181,6 +181,18 @@ class ChamberPressureLoop:
             self.integral += self.dt * self.w_c * e
         self.pprv.update(min(max(u, 0.0), 1.0))
 
+    def initialize(self, pressure_sp: float, y: Any, pprv_input: float) -> None:
+        """Bumpless hand-over: the PPRV model at the estimate ``y`` (a ZoneEstimate: P, P1,
+        P1'), the integrator back-computed so that target() at y gives the applied setting
+        ``pprv_input`` K_sp (while the relief is open), then committed as after an update."""
+        self.pprv.y, self.pprv.yd = y.pprv_pressure, y.pprv_pressure_rate
+        applied = pprv_input * self.n.K_sp
+        self.integral = (1.0 - self.k_ff) * pressure_sp
+        base = self.target(pressure_sp, y.pressure, y.stroke)
+        if self.relief_open:
+            self.integral += applied - base
+        self.commit(pressure_sp, y.pressure, applied)
+
 
 def machine_mode_parts(p: MachineModeParams, plant: Mapping[str, float] | None,
                        dt: float) -> tuple[FlowFeed, ChamberPressureLoop] | None:

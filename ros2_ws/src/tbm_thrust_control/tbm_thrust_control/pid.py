@@ -98,6 +98,14 @@ class PidLoop:
         self.integral += self.dt * (self.ki * e + self.kaw * (u_sat - u))
         return u_sat
 
+    def initialize(self, r: float, y: float, u: float) -> None:
+        """Bumpless hand-over: the state after an update at (r, y) whose output was the
+        applied ``u``: the integrator back-computed, I = u - kp e (derivative zero, y the
+        previous measurement), then advanced as update() does, I += dt ki e."""
+        e = r - y
+        self.y_prev, self.derivative, self.saturated = y, 0.0, False
+        self.integral = u - self.kp * e + self.dt * self.ki * e
+
 
 class PidController:
     """Two independent PID loops: v -> PFCV input, P1 -> PPRV input; or, with
@@ -130,6 +138,18 @@ class PidController:
                                    setpoint.pressure,
                                    y.pressure if self.params.pressure_feedback else
                                    y.pprv_pressure))
+
+    def initialize(self, t: float, setpoint: ZoneSetpointData, y: ZoneEstimate,
+                   command: ZoneCommandData) -> None:
+        """Bumpless hand-over (base.ZoneController.initialize): both loops' integrators
+        back-computed from the applied command at the estimate y; machine mode: the chamber
+        loop's integrator and its PPRV model."""
+        if self.chamber is not None:
+            self.chamber.initialize(setpoint.pressure, y, command.pprv_input)
+            return
+        self.speed.initialize(setpoint.speed, y.speed, command.pfcv_input)
+        self.pressure.initialize(setpoint.pressure, y.pressure if self.params.pressure_feedback
+                                 else y.pprv_pressure, command.pprv_input)
 
     def status(self) -> ControllerStatus:
         """Integrator states (speed, pressure) as estimates; saturated if either loop is.

@@ -10,19 +10,27 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import os
 import platform
 import signal
 import subprocess
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, parse_number, with_overrides
+from tbm_thrust_control.swap import (
+    Swap,
+    SwitchingAttitudeController,
+    SwitchingController,
+    check_schedule,
+    parse_swap,
+)
 from tbm_thrust_sim import analysis, bag, runinfo, scenarios
 from tbm_thrust_sim import sensors as sensor_models
 from tbm_thrust_sim.attitude import AttitudeParams
@@ -160,7 +168,8 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  attitude_controller: str = 'smc', sets: Sequence[str] = (),
                  overwrite: bool = False, argv: Sequence[str] = (),
                  progress: bool = True, sensors: str = 'ideal',
-                 seed: int = 0, strict: bool = False) -> RunResult:
+                 seed: int = 0, strict: bool = False,
+                 swaps: Sequence[str] = ()) -> RunResult:
     """Validate, run one scenario on the embedded runner and record it to ``out``.
 
     Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
@@ -168,7 +177,9 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     ``sensors`` (noise seeded by ``seed``) and model the plant by the ``nominal.*`` values
     (default: the plant's). Everything is validated before ``out`` is touched. The health
     monitor checks every step (:mod:`tbm_thrust_sim.health`); with ``strict`` the first
-    violation stops the run (status ``stopped-on-violation``).
+    violation stops the run (status ``stopped-on-violation``). ``swaps``: ``T=CONTROLLER``
+    items (``T=zone:…`` / ``T=attitude:…`` in shield scenarios), bumpless hand-overs at those
+    times (tbm_thrust_control.swap), recorded in run.json.
     """
     scenario = scenarios.get_any(scenario_name)
     groups = parse_sets(sets)
@@ -207,6 +218,20 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
         zone_over = {**{k: v for k, v in preset.controller if hasattr(defaults, k)},
                      **groups['controller']}
         controller = build_controller(controller_name, zone_over, nominal, run)
+    schedule = check_schedule(
+        [parse_swap(text, list(registry.ZONE_CONTROLLERS), list(registry.ATTITUDE_CONTROLLERS),
+                    shield) for text in swaps], run.duration or scenario.duration,
+        run.control_period)
+    if schedule and shield:
+        zone_ctrls, att_ctrl = _shield_swaps(schedule, zone_ctrls, att_ctrl, scenario, nominal,
+                                             attitude, run, groups, preset)
+        controller = zone_ctrls[0]
+    elif schedule:
+        controller = SwitchingController(controller, [
+            (sw.step(run.control_period), functools.partial(
+                build_controller, sw.controller,
+                _own({**dict(preset.controller), **groups['controller']}, sw.controller),
+                nominal, run)) for sw in schedule], run.control_period)
     prepare_out_dir(out, overwrite)
     bag_path = out / f'{scenario.name}.mcap'
     run_json = out / 'run.json'
@@ -226,6 +251,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
             'controller': _params_dict(ctrl_params)},
         'versions': versions(),
         'scenario_data': dataclasses.asdict(scenario),
+        'swaps': [sw.as_dict() for sw in schedule],
     }
     if shield:
         info['attitude_controller'] = attitude_controller
@@ -270,6 +296,37 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     _write_json(run_json, info)
     return RunResult(bag=bag_path, run_json=run_json, status=status,
                      violations=summary['violations'])
+
+
+def _own(overrides: Mapping[str, float], name: str) -> dict[str, float]:
+    """The overrides that zone controller ``name``'s parameter set has."""
+    defaults = registry.get(name).defaults
+    return {k: v for k, v in overrides.items() if hasattr(defaults, k)}
+
+
+def _shield_swaps(schedule: Sequence[Swap], zone_ctrls: list[Any], att_ctrl: Any,
+                  scenario: scenarios.ShieldScenario, nominal: ZoneParams,
+                  attitude: AttitudeParams, run: RunParams, groups: Mapping[str, Any],
+                  preset: Any) -> tuple[list[Any], Any]:
+    """Switching wrappers around a shield run's controllers for its swap schedule."""
+    h = run.control_period
+
+    def build(zone: str, att: str) -> tuple[list[Any], Any]:
+        return shield_controllers(scenario, zone, att, nominal, attitude, run,
+                                  _own(groups['controller'], zone),
+                                  groups['attitude_controller'], preset.controller,
+                                  preset.attitude_controller)
+
+    zone_sw = [sw for sw in schedule if sw.target == 'zone']
+    att_sw = [sw for sw in schedule if sw.target == 'attitude']
+    zones = [SwitchingController(zc, [(sw.step(h), functools.partial(
+        lambda name, i: build(name, 'smc')[0][i], sw.controller, i)) for sw in zone_sw], h)
+        if zone_sw else zc for i, zc in enumerate(zone_ctrls)]
+    if att_sw:
+        att_ctrl = SwitchingAttitudeController(att_ctrl, [(sw.step(h), functools.partial(
+            lambda name: build(zone_ctrls[0].name, name)[1], sw.controller))
+            for sw in att_sw], h)
+    return zones, att_ctrl
 
 
 def plot_shield_bag(bag_file: Path, folder: Path, *, allow_truncated: bool = False,

@@ -38,6 +38,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_ros2._dynamic import EncoderFunction, serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
+from tbm_thrust_control.messages import header as header  # re-export
 from tbm_thrust_sim import cdr, msgdefs
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -109,12 +110,6 @@ def qos_yaml(profiles: Sequence[QosProfile]) -> str:
         body = profile.yaml_lines()
         lines += ['- ' + body[0]] + ['  ' + line for line in body[1:]]
     return '\n'.join(lines)
-
-
-def header(stamp_ns: int, frame_id: str = '') -> dict[str, Any]:
-    """A ``std_msgs/Header`` dict for a stamp in ns: {'stamp': {'sec', 'nanosec'}, 'frame_id'}."""
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    return {'stamp': {'sec': sec, 'nanosec': nanosec}, 'frame_id': frame_id}
 
 
 class _WriteThrough:

@@ -33,7 +33,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               attitude_controller=args.attitude_controller, sets=args.set or [],
                               overwrite=args.overwrite, argv=sys.argv,
                               progress=not args.quiet, sensors=args.sensors, seed=args.seed,
-                              strict=args.strict)
+                              strict=args.strict, swaps=args.swap or [])
     print(f'bag:      {result.bag}')
     print(f'run.json: {result.run_json}')
     if result.violations:
@@ -187,6 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help='seed of the sensor noise (recorded in run.json; default 0)')
     run.add_argument('--overwrite', action='store_true',
                      help='replace a run already in --out')
+    run.add_argument('--swap', action='append', metavar='T=CONTROLLER',
+                     help='hand over to CONTROLLER at T s, bumplessly (repeatable; shield '
+                          'scenarios: T=zone:CONTROLLER or T=attitude:CONTROLLER)')
     run.add_argument('--quiet', action='store_true', help='no progress line')
     run.add_argument('--strict', action='store_true',
                      help='stop at the first violation of a physical invariant (exit 3)')

@@ -17,6 +17,7 @@ import math
 from collections.abc import Sequence
 from typing import TypeVar
 
+from tbm_thrust_control.profiles import MACHINE_ZONE_DEFAULTS, ZONES_ATTITUDE_DEFAULTS
 from tbm_thrust_control.spec import InputError, param, validate
 from tbm_thrust_sim.zone import Ground
 
@@ -126,13 +127,11 @@ class ShieldScenario:
     uncertain: bool = True
     publish_rate: float = 20.0
     """Default recording rate (Hz) of these hour-long runs; ``--set run.publish_rate``."""
-    zone_defaults: tuple[tuple[str, float], ...] = (('machine_mode', 1.0),
-                                                    ('pressure_filter_bandwidth', 0.0))
+    zone_defaults: tuple[tuple[str, float], ...] = MACHINE_ZONE_DEFAULTS
     """Zone controller parameters these scenarios default (``--set controller.*`` wins): the
-    zones' part in the machine's cascade (docs/CONTROL.md); no pressure low-pass (the ASMC's
-    is for its speed chain, which the machine mode does not use: it would only lag the
-    chamber-pressure loop)."""
-    attitude_defaults: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), ('c_i', 1.0))
+    zones' part in the machine's cascade (docs/CONTROL.md; the controller nodes read them from
+    :mod:`tbm_thrust_control.profiles`)."""
+    attitude_defaults: tuple[tuple[str, float], ...] = ZONES_ATTITUDE_DEFAULTS
     """Attitude controller parameters they default: a loop designed for the zones' lag."""
     stroke_init: float = 0.1
     """Initial stroke (m) of every jack unless ``plant.stroke_init`` is set: the start of a

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tbm_thrust_control.base import ZoneSensorsData
+from tbm_thrust_control.profiles import SENSOR_PROFILES
 from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 
 BAR = 1e5
@@ -99,9 +100,8 @@ PRESETS: dict[str, SensorPreset] = {
         '0-400 bar transducer (4-20 mA, 12-bit input); magnetostrictive stroke sensor '
         '(SSI, 2 um); '
         'laser guidance at 1 Hz, 1 s late (docs/MODEL.md)',
-        attitude_controller=(('observer_bandwidth', 0.5), ('bandwidth', 0.2), ('c', 0.05),
-                             ('eps', 0.1), ('c_i', 0.0025), ('model_from_setpoint', 1.0)),
-        allocation=(('advance_observer_bandwidth', 2.0),)),
+        attitude_controller=SENSOR_PROFILES['realistic'].attitude_controller,
+        allocation=SENSOR_PROFILES['realistic'].allocation),
 }
 
 

@@ -35,23 +35,21 @@ from tbm_thrust_msgs.msg import (
     ZoneSetpoint,
 )
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control import registry
 from tbm_thrust_control.allocation import AllocationParams
-from tbm_thrust_control.spec import InputError, with_overrides
-from tbm_thrust_sim import messages as m
-from tbm_thrust_sim import scenarios
-from tbm_thrust_sim.attitude import AttitudeParams
-from tbm_thrust_sim.nodes import common as c
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.sensors import PRESETS
-from tbm_thrust_sim.sensors import preset as sensor_preset
-from tbm_thrust_sim.shield import N_ZONES
-from tbm_thrust_sim.shield_runner import (
+from tbm_thrust_control.attitude_loop import (
+    N_ZONES,
     AllocationEstimator,
     LoadEstimateParams,
     allocation_params,
     scenario_defaults,
 )
+from tbm_thrust_control.attitude_params import AttitudeParams
+from tbm_thrust_control.nodes import common as c
+from tbm_thrust_control.params import ZoneParams
+from tbm_thrust_control.profiles import MACHINE_PROFILES, SENSOR_PROFILES
+from tbm_thrust_control.spec import InputError, with_overrides
 
 
 class AttitudeControllerNode(Node):
@@ -63,14 +61,14 @@ class AttitudeControllerNode(Node):
                  cli_args: list[str] | None = None) -> None:
         super().__init__(node_name, namespace=namespace, context=context,
                          parameter_overrides=parameter_overrides, cli_args=cli_args)
-        names = ', '.join(sorted(scenarios.SHIELD_SCENARIOS))
+        names = ', '.join(sorted(MACHINE_PROFILES))
         scenario_name = self.declare_parameter(
             'scenario', 'attitude-rectification-zones',
             c.descriptor(doc='shield scenario: advance speed and actuator mode',
                          read_only=True, additional_constraints=f'one of: {names}')).value
-        if scenario_name not in scenarios.SHIELD_SCENARIOS:
+        if scenario_name not in MACHINE_PROFILES:
             raise InputError(f'scenario = {scenario_name!r}; allowed: {names}')
-        self.scenario = scenarios.SHIELD_SCENARIOS[scenario_name]
+        self.scenario = MACHINE_PROFILES[scenario_name]
         self.mode = c.check_mode(self.declare_parameter(
             'mode', 'lockstep', c.descriptor(doc='lockstep | realtime', read_only=True,
                                              additional_constraints='lockstep or realtime')
@@ -90,8 +88,11 @@ class AttitudeControllerNode(Node):
             'sensors', 'ideal', c.descriptor(
                 doc="the plant's sensor preset (its estimator settings are the defaults)",
                 read_only=True,
-                additional_constraints='one of: ' + ', '.join(sorted(PRESETS)))).value
-        preset = sensor_preset(preset_name)
+                additional_constraints='one of: ' + ', '.join(sorted(SENSOR_PROFILES)))).value
+        if preset_name not in SENSOR_PROFILES:
+            raise InputError(f'unknown sensor preset {preset_name!r}; allowed: '
+                             + ', '.join(sorted(SENSOR_PROFILES)))
+        preset = SENSOR_PROFILES[preset_name]
         self.alloc_p, self.est_p = allocation_params({**dict(preset.allocation), **c.overrides_of(
             alloc_spec, c.declare_spec(self, alloc_spec, read_only=True))},
             self.attitude_params, self.plant)

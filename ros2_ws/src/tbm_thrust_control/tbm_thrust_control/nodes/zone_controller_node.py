@@ -16,12 +16,13 @@ command line), ``controller``, ``idle_time``, every registered controller's gain
 the plant's) and ``mode``.
 
 ``controller`` (and the active controller's gains) can be changed with ``ros2 param set``
-while the loop is idle — before the first state, or once no state has arrived for
-``idle_time`` seconds (the plant finished or stopped) — and the next run starts with the new
-controller. While states are arriving the change is rejected with the reason: a hand-over
-would not be bumpless (docs/ROS.md, "Changing the controller"). Gains of the other
-controllers can be changed at any time; unknown names and invalid gains are rejected with a
-reason. A state stamped earlier than the last one (a new run of the plant) restarts the
+at any time. While states arrive the change takes effect at the next step, bumplessly: the
+new controller instance is initialised with the last step's set point, readings and applied
+command (``initialize``, tbm_thrust_control.base) — the same hand-over as ``tbm-sim run
+--swap`` (docs/ROS.md, "Changing the controller while running"). While the loop is idle
+(before the first state, or no state for ``idle_time`` seconds) the next run starts with the
+new controller. Unknown names and invalid gains are rejected with a reason. A state stamped
+earlier than the last one (a new run of the plant) restarts the
 controller from its initial state.
 """
 
@@ -36,14 +37,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneSetpoint
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control import registry
-from tbm_thrust_control.base import ZoneController, ZoneSetpointData
+from tbm_thrust_control.attitude_loop import scenario_defaults
+from tbm_thrust_control.base import ZoneCommandData, ZoneController, ZoneSetpointData
+from tbm_thrust_control.nodes import common as c
+from tbm_thrust_control.params import ZoneParams
+from tbm_thrust_control.profiles import MACHINE_PROFILES
 from tbm_thrust_control.spec import InputError, with_overrides
-from tbm_thrust_sim import messages as m
-from tbm_thrust_sim import scenarios
-from tbm_thrust_sim.nodes import common as c
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.shield_runner import scenario_defaults
 
 
 class ZoneControllerNode(Node):
@@ -74,15 +75,15 @@ class ZoneControllerNode(Node):
             'idle_time', 2.0, c.descriptor(c.ParamInfo(
                 's', 0.1, 3600.0, 'wall time without states after which the loop counts as '
                 'idle and the controller may be changed; changeable only while idle'))).value
-        shield_names = ', '.join(sorted(scenarios.SHIELD_SCENARIOS))
+        shield_names = ', '.join(sorted(MACHINE_PROFILES))
         scenario_name = self.declare_parameter(
             'scenario', '', c.descriptor(
                 doc="a shield scenario whose zone-controller defaults apply (the zones' part "
                     "in the machine's cascade); '' for a zone scenario", read_only=True,
                 additional_constraints=f"'' or one of: {shield_names}")).value
-        if scenario_name and scenario_name not in scenarios.SHIELD_SCENARIOS:
+        if scenario_name and scenario_name not in MACHINE_PROFILES:
             raise InputError(f"scenario = {scenario_name!r}; allowed: '' or {shield_names}")
-        defaults = (scenarios.SHIELD_SCENARIOS[scenario_name].zone_defaults
+        defaults = (MACHINE_PROFILES[scenario_name].zone_defaults
                     if scenario_name else ())
         self.scenario_defaults = {name: scenario_defaults(defaults, entry.defaults)
                                   for name, entry in registry.ZONE_CONTROLLERS.items()}
@@ -124,6 +125,10 @@ class ZoneControllerNode(Node):
             lambda msg: self._on_input('setpoint', msg, ZoneSetpointData(
                 speed=msg.speed, pressure=msg.pressure)), qos)
         self._last: tuple[ZoneCommand, ControllerState] | None = None
+        self._last_step: tuple[float, ZoneSetpointData, Any, ZoneCommandData] | None = None
+        """(t, set point, readings, command) of the last step: what a hand-over starts from."""
+        self._pending: ZoneController | None = None
+        """The incoming controller of a change while running: takes over at the next step."""
         self.period_watch = c.PeriodWatch(self.h_ns, realtime=self.mode == 'realtime')
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -145,8 +150,8 @@ class ZoneControllerNode(Node):
                 self.steady.now().nanoseconds - self._last_state_time < self.idle_time * 1e9)
 
     def _check_parameters(self, params: list[Parameter]) -> Any:
-        """Reject an unknown controller, gains the controller refuses, and any change of the
-        active controller while the loop runs, each with the reason."""
+        """Reject an unknown controller, gains the controller refuses, and an ``idle_time``
+        change while the loop runs, each with the reason."""
         values = dict(self.values)
         name = self.controller_name
         for p in params:
@@ -154,9 +159,6 @@ class ZoneControllerNode(Node):
                 name = p.value
             elif p.name in values:
                 values[p.name] = float(p.value)
-        active = {s.name for s in self.gain_specs[self.controller_name]}
-        changes_active = name != self.controller_name or any(
-            p.name in active and float(p.value) != self.values[p.name] for p in params)
         touched = {n for n, specs in self.gain_specs.items()
                    for s in specs if any(p.name == s.name for p in params)}
         try:
@@ -170,13 +172,6 @@ class ZoneControllerNode(Node):
                 f'zone {self.zone_id} is under control by {self.controller_name}: idle_time '
                 'decides when the controller may change, so it changes only while the loop is '
                 f'idle (no state for {self.idle_time:g} s)'))
-        if changes_active and self.running():
-            return c.set_result(False, (
-                f'zone {self.zone_id} is under control by {self.controller_name}: changing '
-                'the active controller while states arrive would not be bumpless (the new '
-                "controller's integrators and filters start from zero); change it while the "
-                f'loop is idle (no state for {self.idle_time:g} s) or restart this node with '
-                f'-p controller:={name}'))
         return c.set_result(True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
@@ -192,7 +187,11 @@ class ZoneControllerNode(Node):
                                              for s in self.gain_specs[self.controller_name])
             elif p.name == 'idle_time':
                 self.idle_time = p.value
-        if rebuild:
+        if rebuild and self.running() and self._last_step is not None:
+            self._pending = self._build(self.controller_name, self.values)
+            self.get_logger().info(f'zone {self.zone_id}: hands over to '
+                                   f'{self.controller_name} at the next step (bumpless)')
+        elif rebuild:
             self._restart(f'controller {self.controller_name}')
 
     def _restart(self, why: str) -> None:
@@ -201,6 +200,8 @@ class ZoneControllerNode(Node):
         self.inputs = c.StepInputs(('state', 'setpoint'), lockstep=self.mode == 'lockstep',
                                    trigger='state')
         self._last = None
+        self._last_step = None
+        self._pending = None
         self.period_watch = c.PeriodWatch(self.h_ns, realtime=self.mode == 'realtime')
         self.get_logger().info(f'zone {self.zone_id}: {why}; starts with the next state')
 
@@ -225,7 +226,12 @@ class ZoneControllerNode(Node):
     def _step(self, stamp: int, y: Any, sp: ZoneSetpointData) -> None:
         for text in self.period_watch.observe(stamp, self.steady.now().nanoseconds):
             self.get_logger().warn(f'zone {self.zone_id}: {text}')
-        cmd = self.controller.update(c.sim_time(stamp, self.h), sp, y)
+        t = c.sim_time(stamp, self.h)
+        if self._pending is not None and self._last_step is not None:
+            self._pending.initialize(*self._last_step, previous=self.controller)
+            self.controller, self._pending = self._pending, None
+        cmd = self.controller.update(t, sp, y)
+        self._last_step = (t, sp, y, cmd)
         command = c.fill(ZoneCommand, m.zone_command(stamp, self.zone_id, cmd))
         status = c.fill(ControllerState, m.controller_state(
             stamp, self.zone_id, self.controller.name, self.controller.status()))

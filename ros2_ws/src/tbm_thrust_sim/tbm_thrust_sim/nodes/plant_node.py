@@ -94,6 +94,10 @@ class PlantNode(Node):
         duration = self.declare_parameter('duration', 0.0,
                                           c.descriptor(dur_info, read_only=True)).value
         c.check_divides(h, rate, 'publish_rate')
+        self.exit_when_done = bool(self.declare_parameter(
+            'exit_when_done', False, c.descriptor(
+                doc='end the node once the scenario is done (launch files: the launch then '
+                    'shuts down and the recorder closes its bag)', read_only=True)).value)
         self.global_clock = bool(self.declare_parameter(
             'global_clock', False, c.descriptor(
                 doc="also publish /clock (for nodes with use_sim_time); the lockstep's clock "
@@ -543,7 +547,11 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = c.create_node(PlantNode, 'plant')
     try:
-        rclpy.spin(node)
+        if node.exit_when_done:
+            while rclpy.ok() and not node.finished:
+                rclpy.spin_once(node, timeout_sec=0.1)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

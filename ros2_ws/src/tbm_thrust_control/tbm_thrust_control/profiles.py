@@ -1,0 +1,65 @@
+"""What the controller nodes need to know of a shield scenario and of a sensor preset: the
+controller-side defaults, by name (``-p scenario:=combined``, ``-p sensors:=realistic``).
+
+The scenarios themselves (grounds, ramps, segments) and the sensor models belong to the
+simulator (``tbm_thrust_sim.scenarios``, ``tbm_thrust_sim.sensors``), which takes these
+defaults from here; a test checks that every shield scenario and sensor preset of the
+simulator has its profile here with the same values, so the controller package needs no
+simulator to start a node.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+MM_S = 1e-3
+"""One mm/s in m/s."""
+
+MACHINE_ZONE_DEFAULTS: tuple[tuple[str, float], ...] = (('machine_mode', 1.0),
+                                                        ('pressure_filter_bandwidth', 0.0))
+"""Zone controller parameters the shield scenarios default (``--set controller.*`` wins):
+the zones' part in the machine's cascade (docs/CONTROL.md); no pressure low-pass (the
+ASMC's is for its speed chain, which the machine mode does not use: it would only lag the
+chamber-pressure loop)."""
+
+ZONES_ATTITUDE_DEFAULTS: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), ('c_i', 1.0))
+"""Attitude controller parameters the zones-mode scenarios default: a loop designed for the
+zones' lag."""
+
+
+@dataclasses.dataclass(frozen=True)
+class MachineProfile:
+    """A shield scenario as the controllers see it: advance speed (m/s), actuator mode
+    (``zones`` or ``ideal-moment``) and the controllers' defaults."""
+
+    name: str
+    speed: float
+    actuators: str = 'zones'
+    zone_defaults: tuple[tuple[str, float], ...] = MACHINE_ZONE_DEFAULTS
+    attitude_defaults: tuple[tuple[str, float], ...] = ZONES_ATTITUDE_DEFAULTS
+
+
+MACHINE_PROFILES: dict[str, MachineProfile] = {p.name: p for p in (
+    MachineProfile('attitude-rectification', 0.5 * MM_S, 'ideal-moment', attitude_defaults=()),
+    MachineProfile('attitude-rectification-zones', 0.5 * MM_S),
+    MachineProfile('combined', 0.5 * MM_S),
+)}
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorProfile:
+    """The estimator settings tuned for a sensor preset (beneath the user's values):
+    ``controller`` (zone), ``attitude_controller`` and ``allocation`` defaults by name."""
+
+    controller: tuple[tuple[str, float], ...] = ()
+    attitude_controller: tuple[tuple[str, float], ...] = ()
+    allocation: tuple[tuple[str, float], ...] = ()
+
+
+SENSOR_PROFILES: dict[str, SensorProfile] = {
+    'ideal': SensorProfile(),
+    'realistic': SensorProfile(
+        attitude_controller=(('observer_bandwidth', 0.5), ('bandwidth', 0.2), ('c', 0.05),
+                             ('eps', 0.1), ('c_i', 0.0025), ('model_from_setpoint', 1.0)),
+        allocation=(('advance_observer_bandwidth', 2.0),)),
+}

@@ -1,0 +1,42 @@
+"""Shared by zone.launch.py and machine.launch.py: arguments, nodes, end of the launch."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from launch import LaunchContext, LaunchDescription
+from tbm_thrust_sim.launch_plan import ARGUMENTS, plan
+
+
+def nodes(context: LaunchContext, machine: bool) -> list[Any]:
+    """The Node actions of the evaluated arguments, and a shutdown once the plant ends (the
+    recorder then closes its bag)."""
+    arg = {k: LaunchConfiguration(k).perform(context) for k in ARGUMENTS}
+    scenario = arg['scenario'] or ('combined' if machine else 'speed-regulation')
+    specs = plan(machine, scenario, arg['controller'], arg['attitude_controller'],
+                 arg['mode'], arg['record'], float(arg['duration']), int(arg['zone']))
+    actions: list[Any] = []
+    for s in specs:
+        node = Node(package=s.package, executable=s.executable, name=s.name,
+                    namespace=arg['namespace'], arguments=list(s.arguments),
+                    parameters=[s.parameters], output='screen')
+        actions.append(node)
+        if s.executable == 'plant':
+            actions.append(RegisterEventHandler(OnProcessExit(
+                target_action=node, on_exit=[EmitEvent(event=Shutdown(
+                    reason='the plant ended'))])))
+    return actions
+
+
+def description(machine: bool) -> LaunchDescription:
+    """Declared arguments, then the nodes."""
+    return LaunchDescription(
+        [DeclareLaunchArgument(k, default_value=d, description=doc)
+         for k, (d, doc) in ARGUMENTS.items()]
+        + [OpaqueFunction(function=nodes, args=[machine])])
