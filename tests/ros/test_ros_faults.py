@@ -193,8 +193,9 @@ def test_a_second_plant_does_not_start_and_pauses_the_first() -> None:
 
 
 def test_the_swap_guard_cannot_be_bypassed_through_idle_time() -> None:
-    """Case 6: `ros2 param set …/zone_controller_0 idle_time 0.0` mid-run, then `controller
-    pid-paper`: both rejected while states arrive, with the reason."""
+    """Case 6: `ros2 param set …/zone_controller_0 idle_time 0.0` mid-run is rejected while
+    states arrive, with the reason; `controller pid-paper` is now accepted (a bumpless
+    hand-over at the next step)."""
     with rosutil.ros_session() as ros:
         probe = ros.node('probe')
         client = probe.create_client(SetParameters, '/tbm/zone_controller_0/set_parameters')
@@ -212,11 +213,11 @@ def test_the_swap_guard_cannot_be_bypassed_through_idle_time() -> None:
         ok, reason = set_param('idle_time', 0.2)
         assert not ok
         assert 'changes only while the loop is idle' in reason
-        ok, reason = set_param('controller', 'pid-paper')
-        assert not ok
-        assert 'bumpless' in reason
         assert zc.idle_time == 2.0
         assert zc.controller.name == 'pid'
+        ok, reason = set_param('controller', 'pid-paper')
+        assert ok, reason
+        ros.spin_until(lambda: zc.controller.name == 'pid-paper', what='the hand-over')
 
 
 def test_an_invalid_gain_set_is_refused_at_start_up() -> None:

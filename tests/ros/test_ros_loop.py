@@ -121,8 +121,9 @@ def test_closed_loop_reaches_its_set_point() -> None:
 
 def test_controller_swap_by_parameter() -> None:
     """`ros2 param set /tbm/zone_controller_0 controller asmc`: bad values are rejected with a
-    reason; while states arrive the change is rejected (not bumpless); once the loop is idle
-    it is accepted and the next run (a new plant, time back to 0) uses the new controller."""
+    reason; while states arrive it is accepted and handed over at the next step (bumpless,
+    tests/ros/test_ros_swap.py); the next run (a new plant, time back to 0) starts a fresh
+    instance of the new controller."""
     with rosutil.ros_session() as ros:
         probe = ros.node('probe')
         seen = rosutil.Collector(probe, {'/tbm/zone_0/controller_state': ControllerState,
@@ -152,12 +153,12 @@ def test_controller_swap_by_parameter() -> None:
         ok, reason = set_param('pid.speed_kp', -1.0)
         assert not ok
         assert 'range' in reason
-        ok, reason = set_param('controller', 'asmc')
-        assert not ok
-        assert 'bumpless' in reason
         ok, reason = set_param('asmc.h1', 2.0)  # an inactive controller's gain: any time
         assert ok, reason
         assert zc.controller.name == 'pid'
+        ok, reason = set_param('controller', 'asmc')  # while running: a hand-over
+        assert ok, reason
+        ros.spin_until(lambda: zc.controller.name == 'asmc', what='the hand-over')
 
         ros.spin_until(lambda: plant.finished, timeout=120.0, what='the end of the first run')
         ros.nodes.remove(plant)
@@ -176,7 +177,10 @@ def test_controller_swap_by_parameter() -> None:
         split = next(k for k in range(1, len(states))
                      if stamp(states[k]) < stamp(states[k - 1]))  # time back to 0
         assert split == first_run == 3000
-        assert {m.controller for m in states[:split]} == {'pid'}
+        names = [m.controller for m in states[:split]]
+        k = names.index('asmc')
+        assert set(names[:k]) == {'pid'}
+        assert set(names[k:]) == {'asmc'}
         second = states[split:]
         assert {m.controller for m in second} == {'asmc'}
         assert stamp(second[0]) == 0

@@ -222,7 +222,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
         [parse_swap(text, list(registry.ZONE_CONTROLLERS), list(registry.ATTITUDE_CONTROLLERS),
                     shield) for text in swaps], run.duration or scenario.duration,
         run.control_period)
-    if schedule and shield:
+    if schedule and isinstance(scenario, scenarios.ShieldScenario):
         zone_ctrls, att_ctrl = _shield_swaps(schedule, zone_ctrls, att_ctrl, scenario, nominal,
                                              attitude, run, groups, preset)
         controller = zone_ctrls[0]

@@ -1,0 +1,72 @@
+"""The controller package on its own: every node module imports, and both nodes are
+constructed, in a process whose import system refuses tbm_thrust_sim (what an isolated
+``colcon build --packages-up-to tbm_thrust_control`` gives); and the launch files load."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import rosutil  # noqa: F401  (first: loopback DDS environment, skip without ROS)
+
+SRC = Path(__file__).resolve().parents[2] / 'ros2_ws' / 'src'
+
+
+def test_control_nodes_start_without_the_simulator() -> None:
+    code = textwrap.dedent('''
+        import importlib.abc, sys
+        class Refuse(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if name.split('.')[0] == 'tbm_thrust_sim':
+                    raise ImportError(name + ' imported from tbm_thrust_control')
+        sys.meta_path.insert(0, Refuse())
+        import rclpy
+        from rclpy.context import Context
+        from tbm_thrust_control.nodes.attitude_controller_node import AttitudeControllerNode
+        from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=99)
+        nodes = [ZoneControllerNode(0, context=ctx), AttitudeControllerNode(context=ctx)]
+        print(nodes[0].controller.name, nodes[1].controller.name,
+              [m for m in sys.modules if m.startswith('tbm_thrust_sim')])
+        for n in nodes:
+            n.destroy_node()
+        rclpy.shutdown(context=ctx)
+    ''')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=False, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split('\n')[0] == 'pid smc []'
+
+
+@pytest.mark.parametrize(('file', 'n_nodes'), [('zone.launch.py', 4),
+                                                ('machine.launch.py', 8)])
+def test_launch_files_give_the_nodes(file: str, n_nodes: int) -> None:
+    launch = pytest.importorskip('launch', reason='needs the ROS launch package')
+    from launch_ros.actions import Node
+
+    path = SRC / 'tbm_thrust_sim' / 'launch' / file
+    spec = importlib.util.spec_from_file_location(file.replace('.', '_'), path)
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    ld = module.generate_launch_description()
+    args = {a.name for a in ld.entities if isinstance(a, launch.actions.DeclareLaunchArgument)}
+    assert {'scenario', 'controller', 'attitude_controller', 'mode', 'record',
+            'namespace'} <= args
+    context = launch.LaunchContext()
+    context.launch_configurations.update(
+        {a.name: a.default_value[0].perform(context) for a in ld.entities
+         if isinstance(a, launch.actions.DeclareLaunchArgument)})
+    context.launch_configurations.update({'record': 'runs/x', 'controller': 'asmc'})
+    opaque = next(e for e in ld.entities if isinstance(e, launch.actions.OpaqueFunction))
+    actions = opaque.execute(context) or []
+    nodes = [a for a in actions if isinstance(a, Node)]
+    assert len(nodes) == n_nodes
+    assert {n.node_package for n in nodes} == {'tbm_thrust_sim', 'tbm_thrust_control'}
+    assert 'recorder' in {n.node_executable for n in nodes}

@@ -1,0 +1,126 @@
+"""Bumpless controller swaps in the embedded runner (``--swap T=CONTROLLER``): on every pair
+of pid, pid-paper and asmc at several instants of speed-regulation and load-step, the swapped
+run stays within 0.01 mm/s and 0.5 bar of the unswapped run of the outgoing controller over
+the 5 s after the swap; a swap without the hand-over (a fresh controller) does not.
+(docs/ROS.md has the table at seven instants; here two, to keep the suite short.)"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tbm_thrust_control.spec import InputError
+from tbm_thrust_control.swap import SwitchingController
+from tbm_thrust_sim import api, scenarios
+from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.runner import RunParams, build_controller, simulate
+
+H = 1e-3
+WINDOW = 5.0
+NAMES = ('pid', 'pid-paper', 'asmc')
+_base: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
+
+
+class _Fresh:
+    """A swap without hand-over: the incoming controller starts from its initial state."""
+
+    def __init__(self, inner: object) -> None:
+        self.inner = inner
+        self.name = inner.name  # type: ignore[attr-defined]
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+    def initialize(self, *args: object, **kwargs: object) -> None:
+        pass
+
+
+def _run(scn: str, ctrl: str, swap: tuple[float, str] | None = None, duration: float = 0.0,
+         handover: bool = True) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    rp = RunParams(publish_rate=1000.0, duration=duration)
+    c = build_controller(ctrl, {}, ZoneParams(), rp)
+    if swap is not None:
+        def make() -> object:
+            new = build_controller(swap[1], {}, ZoneParams(), rp)
+            return new if handover else _Fresh(new)
+        c = SwitchingController(c, [(round(swap[0] / H), make)], H)  # type: ignore[list-item]
+    v: list[float] = []
+    p: list[float] = []
+    names: list[str] = []
+
+    def sink(topic: str, _type: str, msg: dict, _stamp: int) -> None:
+        if topic.endswith('/state'):
+            v.append(msg['speed'])
+            p.append(msg['pressure'])
+        elif topic.endswith('/controller_state'):
+            names.append(msg['controller'])
+
+    simulate(scenarios.get(scn), c, ZoneParams(), rp, sink)
+    return np.array(v), np.array(p), names
+
+
+def _deviation(scn: str, a: str, b: str, t: float, handover: bool = True
+               ) -> tuple[float, float, list[str]]:
+    if (scn, a) not in _base:
+        _base[(scn, a)] = _run(scn, a, duration=t + WINDOW)[:2]
+    va, pa = _base[(scn, a)]
+    v, p, names = _run(scn, a, (t, b), t + WINDOW, handover)
+    i0, i1 = round(t / H), round((t + WINDOW) / H)
+    return (float(np.max(np.abs(v[i0:i1] - va[i0:i1]))),
+            float(np.max(np.abs(p[i0:i1] - pa[i0:i1]))), names)
+
+
+PAIRS = [(a, b) for a in NAMES for b in NAMES if a != b]
+
+
+@pytest.mark.parametrize(('scn', 't'), [('speed-regulation', 20.0), ('load-step', 30.0)])
+@pytest.mark.parametrize(('a', 'b'), PAIRS)
+def test_swap_is_bumpless(scn: str, t: float, a: str, b: str) -> None:
+    dv, dp, names = _deviation(scn, a, b, t)
+    n = round(t / H)
+    assert names[n - 1] == a  # the outgoing controller's last step
+    assert names[n] == b  # the incoming one computes from the swap step on
+    assert dv < 0.01e-3, f'{dv * 1e3:.4f} mm/s'
+    assert dp < 0.5e5, f'{dp / 1e5:.3f} bar'
+
+
+def test_a_swap_without_hand_over_bumps() -> None:
+    """The bound above is one a naive swap breaks: pid -> pid-paper with zero integrators."""
+    dv, dp, _ = _deviation('speed-regulation', 'pid', 'pid-paper', 20.0, handover=False)
+    assert dv > 0.01e-3 or dp > 0.5e5
+
+
+def test_swap_via_run_scenario_is_recorded(tmp_path: Path) -> None:
+    api.run_scenario('speed-regulation', 'pid', tmp_path / 'r', progress=False,
+                     sets=['run.duration=1.0'], swaps=['0.5=asmc'])
+    info = json.loads((tmp_path / 'r' / 'run.json').read_text())
+    assert info['swaps'] == [{'t': 0.5, 'target': 'zone', 'controller': 'asmc'}]
+
+
+def test_shield_swaps_zone_and_attitude(tmp_path: Path) -> None:
+    api.run_scenario('attitude-rectification-zones', 'pid', tmp_path / 's', progress=False,
+                     sets=['run.duration=0.3'], swaps=['0.1=zone:asmc', '0.2=attitude:pid'])
+    info = json.loads((tmp_path / 's' / 'run.json').read_text())
+    assert [s['target'] for s in info['swaps']] == ['zone', 'attitude']
+
+
+@pytest.mark.parametrize(('scn', 'swap', 'words'), [
+    ('speed-regulation', 'asmc', 'expected T=CONTROLLER'),
+    ('speed-regulation', 'x=asmc', 'is not a number'),
+    ('speed-regulation', '-1=asmc', '> 0 s'),
+    ('speed-regulation', 'nan=asmc', 'finite'),
+    ('speed-regulation', '1=foo', "unknown zone controller 'foo'"),
+    ('speed-regulation', '1=attitude:pid', 'shield scenarios only'),
+    ('speed-regulation', '500=asmc', 'run duration'),
+    ('combined', '1=wheel:pid', "target 'wheel'"),
+    ('combined', '1=attitude:asmc', "unknown attitude controller 'asmc'"),
+])
+def test_bad_swaps_are_one_line_errors(tmp_path: Path, scn: str, swap: str,
+                                       words: str) -> None:
+    with pytest.raises(InputError, match=words.replace('(', r'\(')) as exc:
+        api.run_scenario(scn, 'pid', tmp_path / 'bad', progress=False, swaps=[swap])
+    assert '\n' not in str(exc.value)
+    assert not (tmp_path / 'bad').exists()
