@@ -124,3 +124,55 @@ def test_bad_swaps_are_one_line_errors(tmp_path: Path, scn: str, swap: str,
         api.run_scenario(scn, 'pid', tmp_path / 'bad', progress=False, swaps=[swap])
     assert '\n' not in str(exc.value)
     assert not (tmp_path / 'bad').exists()
+
+
+def _commands(scn: str, a: str, b: str, t: float, duration: float) -> np.ndarray:
+    """(steps, 2) valve commands of a run of ``a`` swapped to ``b`` at t."""
+    rp = RunParams(publish_rate=1000.0, duration=duration)
+    c = SwitchingController(build_controller(a, {}, ZoneParams(), rp), [
+        (round(t / H), lambda: build_controller(b, {}, ZoneParams(), rp))], H)
+    u: list[tuple[float, float]] = []
+
+    def sink(topic: str, _type: str, msg: dict, _stamp: int) -> None:
+        if topic.endswith('/command'):
+            u.append((msg['pfcv_input'], msg['pprv_input']))
+
+    simulate(scenarios.get(scn), c, ZoneParams(), rp, sink)
+    return np.array(u)
+
+
+@pytest.mark.parametrize(('a', 'b'), [('asmc', 'pid'), ('pid', 'asmc'), ('asmc', 'pid-paper')])
+def test_a_swap_during_a_transient_does_not_kick_the_command(a: str, b: str) -> None:
+    """Swapped 0.5 s after the speed step of speed-regulation (the pressure still ramping):
+    the PFCV command's change at the swap step is no larger than the larger of the outgoing
+    controller's per-step changes before and the incoming one's after it (x 2), i.e. the
+    hand-over adds no kick of its own (the estimators' different pressure views did)."""
+    t = 50.5
+    u = _commands('speed-regulation', a, b, t, t + 0.05)[:, 0]
+    k = round(t / H)
+    du = np.abs(np.diff(u))
+    natural = max(du[k - 11:k - 1].max(), du[k:k + 10].max())
+    assert du[k - 1] <= 2.0 * natural, (du[k - 1], natural)
+
+
+@pytest.mark.parametrize(('scn', 'swap'), [('attitude-rectification', 'smc'),
+                                           ('attitude-rectification-zones', 'smc'),
+                                           ('attitude-rectification-zones', 'pid')])
+def test_an_attitude_swap_does_not_kick_the_moments(tmp_path: Path, scn: str,
+                                                    swap: str) -> None:
+    """The moment demands' change at the swap step is no larger than 2x the larger natural
+    per-step change before and after it — also for smc with c_i = 0 (the ideal-moment
+    scenario), whose output no integrator can match: a decaying bias carries the rest."""
+    from tbm_thrust_sim import bag
+    first = 'pid' if swap == 'smc' else 'smc'
+    t = 3.0
+    api.run_scenario(scn, 'pid', tmp_path / 'r', attitude_controller=first, progress=False,
+                     sets=[f'run.duration={t + 0.02}', 'run.publish_rate=1000'],
+                     swaps=[f'{t}=attitude:{swap}'])
+    with bag.BagReader(tmp_path / 'r') as reader:
+        m = np.array([list(r.msg.estimates)[-2:] for r in
+                      reader.messages(['/tbm/attitude/controller_state'])])
+    k = round(t / H)
+    dm = np.abs(np.diff(m, axis=0))
+    natural = np.maximum(dm[k - 11:k - 1].max(axis=0), dm[k:k + 10].max(axis=0))
+    assert np.all(dm[k - 1] <= 2.0 * natural + 1.0), (dm[k - 1], natural)

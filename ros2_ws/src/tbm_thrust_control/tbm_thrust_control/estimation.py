@@ -208,12 +208,19 @@ class ZoneEstimator:
                 observer.predict()
         self.commit(cmd)
 
-    def adopt(self, other: ZoneEstimator) -> None:
-        """Take over ``other``'s estimates (a controller hand-over): the filtered pressure,
-        the position and speed of its observer (converted where the observers differ:
-        F_hat = P A - a v), the valve models' states and the last command. The gains stay
-        this estimator's own."""
+    def adopt(self, other: ZoneEstimator, last: ZoneEstimate,
+              y: ZoneSensorsData) -> ZoneEstimate:
+        """Take over ``other``'s estimates (a controller hand-over) and return the estimate
+        at the readings ``y`` of ``other``'s last update (``last``) as this estimator sees
+        it: the position and speed of its observer (converted where the observers differ:
+        F_hat = P A - a v), the valve models' states and the last command; the pressure is
+        this estimator's own view of y — unfiltered if it does not filter (``other`` may
+        have: its lagging pressure would jump to the reading at the next step and, through
+        the load line, kick the speed estimate), with F_hat re-anchored so that the speed
+        estimate carries over. The gains stay this estimator's own."""
         self.p_f, self._last_u = other.p_f, other._last_u
+        if self.k_p == 1.0 and other.k_p != 1.0:
+            self.p_f = y.pressure
         for mine, theirs in ((self.pfcv, other.pfcv), (self.pprv, other.pprv)):
             mine.y, mine.yd = theirs.y, theirs.yd
         if other.load_line is not None:
@@ -231,6 +238,14 @@ class ZoneEstimator:
         else:
             assert self.speed is not None
             self.speed.x, self.speed.rate = x, v
+        if self.p_f == last.pressure:
+            return last
+        if self.load_line is not None and self.load_line.x is not None:
+            ll = self.load_line
+            ll.F_hat = self.p_f * ll.area - ll.a * last.speed
+            ll._p_prev = self.p_f
+        return dataclasses.replace(last, pressure=self.p_f,
+                                   pprv_flow=self.n.K_r * self._pos(self.p_f - last.pprv_pressure))
 
     def seed(self, y: ZoneSensorsData, cmd: ZoneCommandData) -> ZoneEstimate:
         """Start from the readings ``y`` with the valve models at the steady state of
@@ -282,8 +297,7 @@ class EstimatingController:
         controller's estimates (an EstimatingController that has run), else seeds itself
         from ``y`` and ``command``; the law is initialised on that estimate at t."""
         if isinstance(previous, EstimatingController) and previous.last_estimate is not None:
-            self.estimator.adopt(previous.estimator)
-            est = previous.last_estimate
+            est = self.estimator.adopt(previous.estimator, previous.last_estimate, y)
         else:
             est = self.estimator.seed(y, command)
         self.last_estimate = est
@@ -309,6 +323,12 @@ class AttitudeObserverParams:
         'observer on the measured pitch/yaw for the rates (0: deadbeat, backward difference)')
 
 
+HANDOVER_TAU = 1.0
+"""Time constant (s) over which an attitude hand-over's remaining output offset decays: the
+classic bias-decay bumpless transfer for a law without integral action; 1 s is slow against
+the attitude loops' 0.2-16 rad/s and fast against the set points' hour-long ramps."""
+
+
 class MeasuredAttitudeController:
     """An attitude controller fed the guidance system's pitch and yaw only: the observer
     gives angles and rates to the law (AttitudeSmc, AttitudePid)."""
@@ -318,6 +338,9 @@ class MeasuredAttitudeController:
         self.name = law.name
         self.params = law.params
         self.observers = (AlphaBetaObserver(bandwidth, dt), AlphaBetaObserver(bandwidth, dt))
+        self.bias = (0.0, 0.0)
+        """Output offset a hand-over left (N m), decaying over HANDOVER_TAU."""
+        self._decay = math.exp(-dt / HANDOVER_TAU)
 
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float,
                yaw: float) -> tuple[float, float]:
@@ -326,6 +349,9 @@ class MeasuredAttitudeController:
         pitch_hat, yaw_hat = (float(o.x) for o in self.observers)
         moments: tuple[float, float] = self.law.update(t, pitch_d, yaw_d, pitch_hat, yaw_hat,
                                                        float(rates[0]), float(rates[1]))
+        if self.bias != (0.0, 0.0):  # what a hand-over left, decaying
+            moments = (moments[0] + self.bias[0], moments[1] + self.bias[1])
+            self.bias = (self.bias[0] * self._decay, self.bias[1] * self._decay)
         return moments
 
     def status(self) -> Any:
@@ -353,7 +379,8 @@ class MeasuredAttitudeController:
             x_hat = [float(o.x) for o in self.observers]
         law = self.law
         if not hasattr(law, 'integral'):
-            law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1], rates[0], rates[1])
+            out = law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1], rates[0], rates[1])
+            self.bias = (moments[0] - out[0], moments[1] - out[1])
             return
         fresh = copy.deepcopy(law.__dict__)
 
@@ -371,5 +398,9 @@ class MeasuredAttitudeController:
             m1 = output(probe)
             guess = [g if p == g or a == b else g + (target - a) * (p - g) / (b - a)
                      for g, p, a, b, target in zip(guess, probe, m0, m1, moments, strict=True)]
-        output(guess)
+        out = output(guess)
+        # a plane whose output the integral cannot move (no integral action, c_i = 0) or
+        # could not match keeps the difference as a bias decaying over HANDOVER_TAU
+        self.bias = tuple(0.0 if abs(m - o) <= 1e-9 * max(abs(m), 1.0) else m - o
+                          for m, o in zip(moments, out, strict=True))  # type: ignore[assignment]
 
