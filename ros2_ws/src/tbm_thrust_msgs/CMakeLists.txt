@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ShieldAttitude.msg"
   "msg/AttitudeSetpoint.msg"
   "msg/ControllerState.msg"
+  "msg/ShieldGuidance.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -38,7 +38,8 @@ from tbm_thrust_sim.shield_runner import (
 )
 
 GROUPS = ('plant', 'controller', 'run', 'health', 'attitude', 'attitude_controller',
-          'allocation', 'ground', 'sensors', 'nominal')
+          'allocation', 'ground', 'sensors', 'nominal', 'drive', 'guidance', 'steering')
+DRIVE_ONLY = ('drive', 'guidance', 'steering')
 SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
 
 
@@ -160,7 +161,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  attitude_controller: str = 'smc', sets: Sequence[str] = (),
                  overwrite: bool = False, argv: Sequence[str] = (),
                  progress: bool = True, sensors: str = 'ideal',
-                 seed: int = 0, strict: bool = False) -> RunResult:
+                 seed: int = 0, strict: bool = False, steering: str | None = None) -> RunResult:
     """Validate, run one scenario on the embedded runner and record it to ``out``.
 
     Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
@@ -170,8 +171,22 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     monitor checks every step (:mod:`tbm_thrust_sim.health`); with ``strict`` the first
     violation stops the run (status ``stopped-on-violation``).
     """
+    from tbm_thrust_sim import drive
+    if scenario_name in drive.DRIVES:  # a drive along a DTA (tbm_thrust_sim.drive_api)
+        from tbm_thrust_sim.drive_api import run_drive
+        result: RunResult = run_drive(scenario_name, controller_name, out,
+                                      attitude_controller=attitude_controller,
+                                      steering=steering, sets=sets, overwrite=overwrite,
+                                      argv=argv, progress=progress, sensors=sensors, seed=seed,
+                                      strict=strict)
+        return result
     scenario = scenarios.get_any(scenario_name)
     groups = parse_sets(sets)
+    for g in DRIVE_ONLY:
+        if groups[g]:
+            raise InputError(f'--set {g}.*: only for drives (' + ', '.join(drive.DRIVES) + ')')
+    if steering is not None:
+        raise InputError('--steering: only for drives (' + ', '.join(drive.DRIVES) + ')')
     if not 0 <= seed < 2**63:
         raise InputError(f'--seed {seed}: allowed 0 .. 2^63 - 1')
     plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')

@@ -33,7 +33,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               attitude_controller=args.attitude_controller, sets=args.set or [],
                               overwrite=args.overwrite, argv=sys.argv,
                               progress=not args.quiet, sensors=args.sensors, seed=args.seed,
-                              strict=args.strict)
+                              strict=args.strict, steering=args.steering)
     print(f'bag:      {result.bag}')
     print(f'run.json: {result.run_json}')
     if result.violations:
@@ -49,6 +49,10 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
         *scenarios.SCENARIOS.values(), *scenarios.SHIELD_SCENARIOS.values()]
     for s in listing:
         print(f'{s.name:30} {s.duration:6.0f} s  {s.description}  [{s.source}]')
+    from tbm_thrust_sim import drive
+    for d in drive.DRIVES.values():
+        print(f'{d.name:30} {d.duration:6.0f} s  {d.description}  [{d.source}; alignment '
+              f'{d.alignment}]')
     return 0
 
 
@@ -90,6 +94,21 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         if args.params:
             for key, default, unit, doc in describe(entry.defaults, 'attitude_controller.'):
                 print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+    from tbm_thrust_control import steering
+    for name, sentry in sorted(steering.STEERING.items()):
+        print(f'steering {name:9} {sentry.summary}')
+        if args.params:
+            for key, default, unit, doc in steering.parameters(name):
+                print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+    if args.params:
+        from tbm_thrust_sim.drive import DriveParams
+        from tbm_thrust_sim.guidance import GuidanceParams
+        for title, cls, prefix in (('drives (--set drive.<name>=...)', DriveParams, 'drive.'),
+                                   ('guidance system and tolerance bands (--set '
+                                    'guidance.<name>=...)', GuidanceParams, 'guidance.')):
+            print(title)
+            for key, default, unit, doc in describe(cls, prefix):
+                print(f'    {key:28} {default:<12g} {unit:28} {doc}')
     return 0
 
 
@@ -103,6 +122,11 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
               'part', file=sys.stderr)
     if result.get('note'):
         print(f'tbm-sim: warning: {result["bag"]}: {result["note"]}', file=sys.stderr)
+    if '/tbm/guidance' in bag.bag_topics(path, allow_truncated=args.allow_truncated):
+        from tbm_thrust_sim import steering_metrics
+        warn, alarm, segment = steering_metrics.bands_of(path.parent)
+        result['guidance'] = steering_metrics.summarize(
+            path, warn, alarm, segment, allow_truncated=args.allow_truncated)
     run = runinfo.read_status(path.parent)
     result['run'] = run
     if run is not None and run['status'] != 'complete':
@@ -120,6 +144,9 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         print(json.dumps(result, indent=2))
     else:
         print(analysis.format_shield(result) if shield else analysis.format_table(result))
+        if 'guidance' in result:
+            from tbm_thrust_sim import steering_metrics
+            print(steering_metrics.format_summary(result['guidance']))
     return 0
 
 
@@ -155,8 +182,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
         raise InputError(f'--duration {args.duration:g}: allowed 10 .. 100000 s (shorter '
                          'runs are too short to judge a band)')
 
+    if args.paper == 'steering' and args.duration is not None:
+        raise InputError('--duration: only for paper-001 (the steering report runs whole '
+                         'rings)')
     api.prepare_report_dir(Path(args.out), args.overwrite)
-    if args.paper == 'paper-000':
+    if args.paper == 'steering':
+        from tbm_thrust_sim import report_steering
+        path = report_steering.build(Path(args.out), log=log)
+    elif args.paper == 'paper-000':
         from tbm_thrust_sim import report_paper000
         path = report_paper000.build(Path(args.out), log=log)
     else:
@@ -175,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--controller', default='pid', help='zone controller (default: pid)')
     run.add_argument('--attitude-controller', default='smc',
                      help='attitude controller of shield scenarios (default: smc)')
+    run.add_argument('--steering', default=None,
+                     help='steering controller of drives: lookahead (default) or none '
+                     '(docs/STEERING.md)')
     run.add_argument('--out', help='run directory (default: runs/SCENARIO-CONTROLLER)')
     run.add_argument('--set', action='append', metavar='KEY=VALUE',
                      help='override plant.<p>, controller.<p>, run.<p>, sensors.<p> (the '
@@ -222,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help='replace a Monte Carlo result already in --out')
     mc.set_defaults(func=_cmd_montecarlo)
     rp = sub.add_parser('report', help='reproduce a paper from bags: report.md + figures')
-    rp.add_argument('paper', choices=['paper-000', 'paper-001'])
+    rp.add_argument('paper', choices=['paper-000', 'paper-001', 'steering'])
     rp.add_argument('--out', required=True, help='report directory (runs are kept inside)')
     rp.add_argument('--duration', type=float, default=None,
                     help='paper-001: simulated seconds (10 .. 100000) instead of the full 60 '

@@ -107,7 +107,8 @@ class MachineState:
 
     def copy(self) -> MachineState:
         """A deep copy (the kernel works in place)."""
-        return MachineState(*(np.array(a, copy=True) for a in dataclasses.astuple(self)))
+        return MachineState(*(np.array(getattr(self, f.name), copy=True)
+                              for f in dataclasses.fields(self)))
 
 
 class MachineModel:

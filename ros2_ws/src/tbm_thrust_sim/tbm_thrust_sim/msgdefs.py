@@ -86,6 +86,43 @@ EMBEDDED: dict[str, str] = {
         '# A value to track over time.\n'
         'string value\n'
     ),
+    # geometry_msgs and nav_msgs from ros2/common_interfaces, branch jazzy (for /tbm/shield/pose
+    # and /tbm/dta)
+    'geometry_msgs/PoseStamped': (
+        '# A Pose with reference coordinate frame and timestamp\n'
+        '\n'
+        'std_msgs/Header header\n'
+        'Pose pose\n'
+    ),
+    'geometry_msgs/Pose': (
+        '# A representation of pose in free space, composed of position and orientation.\n'
+        '\n'
+        'Point position\n'
+        'Quaternion orientation\n'
+    ),
+    'geometry_msgs/Point': (
+        '# This contains the position of a point in free space\n'
+        'float64 x\n'
+        'float64 y\n'
+        'float64 z\n'
+    ),
+    'geometry_msgs/Quaternion': (
+        '# This represents an orientation in free space in quaternion form.\n'
+        '\n'
+        'float64 x 0\n'
+        'float64 y 0\n'
+        'float64 z 0\n'
+        'float64 w 1\n'
+    ),
+    'nav_msgs/Path': (
+        '# An array of poses that represents a Path for a robot to follow.\n'
+        '\n'
+        '# Indicates the frame_id of the path.\n'
+        'std_msgs/Header header\n'
+        '\n'
+        '# Array of poses to follow.\n'
+        'geometry_msgs/PoseStamped[] poses\n'
+    ),
 }
 
 PRIMITIVES = frozenset({

@@ -188,7 +188,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                     observer: Callable[[float, ShieldState, list[ZoneOutputs]], None] | None
                     = None, sensors: SensorParams | None = None,
                     seed: int | None = None,
-                    health: HealthParams | HealthMonitor | None = None) -> dict[str, Any]:
+                    health: HealthParams | HealthMonitor | None = None,
+                    t0: float = 0.0, reference: Any = None) -> dict[str, Any]:
     """Run the closed loop of the whole thrust system; returns end-of-run figures and the
     health monitor's summary.
 
@@ -196,6 +197,10 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     ``seed``): the zones' pressure and stroke, the guidance system's pitch and yaw.
     ``observer(t, state, outputs)``, if given, sees every step (soak checks, diagnostics).
     ``health``: the monitor's tolerances, or a monitor built for :func:`shield_model`'s model.
+    ``t0`` (s): simulation time of the first step (a drive's later rings; stamps follow it).
+    ``reference``, if given, replaces the scenario's attitude set points: each step
+    ``reference.setpoint(n, t, state, publish)`` -> (pitch_d, yaw_d), then
+    ``reference.feedback(saturated)`` (the steering outer loop, tbm_thrust_sim.drive).
     """
     h = run.control_period
     h_ns = round(h * 1e9)
@@ -214,8 +219,9 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     dec = run.decimation
     saturations = 0
     events = EventLog(sink, list(range(N_ZONES)))
+    t0_ns = round(t0 * 1e9)
     for n in range(n_steps):
-        t = n * h
+        t = t0 + n * h
         grounds = scenario.segment_at(t).grounds
         ys = model.outputs(x, grounds, t)
         if observer is not None:
@@ -225,7 +231,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                   + [att.pitch, att.yaw])
         sensed = bank.zones()
         guidance = bank.attitude()
-        pitch_d, yaw_d = scenario.attitude_setpoint(t)
+        pitch_d, yaw_d = (scenario.attitude_setpoint(t) if reference is None
+                          else reference.setpoint(n, t, x, n % dec == 0))
         res = attitude_step(att_ctrl, estimator if zones_mode else None, alloc_p,
                             scenario.speed, t, pitch_d, yaw_d, guidance[0], guidance[1],
                             sensed)
@@ -233,10 +240,12 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
         sps = res.setpoints or [ZoneSetpointData(speed=scenario.speed,
                                                  pressure=scenario.pressure)] * N_ZONES
         saturations += res.status.saturated
+        if reference is not None:
+            reference.feedback(res.status.saturated)
         cmds = [c.update(t, sp, y) for c, sp, y in zip(zcs, sps, sensed, strict=True)]
         effort.add(cmds)
         if n % dec == 0:
-            stamp = n * h_ns
+            stamp = t0_ns + n * h_ns
             for i in range(N_ZONES):
                 publish_zone(sink, stamp, i, ys[i], sensed[i], sps[i], cmds[i], zcs[i].name,
                              zcs[i].status())

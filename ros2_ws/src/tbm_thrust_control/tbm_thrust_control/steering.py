@@ -1,0 +1,197 @@
+"""Steering along the designed tunnel axis: the outer loop that turns the guidance system's
+deviations into pitch and yaw set points for the attitude controller (docs/STEERING.md).
+
+The cascade: guidance reading (ShieldGuidance) -> steering (this) -> attitude set points ->
+attitude controller (smc, pid; unchanged, the inner loop) -> moments -> allocation -> zones.
+
+``lookahead`` (the default for drives), per guidance reading, in each plane:
+
+    e      = (dev_head + dev_tail) / 2                mean deviation of the shield (m)
+    c*     = clip(e / D, -c_max, c_max)               aim at the DTA a look-ahead D ahead
+    c     <- c + clip(c* - c, -r ds, r ds)            at most r (rad per m of advance)
+    yaw_d  = design_yaw + c_h,   pitch_d = design_pitch + c_v
+
+Signs (REP-103; deviations positive right / up): a shield right of the axis needs yaw to the
+left (positive), one above it needs nose down (positive pitch), so c = +e/D in both planes.
+With the shield's centre moving along its axis, de/ds = (attitude - design attitude) = c once
+the inner loop tracks, so e decays as exp(-s/D): a correction curve back to the axis over a
+few D, with no steady-state error on lines, arcs and clothoids (the design attitude is a
+feed-forward of the curvature). r = 1.2 mm/m per m (1.8 mm/m per 1.5 m segment) keeps
+the commanded change inside seed 001's limit of 2 mm/m per segment with a margin for the
+inner loop's own excursions; c* changes at most c_max / D per m (< r for the defaults), so
+the limiter only acts on large offsets. While the allocation saturates (a pressure limit
+binds), c is frozen: no new attitude change is demanded that the zones cannot produce.
+
+``none``: no steering; the drive's initial attitude set point is held (the scenario's own
+set points, as the attitude scenarios have).
+
+Only measured quantities enter: the guidance reading (station, deviations, design attitude)
+and the controller's own allocation's saturation flag.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
+
+from tbm_thrust_control.spec import InputError, describe, param, validate, with_overrides
+
+MM_M = 1e-3
+"""rad per mm/m."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GuidanceData:
+    """One guidance reading (the ShieldGuidance fields, SI): station (m), deviations of the
+    cutterhead and tail centres (m; horizontal positive right, vertical positive up), trends
+    (rad), design attitude (rad, REP-103) and the tolerance level (0 ok, 1 warning, 2 alarm)."""
+
+    station: float
+    dev_h_head: float
+    dev_v_head: float
+    dev_h_tail: float
+    dev_v_tail: float
+    trend_h: float
+    trend_v: float
+    design_pitch: float
+    design_yaw: float
+    level: int = 0
+
+
+class SteeringController(Protocol):
+    """Outer loop: guidance reading -> (pitch_d, yaw_d) set points (rad)."""
+
+    name: str
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        """Start holding the set point (pitch, yaw) (rad) until the first reading."""
+
+    def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
+        """Set points after the reading ``g`` (None: no new reading); ``saturated``: the
+        allocation bound in its last step."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LookaheadParams:
+    """The look-ahead steering law (SI; mm/m = 1e-3 rad)."""
+
+    lookahead: float = param(6.0, 'm', 0.5, 500.0,
+                             'look-ahead distance D of the correction curve')
+    max_correction: float = param(4.0 * MM_M, 'rad', 0.0, 0.05,
+                                  'largest attitude correction |c| against the design attitude')
+    rate_limit: float = param(1.2 * MM_M, 'rad/m', 1e-6, 0.1,
+                              'largest change of the correction per m of advance (1.8 mm/m '
+                              'per 1.5 m segment: seed 001\'s 2 mm/m less a margin for the '
+                              'inner loop)')
+
+    def __post_init__(self) -> None:
+        validate(self, 'steering.')
+
+
+@dataclasses.dataclass(frozen=True)
+class NoParams:
+    """No parameters."""
+
+
+class HoldSteering:
+    """``none``: holds the initial set point."""
+
+    name = 'none'
+
+    def __init__(self, params: NoParams) -> None:
+        self.params = params
+        self.sp = (0.0, 0.0)
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        """Hold (pitch, yaw)."""
+        self.sp = (pitch, yaw)
+
+    def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
+        """The held set point."""
+        return self.sp
+
+
+class LookaheadSteering:
+    """``lookahead``: module docstring."""
+
+    name = 'lookahead'
+
+    def __init__(self, params: LookaheadParams) -> None:
+        self.params = params
+        self.sp = (0.0, 0.0)
+        self.c_v = self.c_h = 0.0
+        self.station: float | None = None
+        self.limited = False
+        self.frozen = False
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        """Hold (pitch, yaw) until the first reading; the correction starts from it then."""
+        self.sp = (pitch, yaw)
+        self.station = None
+
+    def _step(self, c: float, e: float, ds: float) -> float:
+        p = self.params
+        target = min(max(e / p.lookahead, -p.max_correction), p.max_correction)
+        step = min(max(target - c, -p.rate_limit * ds), p.rate_limit * ds)
+        self.limited |= step != target - c
+        return c + step
+
+    def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
+        """Set points after reading ``g`` (module docstring)."""
+        if g is None:
+            return self.sp
+        if self.station is None:  # the first reading: start from the held set point
+            self.c_v = self.sp[0] - g.design_pitch
+            self.c_h = self.sp[1] - g.design_yaw
+            self.station = g.station
+        ds = max(g.station - self.station, 0.0)
+        self.station = max(self.station, g.station)
+        self.limited = False
+        self.frozen = saturated
+        if not saturated:
+            self.c_v = self._step(self.c_v, 0.5 * (g.dev_v_head + g.dev_v_tail), ds)
+            self.c_h = self._step(self.c_h, 0.5 * (g.dev_h_head + g.dev_h_tail), ds)
+        self.sp = (g.design_pitch + self.c_v, g.design_yaw + self.c_h)
+        return self.sp
+
+
+@dataclasses.dataclass(frozen=True)
+class SteeringEntry:
+    """A registered steering controller: factory, default parameters, one-line summary."""
+
+    factory: Callable[[Any], SteeringController]
+    defaults: Any
+    summary: str
+
+
+STEERING: dict[str, SteeringEntry] = {
+    'none': SteeringEntry(HoldSteering, NoParams(),
+                          'no steering: the initial attitude set point is held'),
+    'lookahead': SteeringEntry(LookaheadSteering, LookaheadParams(),
+                               'correction curve to the DTA point a look-ahead ahead, on the '
+                               'design attitude, rate-limited per m of advance'),
+}
+
+
+def entry(name: str) -> SteeringEntry:
+    """The steering controller registered as ``name``, or :class:`InputError`."""
+    try:
+        return STEERING[name]
+    except KeyError:
+        raise InputError(f'unknown steering controller {name!r}; allowed: '
+                         + ', '.join(sorted(STEERING))) from None
+
+
+def make(name: str, overrides: Mapping[str, float]) -> SteeringController:
+    """Steering controller ``name`` with validated ``steering.*`` overrides."""
+    e = entry(name)
+    if not dataclasses.fields(e.defaults) and overrides:
+        raise InputError(f'--set steering.{sorted(overrides)[0]}: steering {name!r} has no '
+                         'parameters')
+    return e.factory(with_overrides(e.defaults, overrides, 'steering.'))
+
+
+def parameters(name: str) -> list[tuple[str, Any, str, str]]:
+    """(name, default, unit [range], doc) of steering ``name``'s parameters."""
+    return describe(entry(name).defaults, 'steering.')
