@@ -7,16 +7,18 @@ attitude controller (smc, pid; unchanged, the inner loop) -> moments -> allocati
 ``lookahead`` (the default for drives), per guidance reading, in each plane:
 
     e      = (dev_head + dev_tail) / 2                mean deviation of the shield (m)
-    c*     = clip(e / D, -c_max, c_max)               aim at the DTA a look-ahead D ahead
+    c*     = clip(e / D + I, -c_max, c_max)           aim at the DTA a look-ahead D ahead
+    I     <- I + e ds / (D T_i)                       unless c* or c is limited
     c     <- c + clip(c* - c, -r ds, r ds)            at most r (rad per m of advance)
     yaw_d  = design_yaw + c_h,   pitch_d = design_pitch + c_v
 
 Signs (REP-103; deviations positive right / up): a shield right of the axis needs yaw to the
 left (positive), one above it needs nose down (positive pitch), so c = +e/D in both planes.
 With the shield's centre moving along its axis, de/ds = (attitude - design attitude) = c once
-the inner loop tracks, so e decays as exp(-s/D): a correction curve back to the axis over a
-few D, with no steady-state error on lines, arcs and clothoids (the design attitude is a
-feed-forward of the curvature). r = 1.2 mm/m per m (1.8 mm/m per 1.5 m segment) keeps
+the inner loop tracks: e'' + e'/D + e/(D T_i) = 0, critically damped for T_i = 4 D, a
+correction curve back to the axis over a few D. The design attitude (the mean of the DTA's
+directions at the head's and the tail's stations) is the feed-forward of the curvature and
+of its change; the integral I takes what is left (the inner loop's steady errors). r = 1.2 mm/m per m (1.8 mm/m per 1.5 m segment) keeps
 the commanded change inside seed 001's limit of 2 mm/m per segment with a margin for the
 inner loop's own excursions; c* changes at most c_max / D per m (< r for the defaults), so
 the limiter only acts on large offsets. While the allocation saturates (a pressure limit
@@ -80,7 +82,10 @@ class LookaheadParams:
                              'look-ahead distance D of the correction curve')
     max_correction: float = param(4.0 * MM_M, 'rad', 0.0, 0.05,
                                   'largest attitude correction |c| against the design attitude')
-    rate_limit: float = param(1.2 * MM_M, 'rad/m', 1e-6, 0.1,
+    integral_distance: float = param(24.0, 'm', 0.0, 1e5,
+                                     'integral distance T_i of the correction (0: none; 4 D: '
+                                     'critically damped)')
+    rate_limit: float = param(1.2 * MM_M, 'rad/m', 1e-6, 1.0,
                               'largest change of the correction per m of advance (1.8 mm/m '
                               'per 1.5 m segment: seed 001\'s 2 mm/m less a margin for the '
                               'inner loop)')
@@ -121,6 +126,7 @@ class LookaheadSteering:
         self.params = params
         self.sp = (0.0, 0.0)
         self.c_v = self.c_h = 0.0
+        self.i_v = self.i_h = 0.0
         self.station: float | None = None
         self.limited = False
         self.frozen = False
@@ -130,12 +136,16 @@ class LookaheadSteering:
         self.sp = (pitch, yaw)
         self.station = None
 
-    def _step(self, c: float, e: float, ds: float) -> float:
+    def _step(self, c: float, integral: float, e: float, ds: float) -> tuple[float, float]:
         p = self.params
-        target = min(max(e / p.lookahead, -p.max_correction), p.max_correction)
+        raw = e / p.lookahead + integral
+        target = min(max(raw, -p.max_correction), p.max_correction)
         step = min(max(target - c, -p.rate_limit * ds), p.rate_limit * ds)
-        self.limited |= step != target - c
-        return c + step
+        limited = step != target - c or target != raw
+        self.limited |= limited
+        if p.integral_distance > 0.0 and not limited:  # conditional integration
+            integral += e * ds / (p.lookahead * p.integral_distance)
+        return c + step, integral
 
     def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
         """Set points after reading ``g`` (module docstring)."""
@@ -150,8 +160,10 @@ class LookaheadSteering:
         self.limited = False
         self.frozen = saturated
         if not saturated:
-            self.c_v = self._step(self.c_v, 0.5 * (g.dev_v_head + g.dev_v_tail), ds)
-            self.c_h = self._step(self.c_h, 0.5 * (g.dev_h_head + g.dev_h_tail), ds)
+            self.c_v, self.i_v = self._step(self.c_v, self.i_v,
+                                            0.5 * (g.dev_v_head + g.dev_v_tail), ds)
+            self.c_h, self.i_h = self._step(self.c_h, self.i_h,
+                                            0.5 * (g.dev_h_head + g.dev_h_tail), ds)
         self.sp = (g.design_pitch + self.c_v, g.design_yaw + self.c_h)
         return self.sp
 

@@ -18,7 +18,7 @@ float64 dev_v_tail
 float64 trend_h
 float64 trend_v
 
-# Design attitude: the DTA chord from the tail's to the head's station, rad.
+# Design attitude: mean of the DTA's directions at the tail's and the head's stations, rad.
 float64 design_pitch
 float64 design_yaw
 

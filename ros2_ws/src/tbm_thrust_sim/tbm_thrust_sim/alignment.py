@@ -31,7 +31,6 @@ import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -72,26 +71,26 @@ class Element:
         """Curvature rate dk/dl, 1/m^2."""
         return (self.k1 - self.k0) / self.length
 
-    def heading(self, l: float) -> float:
+    def heading(self, arc: float) -> float:
         """phi at arc length l from the element's start, rad."""
-        return self.phi0 + self.k0 * l + 0.5 * self.c * l * l
+        return self.phi0 + self.k0 * arc + 0.5 * self.c * arc * arc
 
-    def curvature(self, l: float) -> float:
+    def curvature(self, arc: float) -> float:
         """k at arc length l from the element's start, 1/m."""
-        return self.k0 + self.c * l
+        return self.k0 + self.c * arc
 
-    def point(self, l: float) -> complex:
+    def point(self, arc: float) -> complex:
         """p at arc length l from the element's start (module docstring)."""
         c, k0 = self.c, self.k0
         if abs(c) * self.length ** 2 < 1e-12:  # line or arc (or a clothoid that is one)
-            k = k0 + 0.5 * c * l
-            if abs(k * l) < 1e-9:
-                return self.p0 + l * cmath.exp(1j * (self.phi0 + 0.5 * k * l))
-            return self.p0 + (cmath.exp(1j * (self.phi0 + k * l)) - cmath.exp(1j * self.phi0)) \
+            k = k0 + 0.5 * c * arc
+            if abs(k * arc) < 1e-9:
+                return self.p0 + arc * cmath.exp(1j * (self.phi0 + 0.5 * k * arc))
+            return self.p0 + (cmath.exp(1j * (self.phi0 + k * arc)) - cmath.exp(1j * self.phi0)) \
                 / (1j * k)
         scale = math.sqrt(math.pi / abs(c))
         t0 = (k0 / c) / scale
-        t1 = (l + k0 / c) / scale
+        t1 = (arc + k0 / c) / scale
         c0, s0 = _fresnel(t0)
         c1, s1 = _fresnel(t1)
         sgn = 1.0 if c > 0 else -1.0
@@ -197,10 +196,10 @@ class Plane:
         self._l0 = np.array([el.l0 for el in elements])
         if plane == 'vertical':
             for i, el in enumerate(elements):
-                for l in (0.0, el.length):
-                    if abs(el.heading(l)) >= 0.5:
+                for arc in (0.0, el.length):
+                    if abs(el.heading(arc)) >= 0.5:
                         raise InputError(f'{plane}.elements[{i}]: grade angle '
-                                         f'{el.heading(l):g} rad; allowed: |angle| < 0.5 rad')
+                                         f'{el.heading(arc):g} rad; allowed: |angle| < 0.5 rad')
             self._u0 = np.array([el.p0.real for el in elements])
             self.u_end = elements[-1].point(elements[-1].length).real
 
@@ -224,30 +223,30 @@ class Plane:
                                  f'{ends:.7g} (tangent not continuous, tolerance '
                                  f'{DIR_TOL:g} rad)')
 
-    def locate(self, l: float) -> tuple[Element, float]:
+    def locate(self, arc: float) -> tuple[Element, float]:
         """The element holding chain arc length l (clamped to the chain) and l within it."""
-        i = int(np.searchsorted(self._l0, l, side='right')) - 1
+        i = int(np.searchsorted(self._l0, arc, side='right')) - 1
         el = self.elements[min(max(i, 0), len(self.elements) - 1)]
-        return el, min(max(l - el.l0, 0.0), el.length) if i >= 0 else 0.0
+        return el, min(max(arc - el.l0, 0.0), el.length) if i >= 0 else 0.0
 
-    def at(self, l: float) -> tuple[complex, float, float]:
+    def at(self, arc: float) -> tuple[complex, float, float]:
         """(point, heading, curvature) at chain arc length l (clamped to the chain)."""
-        el, u = self.locate(l)
+        el, u = self.locate(arc)
         return el.point(u), el.heading(u), el.curvature(u)
 
     def at_station(self, u: float) -> tuple[float, float, float]:
         """Vertical plane: (elevation, grade angle, curvature) at station u (clamped)."""
         i = int(np.searchsorted(self._u0, u, side='right')) - 1
         el = self.elements[min(max(i, 0), len(self.elements) - 1)]
-        l = min(max(u - el.p0.real, 0.0), el.length)
+        arc = min(max(u - el.p0.real, 0.0), el.length)
         for _ in range(8):  # Newton on Re p(l) = u, dRe p/dl = cos(phi)
-            f = el.point(l).real - u
-            l_new = min(max(l - f / math.cos(el.heading(l)), 0.0), el.length)
-            if abs(l_new - l) < 1e-10:
-                l = l_new
+            f = el.point(arc).real - u
+            l_new = min(max(arc - f / math.cos(el.heading(arc)), 0.0), el.length)
+            if abs(l_new - arc) < 1e-10:
+                arc = l_new
                 break
-            l = l_new
-        return el.point(l).imag, el.heading(l), el.curvature(l)
+            arc = l_new
+        return el.point(arc).imag, el.heading(arc), el.curvature(arc)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -333,7 +332,7 @@ class Alignment:
 
     def samples(self, step: float = 0.5) -> list[AxisPoint]:
         """The DTA every ``step`` m of station, both ends included (for nav_msgs/Path)."""
-        n = max(int(math.ceil((self.end - self.start) / step)), 1)
+        n = max(math.ceil((self.end - self.start) / step), 1)
         return [self.at(self.start + (self.end - self.start) * i / n) for i in range(n + 1)]
 
 
@@ -346,8 +345,8 @@ def load(name_or_path: str | Path) -> Alignment:
     text: str
     label = str(name_or_path)
     if str(name_or_path) in SHIPPED:
-        text = resources.files('tbm_thrust_sim').joinpath(
-            'alignments', f'{name_or_path}.yaml').read_text(encoding='utf-8')
+        text = (Path(__file__).parent / 'alignments' / f'{name_or_path}.yaml').read_text(
+            encoding='utf-8')
     else:
         path = Path(name_or_path)
         if not path.is_file():

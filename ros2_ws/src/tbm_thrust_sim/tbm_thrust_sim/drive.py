@@ -128,10 +128,10 @@ def check_range(dta: Alignment, p: DriveParams, length: float) -> None:
 
 def design_attitude(dta: Alignment, station: float, length: float,
                     yaw_ref: float) -> tuple[float, float]:
-    """(pitch, yaw) of a shield of ``length`` centred on the DTA at ``station`` (rad)."""
+    """The design attitude (pitch, yaw) (rad; :mod:`tbm_thrust_sim.guidance`) of a shield of
+    ``length`` centred on the DTA at ``station``."""
     a, b = dta.at(station - length / 2), dta.at(station + length / 2)
-    dx, dy, dz = b.x - a.x, b.y - a.y, b.z - a.z
-    return -math.atan2(dz, math.hypot(dx, dy)), math.atan2(dy, dx) - yaw_ref
+    return -0.5 * (a.grade_angle + b.grade_angle), 0.5 * (a.bearing + b.bearing) - yaw_ref
 
 
 class DriveLoop:

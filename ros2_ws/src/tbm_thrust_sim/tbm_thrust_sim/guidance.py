@@ -23,8 +23,11 @@ described; docs/STEERING.md says what was and was not verified):
   positive UP;
 - trend = (dev_head - dev_tail) / L per plane (rad = m/m): how the deviation grows per m of
   advance if the attitude is held; 0 for a shield lying on a chord of an arc;
-- design attitude: direction of the DTA chord from the tail's to the head's station (the
-  attitude of a shield lying on the DTA), pitch = -atan(rise / run), yaw = bearing - psi_ref.
+- design attitude: the mean of the DTA's directions at the tail's and the head's stations,
+  pitch = -(gamma_t + gamma_h)/2, yaw = (b_t + b_h)/2 - psi_ref: the direction in which a
+  shield lying across the DTA (mean of its end deviations 0) moves to stay so. On lines and
+  arcs it is the chord's direction (a shield lying on the DTA); in a clothoid it exceeds it by
+  kappa' L^2/12 and the ends deviate by -+ kappa' L^3/24 (docs/STEERING.md).
 """
 
 from __future__ import annotations
@@ -74,12 +77,8 @@ def guidance_of(dta: Alignment, head: np.ndarray, tail: np.ndarray, yaw_ref: flo
                                    None if guess is None else s_h - length)
     a_h, a_t = dta.at(s_h), dta.at(s_t)
     dv_h, dv_t = float(head[2]) - a_h.z, float(tail[2]) - a_t.z
-    chord = a_h.xyz - a_t.xyz
-    run = math.hypot(chord[0], chord[1])
-    if run > 1e-6:
-        d_yaw, d_pitch = math.atan2(chord[1], chord[0]), -math.atan2(chord[2], run)
-    else:
-        d_yaw, d_pitch = a_h.bearing, -a_h.grade_angle
+    d_yaw = 0.5 * (a_h.bearing + a_t.bearing)
+    d_pitch = -0.5 * (a_h.grade_angle + a_t.grade_angle)
     return GuidanceData(station=s_h, dev_h_head=-left_h, dev_v_head=dv_h, dev_h_tail=-left_t,
                         dev_v_tail=dv_t, trend_h=(left_t - left_h) / length,
                         trend_v=(dv_h - dv_t) / length, design_pitch=d_pitch,

@@ -38,7 +38,8 @@ class Run:
 
 RUNS = (Run('drive-s-curve', 'drive-s-curve', 'lookahead'),
         Run('drive-sag', 'drive-sag', 'lookahead'),
-        Run('drive-s-curve-none', 'drive-s-curve', 'none', ('drive.rings=1',)))
+        Run('drive-s-curve-none', 'drive-s-curve', 'none', ('drive.rings=1',
+                                                             'drive.ring_length=0.75')))
 
 
 def _run(args: tuple[Run, str]) -> str:
