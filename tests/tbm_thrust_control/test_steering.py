@@ -27,7 +27,8 @@ def test_signs_right_turns_left_and_high_dives() -> None:
     assert yaw == pytest.approx(0.010 / 10.0)    # right of the axis -> yaw left (+)
     assert pitch == pytest.approx(0.010 / 10.0)  # above the axis -> nose down (+)
     pitch, yaw = s.update(reading(20.0, dev_h=-0.010, dev_v=-0.010), False)
-    assert yaw == pytest.approx(-1e-3) and pitch == pytest.approx(-1e-3)
+    assert yaw == pytest.approx(-1e-3)
+    assert pitch == pytest.approx(-1e-3)
 
 
 def test_design_attitude_is_fed_forward() -> None:
@@ -64,7 +65,8 @@ def test_correction_is_clipped_and_frozen_while_saturated() -> None:
     s.update(reading(0.0), False)
     assert s.update(reading(1.0, dev_h=0.5), False)[1] == pytest.approx(2 * MM)
     held = s.update(reading(2.0, dev_h=-0.5), True)
-    assert held[1] == pytest.approx(2 * MM) and s.frozen
+    assert held[1] == pytest.approx(2 * MM)
+    assert s.frozen
     assert s.update(reading(3.0, dev_h=-0.5), False)[1] == pytest.approx(-2 * MM)
 
 
@@ -79,7 +81,8 @@ def test_integral_removes_a_constant_drift() -> None:
         yaw = s.update(reading(station, dev_h=e), False)[1]
         e += 0.05 * (2 * MM - yaw)
         station += 0.05
-    assert abs(e) < 1e-4 and yaw == pytest.approx(2 * MM, abs=1e-5)
+    assert abs(e) < 1e-4
+    assert yaw == pytest.approx(2 * MM, abs=1e-5)
     p0 = LookaheadSteering(LookaheadParams(integral_distance=0.0))
     p0.reset(0.0, 0.0)
     e, station = 0.0, 0.0
@@ -97,7 +100,7 @@ def test_none_holds_and_registry() -> None:
     assert steering.make('lookahead', {'lookahead': 20.0}).params.lookahead == 20.0
     with pytest.raises(InputError, match="unknown steering controller 'x'"):
         steering.make('x', {})
-    with pytest.raises(InputError, match='steering.lookahead'):
+    with pytest.raises(InputError, match=r'steering\.lookahead'):
         steering.make('lookahead', {'lookahead': 0.0})
     with pytest.raises(InputError, match='has no parameters'):
         steering.make('none', {'lookahead': 1.0})

@@ -58,7 +58,8 @@ def test_shipped_alignments_load_and_are_continuous() -> None:
         dta = alignment.load(name)
         for el, nxt in zip(dta.h.elements, dta.h.elements[1:], strict=False):
             p, phi, _ = el.end()
-            assert abs(p - nxt.p0) < 1e-9 and abs(phi - nxt.phi0) < 1e-12
+            assert abs(p - nxt.p0) < 1e-9
+            assert abs(phi - nxt.phi0) < 1e-12
 
 
 def test_s_curve_geometry() -> None:

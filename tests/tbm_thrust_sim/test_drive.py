@@ -85,14 +85,16 @@ def test_short_drive_bag_topics_and_schemas(short_drive: Path) -> None:
         assert 'durability: transient_local' in chans['/tbm/dta'].metadata[
             'offered_qos_profiles']
         dta_msgs = list(reader.messages(['/tbm/dta']))
-        assert len(dta_msgs) == 1 and dta_msgs[0].log_time_ns == 0
+        assert len(dta_msgs) == 1
+        assert dta_msgs[0].log_time_ns == 0
         assert dta_msgs[0].msg.header.frame_id == 'tunnel'
         poses = list(reader.messages(['/tbm/shield/pose']))
         assert poses[0].msg.header.frame_id == 'tunnel'
         diags = [s for rec in reader.messages(['/diagnostics']) for s in rec.msg.status]
     # started 30 mm right: in the warning band (20 mm here) from the first reading on
     tol = [s for s in diags if s.name == 'tbm/guidance/tolerance']
-    assert tol and tol[0].level == 1
+    assert tol
+    assert tol[0].level == 1
     assert any(s.name == 'tbm/drive/ring' for s in diags)
 
 
@@ -110,7 +112,7 @@ def test_short_drive_guidance_summary(short_drive: Path) -> None:
 
 
 def test_drive_input_errors(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match='drive.start_station'):
+    with pytest.raises(InputError, match=r'drive\.start_station'):
         api.run_scenario('drive-s-curve', 'pid', tmp_path / 'a', progress=False,
                          sets=['drive.start_station=118'])
     with pytest.raises(InputError, match='unknown steering controller'):
@@ -118,7 +120,7 @@ def test_drive_input_errors(tmp_path: Path) -> None:
     with pytest.raises(InputError, match='only for drives'):
         api.run_scenario('load-step', 'pid', tmp_path / 'c', progress=False,
                          sets=['guidance.warn=0.01'])
-    with pytest.raises(InputError, match='drive.rings'):
+    with pytest.raises(InputError, match=r'drive\.rings'):
         api.run_scenario('drive-sag', 'pid', tmp_path / 'd', progress=False,
                          sets=['drive.rings=1.5'])
     assert not (tmp_path / 'a').exists()
@@ -127,5 +129,52 @@ def test_drive_input_errors(tmp_path: Path) -> None:
 def test_design_attitude_on_the_arc() -> None:
     dta = alignment.load('s-curve-300')
     pitch, yaw = drive.design_attitude(dta, 40.0, L, 0.0)
-    assert yaw == pytest.approx(dta.at(40.0).bearing, abs=1e-7) and pitch == 0.0
+    assert yaw == pytest.approx(dta.at(40.0).bearing, abs=1e-7)
+    assert pitch == 0.0
     assert math.isfinite(yaw)
+
+
+LAYOUT = Path(__file__).resolve().parents[2] / 'docs' / 'foxglove' / 'steering.json'
+SCHEMAS = {'/tbm/dta': 'nav_msgs/msg/Path', '/tbm/shield/pose': 'geometry_msgs/msg/PoseStamped',
+           '/tbm/guidance': 'tbm_thrust_msgs/msg/ShieldGuidance',
+           **{f'/tbm/zone_{i}/state': 'tbm_thrust_msgs/msg/ZoneState' for i in range(4)}}
+
+
+def test_foxglove_layout_topics_decode_with_foxgloves_libraries(short_drive: Path) -> None:
+    """Every channel decodes with mcap's reader and mcap_ros2's decoder (Foxglove's own
+    Python libraries, independent of our bag reader); every topic and field the layout
+    references exists in the bag with the schema the panels need."""
+    import json
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    decoded: dict[str, list[object]] = {}
+    schemas: dict[str, str] = {}
+    with short_drive.open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, _, msg in reader.iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append(msg)
+            schemas[channel.topic] = schema.name if schema else ''
+    summary_channels = {c.topic for c in reader.get_summary().channels.values()}
+    assert set(decoded) == summary_channels  # every channel decoded
+    layout = json.loads(LAYOUT.read_text())
+    panels = layout['configById']
+    three_d = [cfg for pid, cfg in panels.items() if pid.startswith('3D!')]
+    assert three_d
+    assert three_d[0]['followTf'] == 'tunnel'
+    referenced: dict[str, set[str]] = {t: set() for t in three_d[0]['topics']}
+    for pid, cfg in panels.items():
+        if pid.startswith('Plot!'):
+            for path in cfg['paths']:
+                topic, _, field = path['value'].partition('.')
+                referenced.setdefault(topic, set()).add(field)
+    assert {'/tbm/dta', '/tbm/shield/pose', '/tbm/guidance'} <= set(referenced)
+    for topic, fields in referenced.items():
+        assert schemas.get(topic) == SCHEMAS[topic], topic
+        for field in fields:
+            assert hasattr(decoded[topic][-1], field), f'{topic}.{field}'
+    path_msg = decoded['/tbm/dta'][0]
+    assert path_msg.header.frame_id == 'tunnel'
+    assert len(path_msg.poses) > 100
+    assert all(p.header.frame_id == 'tunnel' for p in decoded['/tbm/shield/pose'])  # type: ignore[attr-defined]

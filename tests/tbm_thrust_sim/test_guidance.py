@@ -33,7 +33,8 @@ def test_offset_and_rotated_shield_on_a_straight() -> None:
     assert g.dev_v_tail == pytest.approx(0.020 - dz, abs=1e-12)
     assert g.trend_h == pytest.approx(-2 * dy / L, abs=1e-12)    # ~ -yaw
     assert g.trend_v == pytest.approx(2 * dz / L, abs=1e-12)     # ~ -pitch
-    assert g.design_pitch == 0.0 and g.design_yaw == 0.0
+    assert g.design_pitch == 0.0
+    assert g.design_yaw == 0.0
     # numbers: 21.5 mm / 38.5 mm horizontally, 15.75 / 24.25 mm vertically
     assert 1e3 * g.dev_h_head == pytest.approx(21.5, abs=1e-4)
     assert 1e3 * g.dev_v_tail == pytest.approx(24.25, abs=1e-4)
@@ -110,7 +111,7 @@ def test_tolerance_events_exactly_at_the_band_crossings() -> None:
     assert [e['t'] for e in mon.transitions] == [2.0, 4.0, 6.0, 7.0]
     g, _ = mon.update(9.0, _reading(0.07))
     assert g.level == 2
-    with pytest.raises(InputError, match='guidance.warn'):
+    with pytest.raises(InputError, match=r'guidance\.warn'):
         gd.GuidanceParams(warn=0.06)
 
 
@@ -135,5 +136,6 @@ def test_guidance_sensor_rate_delay_noise() -> None:
     assert [round(tm, 6) for _, tm, _ in got] == [0.0, 1.0, 2.0, 3.0]
     assert all(abs(ta - tm - 1.0) < 1e-6 for ta, tm, _ in got)
     noisy = [g.dev_h_tail for _, _, g in got]
-    assert all(abs(v) > 0.0 for v in noisy) and max(abs(v) for v in noisy) < 0.02
+    assert all(abs(v) > 0.0 for v in noisy)
+    assert max(abs(v) for v in noisy) < 0.02
     assert all(g.trend_h == pytest.approx((g.dev_h_head - g.dev_h_tail) / L) for *_, g in got)

@@ -31,6 +31,11 @@ EXPECTED_FIELDS = {
     'ControllerState': [('uint8', 'zone_id'), ('string', 'controller'),
                         ('float64[]', 'sliding_surface'), ('float64[]', 'estimates'),
                         ('bool', 'saturated'), ('uint32', 'rejected_inputs')],
+    'ShieldGuidance': [('float64', 'station'), ('float64', 'dev_h_head'),
+                       ('float64', 'dev_v_head'), ('float64', 'dev_h_tail'),
+                       ('float64', 'dev_v_tail'), ('float64', 'trend_h'), ('float64', 'trend_v'),
+                       ('float64', 'design_pitch'), ('float64', 'design_yaw'),
+                       ('uint8', 'level')],
 }
 SEP = '\n' + '=' * 80 + '\n'
 

@@ -20,5 +20,6 @@ setup(
     entry_points={'console_scripts': [
         'zone_controller = tbm_thrust_control.nodes.zone_controller_node:main',
         'attitude_controller = tbm_thrust_control.nodes.attitude_controller_node:main',
+        'steering = tbm_thrust_control.nodes.steering_node:main',
     ]},
 )

@@ -18,8 +18,9 @@ With the shield's centre moving along its axis, de/ds = (attitude - design attit
 the inner loop tracks: e'' + e'/D + e/(D T_i) = 0, critically damped for T_i = 4 D, a
 correction curve back to the axis over a few D. The design attitude (the mean of the DTA's
 directions at the head's and the tail's stations) is the feed-forward of the curvature and
-of its change; the integral I takes what is left (the inner loop's steady errors). r = 1.2 mm/m per m (1.8 mm/m per 1.5 m segment) keeps
-the commanded change inside seed 001's limit of 2 mm/m per segment with a margin for the
+of its change; the integral I takes what is left (the inner loop's steady errors).
+r = 1.2 mm/m per m (1.8 mm/m per 1.5 m segment) keeps the commanded change inside seed 001's
+limit of 2 mm/m per segment with a margin for the
 inner loop's own excursions; c* changes at most c_max / D per m (< r for the defaults), so
 the limiter only acts on large offsets. While the allocation saturates (a pressure limit
 binds), c is frozen: no new attitude change is demanded that the zones cannot produce.

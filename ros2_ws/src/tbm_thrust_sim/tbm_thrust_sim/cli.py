@@ -103,11 +103,13 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     if args.params:
         from tbm_thrust_sim.drive import DriveParams
         from tbm_thrust_sim.guidance import GuidanceParams
-        for title, cls, prefix in (('drives (--set drive.<name>=...)', DriveParams, 'drive.'),
-                                   ('guidance system and tolerance bands (--set '
-                                    'guidance.<name>=...)', GuidanceParams, 'guidance.')):
+        drive_groups: tuple[tuple[str, type, str], ...] = (
+            ('drives (--set drive.<name>=...)', DriveParams, 'drive.'),
+            ('guidance system and tolerance bands (--set guidance.<name>=...)',
+             GuidanceParams, 'guidance.'))
+        for title, dcls, prefix in drive_groups:
             print(title)
-            for key, default, unit, doc in describe(cls, prefix):
+            for key, default, unit, doc in describe(dcls, prefix):
                 print(f'    {key:28} {default:<12g} {unit:28} {doc}')
     return 0
 
