@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -274,8 +274,3 @@ def drive_overrides(groups: Mapping[str, Mapping[str, float]], drive: DriveScena
 def alignment_of(drive: DriveScenario) -> Alignment:
     """The drive's alignment (shipped)."""
     return load(drive.alignment)
-
-
-def rings_of(result: Mapping[str, Any]) -> Sequence[Mapping[str, Any]]:
-    """The per-ring figures of a drive result."""
-    return list(result.get('rings', []))
