@@ -2,8 +2,9 @@
 a guidance display (docs/STEERING.md).
 
 Runs ``drive-s-curve`` and ``drive-sag`` with the ``lookahead`` steering on the four zones
-(pid zone controllers, smc attitude controller, ideal sensors) and, as the baseline, one ring
-of ``drive-s-curve`` without steering (``none``); two at a time. Writes ``steering.png`` (the
+(pid zone controllers, smc attitude controller, ideal sensors), ``drive-s-curve`` again with
+the realistic sensors (guidance 1 Hz, 1 s late, 2 mm noise) and, as the baseline, half a
+ring of ``drive-s-curve`` without steering (``none``); two at a time. Writes ``steering.png`` (the
 deviations of head and tail against the tolerance bands over the station, and the attitude
 against the design attitude), ``results.json`` and ``report.md`` with the goals: inside the
 alarm band (+-50 mm) at head and tail at every reading, attitude change per segment <= 2 mm/m,
@@ -34,10 +35,15 @@ class Run:
     drive: str
     steering: str
     sets: tuple[str, ...] = ()
+    sensors: str = 'ideal'
 
+
+SENSOR_SEED = 7
+"""Noise seed of the realistic-sensor run."""
 
 RUNS = (Run('drive-s-curve', 'drive-s-curve', 'lookahead'),
         Run('drive-sag', 'drive-sag', 'lookahead'),
+        Run('drive-s-curve-realistic', 'drive-s-curve', 'lookahead', sensors='realistic'),
         Run('drive-s-curve-none', 'drive-s-curve', 'none', ('drive.rings=1',
                                                              'drive.ring_length=0.75')))
 
@@ -46,7 +52,7 @@ def _run(args: tuple[Run, str]) -> str:
     run, out = args
     result = api.run_scenario(run.drive, 'pid', Path(out), attitude_controller='smc',
                               steering=run.steering, sets=list(run.sets), overwrite=True,
-                              progress=False)
+                              progress=False, sensors=run.sensors, seed=SENSOR_SEED)
     api.require_complete(result)
     return str(result.bag)
 
@@ -72,6 +78,7 @@ def finish(out: Path) -> Path:
         info = json.loads((folder / 'run.json').read_text())
         warn, alarm, segment = steering_metrics.bands_of(folder)
         results[r.label] = {'drive': r.drive, 'steering': r.steering, 'sets': list(r.sets),
+                            'sensors': r.sensors,
                             'status': info['status'], 'wall_time_s': info.get('wall_time_s'),
                             't_end': info['final_state']['t_end'],
                             'rings': len(info['final_state']['rings']),
@@ -93,7 +100,7 @@ def plot(path: Path, out: Path) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     drives = [r for r in RUNS if r.steering != 'none']
-    fig, axes = plt.subplots(3, len(drives), figsize=(6.5 * len(drives), 9), squeeze=False,
+    fig, axes = plt.subplots(3, len(drives), figsize=(5.5 * len(drives), 9), squeeze=False,
                              sharex='col')
     for col, r in enumerate(drives):
         g = steering_metrics.load_guidance(out / 'runs' / r.label / f'{r.drive}.mcap')
@@ -116,7 +123,7 @@ def plot(path: Path, out: Path) -> Path:
                 ax.plot(gb['station'], 1e3 * gb[f'dev_{plane}_head'], color='0.6', lw=1,
                         label='head, no steering')
             ax.set_ylabel(f'{name} deviation, mm')
-            ax.set_title(f'{r.drive}: {name}' if row == 0 else name)
+            ax.set_title(f'{r.label}: {name}' if row == 0 else name)
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7, loc='best')
         ax = axes[2][col]
@@ -143,9 +150,10 @@ def render(results: dict[str, Any]) -> str:
     lines = ['# Steering along the designed tunnel axis', '',
              'Drives on the coupled plant through the four hydraulic zones (pid zone '
              'controllers in the machine mode, smc attitude controller, allocation; ideal '
-             'sensors, the guidance system read at 1 Hz), steered by `lookahead` '
-             '(docs/STEERING.md). Figures from the bags under `runs/` '
-             '(`tbm-sim report steering --out DIR` makes them again, ~20 min on 2 cores; '
+             'sensors, the guidance system read at 1 Hz; `-realistic`: the realistic preset, '
+             'guidance 1 s late with 2 mm noise per deviation, its slow attitude loop), '
+             'steered by `lookahead` (docs/STEERING.md). Figures from the bags under `runs/` '
+             '(`tbm-sim report steering --out DIR` makes them again, ~40 min on 2 cores; '
              '`results.json` holds every number). Deviations are the guidance readings '
              '(/tbm/guidance).', '',
              '| run | steering | rings | stations (m) | mean \\|dev\\| (mm) | worst (mm) | at '
