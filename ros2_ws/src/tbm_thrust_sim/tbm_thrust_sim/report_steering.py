@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from tbm_thrust_sim import api, steering_metrics
+from tbm_thrust_sim.steering_metrics import START
 
 GOAL_MEAN = 0.020
 GOAL_SEGMENT = 2e-3
@@ -182,6 +183,8 @@ def render(results: dict[str, Any]) -> str:
                   r.get('attitude_change_per_segment_v', 0.0))
         seg_sp = max(r.get('setpoint_change_per_segment_h', 0.0),
                      r.get('setpoint_change_per_segment_v', 0.0))
+        seg_late = max(r.get('attitude_after_start_change_per_segment_h', 0.0),
+                       r.get('attitude_after_start_change_per_segment_v', 0.0))
 
         def verdict(ok: bool) -> str:
             return '**met**' if ok else '**not met**'
@@ -189,7 +192,8 @@ def render(results: dict[str, Any]) -> str:
                   + verdict(r['inside_alarm_every_sample'])
                   + f' (worst {_mm(r["worst_abs_all"])} mm); attitude change per '
                   f'{r["segment"]:g} m segment ≤ 2 mm/m: {verdict(seg <= GOAL_SEGMENT)} '
-                  f'({1e3 * seg:.2f} mm/m; the set point: {1e3 * seg_sp:.2f} mm/m); mean '
+                  f'({1e3 * seg:.2f} mm/m; after the first {START:g} s: {1e3 * seg_late:.2f} '
+                  f'mm/m; the set point: {1e3 * seg_sp:.2f} mm/m); mean '
                   '|deviation| < 20 mm: '
                   + verdict(r['mean_abs_all'] < GOAL_MEAN)
                   + f' ({_mm(r["mean_abs_all"])} mm).']
@@ -199,7 +203,12 @@ def render(results: dict[str, Any]) -> str:
         'of (attitude − design attitude) within one ring length of advance, from the true '
         'attitude (/tbm/attitude) at the readings; it includes the inner loop\'s transients '
         'at the start of each ring. "Δset point" is the same for the attitude set point the '
-        'steering commanded (/tbm/attitude/setpoint).',
+        'steering commanded (/tbm/attitude/setpoint). "After the first '
+        f'{START:g} s" leaves out the drive\'s start-up: the zones start at rest from their '
+        'initial pressure, the load estimates from their initial value and the attitude '
+        'controller with an empty integral in a stratified face, which pitches the shield by '
+        '~1 mm/m for ~10 s. Later rings start without it (the attitude controller keeps its '
+        'state over the ring build).',
         '', 'What a drive this short can show: 2–3 rings (3–4.5 m) of a 300 m-radius curve '
         'or a 1000 m sag bend the axis by only a few mm/m, so the runs test the correction '
         'of the initial offset and the feed-forward of the design attitude through the '

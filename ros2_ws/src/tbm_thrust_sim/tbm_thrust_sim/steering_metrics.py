@@ -76,9 +76,15 @@ def max_change_per_segment(station: np.ndarray, r: np.ndarray, segment: float) -
     return worst
 
 
+START = 30.0
+"""s: the drive's start-up (the controllers starting from rest), left out of the
+``*_after_start`` figure."""
+
+
 def summarize(path: Path, warn: float = 0.025, alarm: float = 0.050, segment: float = 1.5,
               *, allow_truncated: bool = False) -> dict[str, Any]:
-    """The module docstring's figures (SI: m, s, rad)."""
+    """The module docstring's figures (SI: m, s, rad); ``attitude_after_start_*`` leaves
+    out the first :data:`START` s."""
     g = load_guidance(path, allow_truncated=allow_truncated)
     t = g['t']
     dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if len(t) > 1 else 0.0))
@@ -101,12 +107,16 @@ def summarize(path: Path, warn: float = 0.025, alarm: float = 0.050, segment: fl
                                            for d in out['deviations'].values())
     order = np.argsort(g['station'], kind='stable')
     s = g['station'][order]
+    late = (g['t'] >= t[0] + START)[order]
     for suffix, kind in (('', 'attitude'), ('_sp', 'setpoint')):
         if f'pitch{suffix}' not in g:
             continue
         for plane, att, design in (('v', 'pitch', 'design_pitch'), ('h', 'yaw', 'design_yaw')):
             r = (g[att + suffix] - g[design])[order]
             out[f'{kind}_change_per_segment_{plane}'] = max_change_per_segment(s, r, segment)
+            if kind == 'attitude' and late.any():
+                out[f'attitude_after_start_change_per_segment_{plane}'] = \
+                    max_change_per_segment(s[late], r[late], segment)
     out['level_time'] = {name: float(dt[g['level'] == lv].sum())
                          for lv, name in enumerate(('ok', 'warning', 'alarm'))}
     return out
@@ -135,7 +145,7 @@ def format_summary(s: dict[str, Any]) -> str:
                      f'{d["worst_station"]:11.3f} {d["time_warn"]:9.1f} {d["time_alarm"]:9.1f}')
     lines.append(f'  mean |deviation| {1e3 * s["mean_abs_all"]:.2f} mm; inside the alarm band at '
                  f'every reading: {"yes" if s["inside_alarm_every_sample"] else "NO"}')
-    for kind in ('attitude', 'setpoint'):
+    for kind in ('attitude', 'attitude_after_start', 'setpoint'):
         for plane in ('h', 'v'):
             key = f'{kind}_change_per_segment_{plane}'
             if key in s:
