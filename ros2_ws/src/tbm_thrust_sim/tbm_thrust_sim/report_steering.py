@@ -214,5 +214,26 @@ def render(results: dict[str, Any]) -> str:
         'of the initial offset and the feed-forward of the design attitude through the '
         'curvature change, not a whole curve. The baseline without steering (`none`: the '
         'initial set point held) leaves the axis on the curve; the runs with steering '
-        'return to it.', '', '![steering](steering.png)', '']
+        'return to it.']
+    real = [r for r in results.values() if r.get('sensors') == 'realistic']
+    if real:
+        r = real[0]
+        lines += [
+            '', '## The realistic sensors', '',
+            f'With the realistic preset the shield pitches by up to '
+            f'{1e3 * r.get("attitude_change_per_segment_v", float("nan")):.1f} mm/m against '
+            'the design within the first minute and the head leaves the alarm band '
+            f'({_mm(r["worst_abs_all"])} mm), while the steering\'s set point changes by at '
+            f'most {1e3 * max(r.get("setpoint_change_per_segment_h", 0.0), r.get("setpoint_change_per_segment_v", 0.0)):.2f} '  # noqa: E501
+            'mm/m per segment: the inner loop does not hold the attitude. That preset\'s '
+            'attitude loop is tuned for guidance fixes once a second, a second late (0.2 rad/s, '
+            'integral weight c_i = 0.0025 1/s²); the stratified face (bottom +30 kN, left '
+            '+10 kN) is a moment of ~85 kN·m in pitch that the allocation leaves to it, and '
+            'the soil spring k0 l² ≈ 3.2 MN·m/rad balances it at ~26 mm/m before the slow '
+            'integral does. The steering cannot, and by the 2 mm/m-per-segment rule must not, '
+            'compensate an inner-loop error of that size; the remedy belongs to the inner loop '
+            '(e.g. an integral designed for a stratified face, or a feed-forward of the '
+            'face\'s moment; feeding the zones\' own load estimates forward would close a '
+            'loop through their pressures) and was not attempted here.']
+    lines += ['', '![steering](steering.png)', '']
     return '\n'.join(lines)
