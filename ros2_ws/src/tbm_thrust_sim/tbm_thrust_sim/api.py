@@ -44,7 +44,7 @@ from tbm_thrust_sim.shield_runner import (
     simulate_shield,
 )
 
-GROUPS, SHIELD_ONLY = runsetup.GROUPS, runsetup.SHIELD_ONLY
+GROUPS, SHIELD_ONLY, DRIVE_ONLY = runsetup.GROUPS, runsetup.SHIELD_ONLY, runsetup.DRIVE_ONLY
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
@@ -165,8 +165,8 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  attitude_controller: str = 'smc', sets: Sequence[str] = (),
                  overwrite: bool = False, argv: Sequence[str] = (),
                  progress: bool = True, sensors: str = 'ideal',
-                 seed: int = 0, strict: bool = False,
-                 swaps: Sequence[str] = ()) -> RunResult:
+                 seed: int = 0, strict: bool = False, swaps: Sequence[str] = (),
+                 steering: str | None = None) -> RunResult:
     """Validate, run one scenario on the embedded runner and record it to ``out``.
 
     Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
@@ -178,6 +178,19 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     items (``T=zone:…`` / ``T=attitude:…`` in shield scenarios), bumpless hand-overs at those
     times (tbm_thrust_control.swap), recorded in run.json.
     """
+    from tbm_thrust_sim import drive
+    if scenario_name in drive.DRIVES:  # a drive along a DTA (tbm_thrust_sim.drive_api)
+        if swaps:
+            raise InputError('--swap: not for drives (' + ', '.join(drive.DRIVES) + ')')
+        from tbm_thrust_sim.drive_api import run_drive
+        result: RunResult = run_drive(scenario_name, controller_name, out,
+                                      attitude_controller=attitude_controller,
+                                      steering=steering, sets=sets, overwrite=overwrite,
+                                      argv=argv, progress=progress, sensors=sensors, seed=seed,
+                                      strict=strict)
+        return result
+    if steering is not None:
+        raise InputError('--steering: only for drives (' + ', '.join(drive.DRIVES) + ')')
     groups = parse_sets(sets)
     setup = runsetup.prepare(scenario_name, controller_name, groups,
                              attitude_controller=attitude_controller, sensors=sensors, seed=seed)

@@ -28,8 +28,9 @@ from tbm_thrust_sim.shield_runner import (
 )
 
 GROUPS = ('plant', 'controller', 'run', 'health', 'attitude', 'attitude_controller',
-          'allocation', 'ground', 'sensors', 'nominal')
+          'allocation', 'ground', 'sensors', 'nominal', 'drive', 'guidance', 'steering')
 SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
+DRIVE_ONLY = ('drive', 'guidance', 'steering')
 SEED_MAX = 2**63 - 1
 
 
@@ -93,6 +94,10 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
     ``api.parse_sets`` gives them) and build its :class:`RunSetup`, or raise
     :class:`InputError` naming the item and what is allowed."""
     scenario = scenarios.get_any(scenario_name)
+    for g in DRIVE_ONLY:
+        if groups[g]:
+            from tbm_thrust_sim.drive import DRIVES
+            raise InputError(f'--set {g}.*: only for drives (' + ', '.join(DRIVES) + ')')
     if not 0 <= seed <= SEED_MAX:
         raise InputError(f'--seed {seed}: allowed 0 .. 2^63 - 1')
     plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
