@@ -20,7 +20,8 @@ def reading(station: float, dev_h: float = 0.0, dev_v: float = 0.0, design_pitch
 
 
 def test_signs_right_turns_left_and_high_dives() -> None:
-    s = LookaheadSteering(LookaheadParams(lookahead=10.0, rate_limit=1.0, integral_distance=0))
+    s = LookaheadSteering(LookaheadParams(lookahead=10.0, rate_limit=1.0, integral_distance=0,
+                                          filter_distance=0.0))
     s.reset(0.0, 0.0)
     s.update(reading(0.0), False)
     pitch, yaw = s.update(reading(10.0, dev_h=0.010, dev_v=0.010), False)
@@ -44,7 +45,7 @@ def test_design_attitude_is_fed_forward() -> None:
 
 def test_rate_limit_per_metre_of_advance() -> None:
     p = LookaheadParams(lookahead=1.0, max_correction=0.02, rate_limit=1.2 * MM,
-                        integral_distance=0.0)
+                        integral_distance=0.0, filter_distance=0.0)
     s = LookaheadSteering(p)
     s.reset(0.0, 0.0)
     s.update(reading(0.0), False)
@@ -91,6 +92,30 @@ def test_integral_removes_a_constant_drift() -> None:
         e += 0.05 * (2 * MM - yaw)
         station += 0.05
     assert e == pytest.approx(6.0 * 2 * MM, rel=1e-2)    # P only: D times the drift
+
+
+@pytest.mark.parametrize('sigma', [0.0, 0.5 * MM, 2.0 * MM])
+def test_the_integral_finds_a_drift_through_guidance_noise(sigma: float) -> None:
+    """A kinematic shield at 1.2 mm of advance per reading drifting 0.5 mm/m beyond the
+    correction, read with sigma of noise per deviation: after 60 m the integral holds the
+    drift within 20 % and the mean deviation over the last 12 m is within 1 mm (the noise
+    made the rate limiter act on almost every reading; it used to block the integral)."""
+    import numpy as np
+    rng = np.random.default_rng(1)
+    s = LookaheadSteering(LookaheadParams())
+    s.reset(0.0, 0.0)
+    e, station, ds, late = 0.0, 0.0, 1.2e-3, []
+    for _ in range(round(60.0 / ds)):
+        noisy = e + sigma * rng.standard_normal(2)
+        yaw = s.update(GuidanceData(station=station, dev_h_head=noisy[0], dev_v_head=0.0,
+                                    dev_h_tail=noisy[1], dev_v_tail=0.0, trend_h=0.0,
+                                    trend_v=0.0, design_pitch=0.0, design_yaw=0.0), False)[1]
+        e += ds * (0.5 * MM - yaw)
+        station += ds
+        if station > 48.0:
+            late.append(e)
+    assert s.i_h == pytest.approx(0.5 * MM, rel=0.2)
+    assert abs(float(np.mean(late))) < 1.0 * MM
 
 
 def test_none_holds_and_registry() -> None:

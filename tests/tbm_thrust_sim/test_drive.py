@@ -178,3 +178,12 @@ def test_foxglove_layout_topics_decode_with_foxgloves_libraries(short_drive: Pat
     assert path_msg.header.frame_id == 'tunnel'
     assert len(path_msg.poses) > 100
     assert all(p.header.frame_id == 'tunnel' for p in decoded['/tbm/shield/pose'])  # type: ignore[attr-defined]
+
+
+def test_each_ring_reads_its_own_sensor_noise() -> None:
+    from tbm_thrust_sim.drive_api import ring_seed
+    seeds = [ring_seed(7, k) for k in range(4)]
+    assert seeds[0] == 7
+    assert len(set(seeds)) == 4
+    assert seeds == [ring_seed(7, k) for k in range(4)]
+    assert all(0 <= s < 2**63 for s in seeds)

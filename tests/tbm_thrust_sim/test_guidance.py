@@ -105,7 +105,7 @@ def _reading(dev: float) -> GuidanceData:
 def test_tolerance_events_exactly_at_the_band_crossings() -> None:
     p = gd.GuidanceParams()  # 25 / 50 mm
     mon = gd.ToleranceMonitor(p)
-    devs = [0.0, 0.0249, 0.025, -0.0499, -0.050, 0.060, 0.0301, 0.0249, -0.0001]
+    devs = [0.0, 0.0249, 0.025, -0.0499, -0.050, 0.060, 0.0301, 0.0229, -0.0001]
     changes = [mon.update(float(k), _reading(d))[1] for k, d in enumerate(devs)]
     assert changes == [None, None, 1, None, 2, None, 1, 0, None]
     assert [e['t'] for e in mon.transitions] == [2.0, 4.0, 6.0, 7.0]
@@ -113,6 +113,21 @@ def test_tolerance_events_exactly_at_the_band_crossings() -> None:
     assert g.level == 2
     with pytest.raises(InputError, match=r'guidance\.warn'):
         gd.GuidanceParams(warn=0.06)
+
+
+@pytest.mark.parametrize(('hysteresis', 'transitions'), [(0.002, 1), (0.0, 10)])
+def test_a_level_does_not_flap_on_readings_around_a_band_edge(hysteresis: float,
+                                                              transitions: int) -> None:
+    """Readings alternating 0.5 mm above and below the warning band: one warning (the
+    band is left only 2 mm inside it), not one transition per reading; it clears below
+    23 mm exactly."""
+    mon = gd.ToleranceMonitor(gd.GuidanceParams(hysteresis=hysteresis))
+    for k in range(10):
+        mon.update(float(k), _reading(0.0255 if k % 2 == 0 else -0.0245))
+    assert len(mon.transitions) == transitions
+    if hysteresis:
+        assert mon.update(10.0, _reading(0.0231))[1] is None
+        assert mon.update(11.0, _reading(0.0229))[1] == 0
 
 
 def test_tolerance_bands_are_parameters() -> None:

@@ -7,8 +7,10 @@ attitude controller (smc, pid; unchanged, the inner loop) -> moments -> allocati
 ``lookahead`` (the default for drives), per guidance reading, in each plane:
 
     e      = (dev_head + dev_tail) / 2                mean deviation of the shield (m)
-    c*     = clip(e / D + I, -c_max, c_max)           aim at the DTA a look-ahead D ahead
-    I     <- I + e ds / (D T_i)                       unless c* or c is limited
+    e_f   <- e_f + ds / (L_f + ds) (e - e_f)          low-pass over L_f of advance (noise)
+    c*     = clip(e_f / D + I, -c_max, c_max)         aim at the DTA a look-ahead D ahead
+    I     <- I + e_f ds / (D T_i)                     unless c* is clipped, or the rate
+                                                      limit binds in the direction I grows
     c     <- c + clip(c* - c, -r ds, r ds)            at most r (rad per m of advance)
     yaw_d  = design_yaw + c_h,   pitch_d = design_pitch + c_v
 
@@ -20,9 +22,12 @@ correction curve back to the axis over a few D. The design attitude (the mean of
 directions at the head's and the tail's stations) is the feed-forward of the curvature and
 of its change; the integral I takes what is left (the inner loop's steady errors).
 r = 1.2 mm/m per m (1.8 mm/m per 1.5 m segment) keeps the commanded change inside seed 001's
-limit of 2 mm/m per segment with a margin for the
-inner loop's own excursions; c* changes at most c_max / D per m (< r for the defaults), so
-the limiter only acts on large offsets. While the allocation saturates (a pressure limit
+limit of 2 mm/m per segment with a margin for the inner loop's own excursions. A guidance
+system's noise (~2 mm per reading, one reading per ~1 mm of advance) moves e/D by far more
+per reading than r allows: unfiltered, the limiter would act on almost every reading and, if
+that blocked the integral, the integral would never run; hence the low-pass e_f over L_f
+(0.5 m: ~400 readings at 1 Hz and 1.2 mm/s, its lag 0.5 m << D) and the integral blocked only
+where integrating would push a bound further. While the allocation saturates (a pressure limit
 binds), c is frozen: no new attitude change is demanded that the zones cannot produce.
 
 ``none``: no steering; the drive's initial attitude set point is held (the scenario's own
@@ -86,6 +91,8 @@ class LookaheadParams:
     integral_distance: float = param(24.0, 'm', 0.0, 1e5,
                                      'integral distance T_i of the correction (0: none; 4 D: '
                                      'critically damped)')
+    filter_distance: float = param(0.5, 'm', 0.0, 100.0,
+                                   'low-pass distance L_f of the deviation (0: none)')
     rate_limit: float = param(1.2 * MM_M, 'rad/m', 1e-6, 1.0,
                               'largest change of the correction per m of advance (1.8 mm/m '
                               'per 1.5 m segment: seed 001\'s 2 mm/m less a margin for the '
@@ -131,22 +138,34 @@ class LookaheadSteering:
         self.station: float | None = None
         self.limited = False
         self.frozen = False
+        self.e_f: list[float | None] = [None, None]
 
     def reset(self, pitch: float, yaw: float) -> None:
         """Hold (pitch, yaw) until the first reading; the correction starts from it then."""
         self.sp = (pitch, yaw)
         self.station = None
+        self.e_f = [None, None]
 
     def _step(self, c: float, integral: float, e: float, ds: float) -> tuple[float, float]:
         p = self.params
         raw = e / p.lookahead + integral
         target = min(max(raw, -p.max_correction), p.max_correction)
         step = min(max(target - c, -p.rate_limit * ds), p.rate_limit * ds)
-        limited = step != target - c or target != raw
-        self.limited |= limited
-        if p.integral_distance > 0.0 and not limited:  # conditional integration
-            integral += e * ds / (p.lookahead * p.integral_distance)
+        rate_bound = step != target - c
+        self.limited |= rate_bound or target != raw
+        grows_into_bound = rate_bound and (e > 0.0) == (target - c > 0.0)
+        if p.integral_distance > 0.0 and target == raw and not grows_into_bound:
+            integral += e * ds / (p.lookahead * p.integral_distance)  # conditional
         return c + step, integral
+
+    def _filtered(self, i: int, e: float, ds: float) -> float:
+        """The deviation low-passed over ``filter_distance`` of advance (plane i)."""
+        lf = self.params.filter_distance
+        if self.e_f[i] is None or lf <= 0.0:
+            self.e_f[i] = e
+        elif ds > 0.0:
+            self.e_f[i] += ds / (lf + ds) * (e - self.e_f[i])  # type: ignore[operator]
+        return float(self.e_f[i])  # type: ignore[arg-type]
 
     def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
         """Set points after reading ``g`` (module docstring)."""
@@ -160,11 +179,11 @@ class LookaheadSteering:
         self.station = max(self.station, g.station)
         self.limited = False
         self.frozen = saturated
+        e_v = self._filtered(0, 0.5 * (g.dev_v_head + g.dev_v_tail), ds)
+        e_h = self._filtered(1, 0.5 * (g.dev_h_head + g.dev_h_tail), ds)
         if not saturated:
-            self.c_v, self.i_v = self._step(self.c_v, self.i_v,
-                                            0.5 * (g.dev_v_head + g.dev_v_tail), ds)
-            self.c_h, self.i_h = self._step(self.c_h, self.i_h,
-                                            0.5 * (g.dev_h_head + g.dev_h_tail), ds)
+            self.c_v, self.i_v = self._step(self.c_v, self.i_v, e_v, ds)
+            self.c_h, self.i_h = self._step(self.c_h, self.i_h, e_h, ds)
         self.sp = (g.design_pitch + self.c_v, g.design_yaw + self.c_h)
         return self.sp
 

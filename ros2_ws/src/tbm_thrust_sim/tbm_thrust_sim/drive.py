@@ -94,7 +94,7 @@ def _stratified(top: float, right: float, bottom: float,
 
 DRIVES: dict[str, DriveScenario] = {d.name: d for d in (
     DriveScenario('drive-s-curve', 'ours (issue 14)',
-                  "3 rings of 1.5 m at 1 mm/s through the S-curve's reverse clothoid (R +300 "
+                  "3 rings of 1.5 m at 1.2 mm/s through the S-curve's reverse clothoid (R +300 "
                   '-> -300 m), stratified face, starting 15 mm right and 10 mm low',
                   's-curve-300', DriveParams(start_station=57.0, offset_h=0.015,
                                              offset_v=-0.010),

@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from tbm_thrust_control import steering as steering_mod
 from tbm_thrust_control.spec import InputError, with_overrides
 from tbm_thrust_sim import bag, drive, runinfo
@@ -21,6 +23,14 @@ from tbm_thrust_sim.runner import Progress, RunParams
 
 DTA_QOS = bag.QosProfile(depth=1, durability='transient_local')
 """/tbm/dta is latched: one message at t = 0 for late subscribers (Foxglove, RViz)."""
+
+
+def ring_seed(seed: int, ring: int) -> int:
+    """The sensors' noise seed of ring ``ring`` (0: ``seed`` itself): each ring its own
+    noise, not the first ring's again."""
+    if ring == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, ring]).generate_state(1, np.uint64)[0] >> 1)
 
 
 def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller: str = 'smc',
@@ -104,12 +114,15 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
                                         preset.attitude_controller)
             return zcs
 
+        ring_no = [0]
+
         def run_ring(scn: Any, zcs: Any, t0: float, loop: Any) -> dict[str, Any]:
             monitor = HealthMonitor(shield_model(scn, plant, attitude, run), list(range(4)),
                                     beat.sink, params=health_p, strict=strict)
             res = simulate_shield(scn, zcs, att_ctrl, plant, attitude, allocation, run,
                                   beat.sink, prog, health=monitor, sensors=sensor_p,
-                                  seed=seed, t0=t0, reference=loop)
+                                  seed=ring_seed(seed, ring_no[0]), t0=t0, reference=loop)
+            ring_no[0] += 1
             violations.extend(res.get('violations', []))
             return res
 

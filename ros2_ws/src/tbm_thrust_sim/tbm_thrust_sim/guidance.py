@@ -121,6 +121,9 @@ class GuidanceParams:
     rate: float = param(1.0, 'Hz', 0.01, 1000.0, 'position update rate (total station)')
     delay: float = param(0.0, 's', 0.0, 100.0, 'reading delay')
     sigma: float = param(0.0, 'm', 0.0, 0.1, 'noise of each deviation reading (1 sigma)')
+    hysteresis: float = param(0.002, 'm', 0.0, 1.0,
+                              'a band is left only below it by this much (no flapping of '
+                              'the level on readings around a band edge)')
 
     def __post_init__(self) -> None:
         validate(self, 'guidance.')
@@ -139,6 +142,10 @@ def level_of(g: GuidanceData, p: GuidanceParams) -> int:
     return 2 if worst >= p.alarm else 1 if worst >= p.warn else 0
 
 
+def _grow(x: float, h: float) -> float:
+    return x + h if x >= 0.0 else x - h
+
+
 class ToleranceMonitor:
     """Tracks the level of successive readings; returns a transition once per change."""
 
@@ -148,8 +155,16 @@ class ToleranceMonitor:
         self.transitions: list[dict[str, Any]] = []
 
     def update(self, t: float, g: GuidanceData) -> tuple[GuidanceData, int | None]:
-        """The reading with its level, and the new level if it changed (else None)."""
+        """The reading with its level, and the new level if it changed (else None). A
+        level rises as soon as a deviation reaches its band and falls only once every
+        deviation is ``hysteresis`` inside the lower band's edge."""
         level = level_of(g, self.p)
+        if level < self.level:
+            h = self.p.hysteresis
+            shifted = dataclasses.replace(
+                g, dev_h_head=_grow(g.dev_h_head, h), dev_v_head=_grow(g.dev_v_head, h),
+                dev_h_tail=_grow(g.dev_h_tail, h), dev_v_tail=_grow(g.dev_v_tail, h))
+            level = min(self.level, level_of(shifted, self.p))
         g = dataclasses.replace(g, level=level)
         if level == self.level:
             return g, None

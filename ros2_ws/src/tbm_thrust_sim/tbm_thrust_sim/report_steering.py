@@ -183,6 +183,8 @@ def render(results: dict[str, Any]) -> str:
                   r.get('attitude_change_per_segment_v', 0.0))
         seg_sp = max(r.get('setpoint_change_per_segment_h', 0.0),
                      r.get('setpoint_change_per_segment_v', 0.0))
+        seg_abs = max(r.get('attitude_absolute_change_per_segment_h', 0.0),
+                      r.get('attitude_absolute_change_per_segment_v', 0.0))
         seg_late = max(r.get('attitude_after_start_change_per_segment_h', 0.0),
                        r.get('attitude_after_start_change_per_segment_v', 0.0))
 
@@ -193,14 +195,19 @@ def render(results: dict[str, Any]) -> str:
                   + f' (worst {_mm(r["worst_abs_all"])} mm); attitude change per '
                   f'{r["segment"]:g} m segment ≤ 2 mm/m: {verdict(seg <= GOAL_SEGMENT)} '
                   f'({1e3 * seg:.2f} mm/m; after the first {START:g} s: {1e3 * seg_late:.2f} '
-                  f'mm/m; the set point: {1e3 * seg_sp:.2f} mm/m); mean '
-                  '|deviation| < 20 mm: '
-                  + verdict(r['mean_abs_all'] < GOAL_MEAN)
-                  + f' ({_mm(r["mean_abs_all"])} mm).']
+                  f'mm/m; the set point: {1e3 * seg_sp:.2f} mm/m; absolute, the design\'s own '
+                  f'turn included: {1e3 * seg_abs:.2f} mm/m); mean |deviation| < 20 mm in each '
+                  'plane: ' + verdict(max(r['mean_abs_h'], r['mean_abs_v']) < GOAL_MEAN)
+                  + f' (horizontal {_mm(r["mean_abs_h"])}, vertical {_mm(r["mean_abs_v"])} mm; '
+                  f'all four together {_mm(r["mean_abs_all"])} mm).']
     lines += [
-        '', 'The mean |deviation| is over the four deviations (head and tail, horizontal and '
-        'vertical) and every reading. The attitude change per segment is the largest change '
-        'of (attitude − design attitude) within one ring length of advance, from the true '
+        '', 'The mean |deviation| is per plane over head and tail and every reading (the '
+        'field figure the issue quotes is a horizontal one); the goal holds when both planes '
+        'are below it. The attitude change per segment is the largest change '
+        'of (attitude − design attitude) within one ring length of advance — seed 001\'s '
+        'limit read as the correction on top of the design, which itself turns by L/R per '
+        'segment (5 mm/m per 1.5 m in a 300 m arc: the limit cannot bound it; the absolute '
+        'figure is given beside) — from the true '
         'attitude (/tbm/attitude) at the readings; it includes the inner loop\'s transients '
         'at the start of each ring. "Δset point" is the same for the attitude set point the '
         'steering commanded (/tbm/attitude/setpoint). "After the first '

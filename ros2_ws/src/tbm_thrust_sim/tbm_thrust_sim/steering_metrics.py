@@ -102,6 +102,9 @@ def summarize(path: Path, warn: float = 0.025, alarm: float = 0.050, segment: fl
             'time_warn': float(dt[a >= warn].sum()), 'time_alarm': float(dt[a >= alarm].sum()),
             'inside_alarm_every_sample': bool((a < alarm).all())}
     out['mean_abs_all'] = float(np.mean(np.concatenate(all_abs)))
+    for plane in ('h', 'v'):  # per plane, head and tail: the figure field results quote
+        out[f'mean_abs_{plane}'] = float(np.mean(np.concatenate(
+            [np.abs(g[k]) for k in DEVIATIONS if k.startswith(f'dev_{plane}_')])))
     out['worst_abs_all'] = max(abs(d['worst']) for d in out['deviations'].values())
     out['inside_alarm_every_sample'] = all(d['inside_alarm_every_sample']
                                            for d in out['deviations'].values())
@@ -114,6 +117,8 @@ def summarize(path: Path, warn: float = 0.025, alarm: float = 0.050, segment: fl
         for plane, att, design in (('v', 'pitch', 'design_pitch'), ('h', 'yaw', 'design_yaw')):
             r = (g[att + suffix] - g[design])[order]
             out[f'{kind}_change_per_segment_{plane}'] = max_change_per_segment(s, r, segment)
+            out[f'{kind}_absolute_change_per_segment_{plane}'] = max_change_per_segment(
+                s, g[att + suffix][order], segment)  # the design's own turn included
             if kind == 'attitude' and late.any():
                 out[f'attitude_after_start_change_per_segment_{plane}'] = \
                     max_change_per_segment(s[late], r[late], segment)
