@@ -9,8 +9,9 @@ Importing this module
 * skips the importing test module unless rclpy and the built tbm_thrust_msgs are available
   (``pytest.importorskip``), so without ROS the tests are collected and reported as skipped.
 
-:func:`ros_session` gives each test a fresh ``Context`` on its own domain id, one
-SingleThreadedExecutor, and spinning on explicit predicates (never sleeps); it tears down
+:func:`ros_session` gives each test a fresh ``Context`` on its own domain id, one executor
+(the nodes' own LoopExecutor; rclpy's SingleThreadedExecutor when asked), and spinning on
+explicit predicates (never sleeps); it tears down
 nodes -> executor -> context.
 """
 
@@ -36,9 +37,11 @@ pytest.importorskip('tbm_thrust_msgs.msg', reason='needs tbm_thrust_msgs built b
                                                   'its install/setup.bash sourced')
 
 from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402, F401
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+
+from tbm_thrust_control.nodes.executor import LoopExecutor  # noqa: E402
 
 _domains = itertools.count((os.getpid() * 7) % 100)
 
@@ -67,10 +70,11 @@ def params(**values: Any) -> list[Parameter]:
 class RosSession:
     """One test's ROS world: ``context``, ``executor``, the nodes added to it."""
 
-    def __init__(self, context: Context, domain_id: int) -> None:
+    def __init__(self, context: Context, domain_id: int,
+                 executor: Callable[..., Any] = LoopExecutor) -> None:
         self.context = context
         self.domain_id = domain_id
-        self.executor = SingleThreadedExecutor(context=context)
+        self.executor = executor(context=context)
         self.nodes: list[Node] = []
 
     def add(self, node: Node) -> Any:
@@ -107,12 +111,14 @@ class RosSession:
 
 
 @contextlib.contextmanager
-def ros_session() -> Iterator[RosSession]:
-    """A fresh Context on a domain id of its own, initialised; torn down on exit."""
+def ros_session(executor: Callable[..., Any] = LoopExecutor) -> Iterator[RosSession]:
+    """A fresh Context on a domain id of its own, initialised; torn down on exit. The nodes
+    spin on ``executor`` (the nodes' own LoopExecutor by default; rclpy's
+    SingleThreadedExecutor for a comparison)."""
     with _domain_id() as did:
         context = Context()
         rclpy.init(context=context, domain_id=did)
-        session = RosSession(context, did)
+        session = RosSession(context, did, executor)
         try:
             yield session
         finally:

@@ -199,7 +199,8 @@ def test_the_swap_guard_cannot_be_bypassed_through_idle_time() -> None:
     with rosutil.ros_session() as ros:
         probe = ros.node('probe')
         client = probe.create_client(SetParameters, '/tbm/zone_controller_0/set_parameters')
-        plant = zone_loop(ros, duration=3.0, timeout=30.0)
+        # long enough to be still running at the swap (the lockstep runs faster than real time)
+        plant = zone_loop(ros, duration=30.0, timeout=30.0)
         zc = next(n for n in ros.nodes if isinstance(n, ZoneControllerNode))
 
         def set_param(name: str, value: object) -> tuple[bool, str]:

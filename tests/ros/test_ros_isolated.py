@@ -28,6 +28,7 @@ def test_control_nodes_start_without_the_simulator() -> None:
         from rclpy.context import Context
         from tbm_thrust_control.nodes.attitude_controller_node import AttitudeControllerNode
         from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
+        import tbm_thrust_control.nodes.machine_controllers  # noqa: F401
         ctx = Context()
         rclpy.init(context=ctx, domain_id=99)
         nodes = [ZoneControllerNode(0, context=ctx), AttitudeControllerNode(context=ctx)]
@@ -43,9 +44,10 @@ def test_control_nodes_start_without_the_simulator() -> None:
     assert res.stdout.split('\n')[0] == 'pid smc []'
 
 
-@pytest.mark.parametrize(('file', 'n_nodes'), [('zone.launch.py', 4),
-                                                ('machine.launch.py', 8)])
-def test_launch_files_give_the_nodes(file: str, n_nodes: int) -> None:
+@pytest.mark.parametrize(('file', 'composed', 'n_nodes'), [
+    ('zone.launch.py', 'true', 4), ('machine.launch.py', 'true', 4),
+    ('machine.launch.py', 'false', 8)])
+def test_launch_files_give_the_nodes(file: str, composed: str, n_nodes: int) -> None:
     launch = pytest.importorskip('launch', reason='needs the ROS launch package')
     from launch_ros.actions import Node
 
@@ -63,10 +65,21 @@ def test_launch_files_give_the_nodes(file: str, n_nodes: int) -> None:
     context.launch_configurations.update(
         {a.name: a.default_value[0].perform(context) for a in ld.entities
          if isinstance(a, launch.actions.DeclareLaunchArgument)})
-    context.launch_configurations.update({'record': 'runs/x', 'controller': 'asmc'})
+    context.launch_configurations.update({'record': 'runs/x', 'controller': 'asmc',
+                                          'composed': composed})
     opaque = next(e for e in ld.entities if isinstance(e, launch.actions.OpaqueFunction))
     actions = opaque.execute(context) or []
     nodes = [a for a in actions if isinstance(a, Node)]
     assert len(nodes) == n_nodes
     assert {n.node_package for n in nodes} == {'tbm_thrust_sim', 'tbm_thrust_control'}
     assert 'recorder' in {n.node_executable for n in nodes}
+    if file == 'machine.launch.py' and composed == 'true':  # one process, a section per node
+        import yaml
+        [composite] = [n for n in nodes if n.node_executable == 'machine_controllers']
+        [params_file] = composite._Node__parameters  # launch_ros ParameterFile
+        sections = yaml.safe_load(params_file.evaluate(context).read_text())
+        assert set(sections) == {'/tbm/attitude_controller',
+                                 *(f'/tbm/zone_controller_{i}' for i in range(4))}
+        assert sections['/tbm/zone_controller_2']['ros__parameters'] == {
+            'mode': 'lockstep', 'controller': 'asmc', 'scenario': 'combined'}
+        assert sections['/tbm/attitude_controller']['ros__parameters']['controller'] == 'smc'

@@ -140,7 +140,7 @@ def test_controller_swap_by_parameter() -> None:
         def set_param(name: str, value: object) -> tuple[bool, str]:
             return rosutil.set_parameter(ros, client, name, value)
 
-        plant = plant_run(duration=3.0)
+        plant = plant_run(duration=10.0)  # still running at the swap: faster than real time
         ros.spin_until(lambda: client.service_is_ready() and plant.n >= 200, timeout=60.0,
                        what='the loop to run')
         ok, reason = set_param('controller', 'no-such')
@@ -173,10 +173,10 @@ def test_controller_swap_by_parameter() -> None:
         plant = plant_run(duration=0.5)
         ros.spin_until(lambda: plant.finished, timeout=120.0, what='the second run')
         states = seen.messages['/tbm/zone_0/controller_state']
-        ros.spin_until(lambda: len(states) == 3500, what='the last controller states')
+        ros.spin_until(lambda: len(states) == 10500, what='the last controller states')
         split = next(k for k in range(1, len(states))
                      if stamp(states[k]) < stamp(states[k - 1]))  # time back to 0
-        assert split == first_run == 3000
+        assert split == first_run == 10000
         names = [m.controller for m in states[:split]]
         k = names.index('asmc')
         assert set(names[:k]) == {'pid'}

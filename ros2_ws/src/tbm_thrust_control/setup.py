@@ -20,5 +20,6 @@ setup(
     entry_points={'console_scripts': [
         'zone_controller = tbm_thrust_control.nodes.zone_controller_node:main',
         'attitude_controller = tbm_thrust_control.nodes.attitude_controller_node:main',
+        'machine_controllers = tbm_thrust_control.nodes.machine_controllers:main',
     ]},
 )

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import tempfile
 from typing import Any
 
+import yaml
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -20,18 +22,37 @@ def nodes(context: LaunchContext, machine: bool) -> list[Any]:
     arg = {k: LaunchConfiguration(k).perform(context) for k in ARGUMENTS}
     scenario = arg['scenario'] or ('combined' if machine else 'speed-regulation')
     specs = plan(machine, scenario, arg['controller'], arg['attitude_controller'],
-                 arg['mode'], arg['record'], float(arg['duration']), int(arg['zone']))
+                 arg['mode'], arg['record'], float(arg['duration']), int(arg['zone']),
+                 arg['composed'].lower() in ('true', '1', 'yes'))
     actions: list[Any] = []
     for s in specs:
-        node = Node(package=s.package, executable=s.executable, name=s.name,
-                    namespace=arg['namespace'], arguments=list(s.arguments),
-                    parameters=[s.parameters], output='screen')
+        if s.node_parameters:  # several nodes in one process: a section per node, no rename
+            node = Node(package=s.package, executable=s.executable,
+                        namespace=arg['namespace'], arguments=list(s.arguments),
+                        parameters=[params_file(arg['namespace'], s.node_parameters)],
+                        output='screen')
+        else:
+            node = Node(package=s.package, executable=s.executable, name=s.name,
+                        namespace=arg['namespace'], arguments=list(s.arguments),
+                        parameters=[s.parameters], output='screen')
         actions.append(node)
         if s.executable == 'plant':
             actions.append(RegisterEventHandler(OnProcessExit(
                 target_action=node, on_exit=[EmitEvent(event=Shutdown(
                     reason='the plant ended'))])))
     return actions
+
+
+def params_file(namespace: str, node_parameters: dict[str, dict[str, Any]]) -> str:
+    """A ROS parameters file with a section per node (``<namespace>/<node>``), written to a
+    temporary file (as launch_ros does for the parameter dicts); its path."""
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    sections = {f'{ns}/{name}': {'ros__parameters': params}
+                for name, params in node_parameters.items()}
+    with tempfile.NamedTemporaryFile('w', prefix='tbm_params_', suffix='.yaml',
+                                     delete=False) as f:
+        yaml.safe_dump(sections, f)
+    return f.name
 
 
 def description(machine: bool) -> LaunchDescription:

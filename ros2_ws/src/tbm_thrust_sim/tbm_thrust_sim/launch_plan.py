@@ -29,6 +29,8 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
     'namespace': ('/tbm', 'namespace of every node (a second machine: /tbm2)'),
     'duration': ('0.0', 'simulated time, s (0 = the scenario\'s)'),
     'zone': ('0', 'zone loop: the zone id 0..3'),
+    'composed': ('true', 'machine: the attitude and zone controllers in one process '
+                 '(machine_controllers; faster lockstep); false: one process per node'),
 }
 """Launch argument -> (default, description)."""
 
@@ -42,13 +44,17 @@ class NodeSpec:
     name: str
     arguments: tuple[str, ...] = ()
     parameters: dict[str, Any] = dataclasses.field(default_factory=dict)
+    node_parameters: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    """A process hosting several nodes (``machine_controllers``): node name -> its
+    parameters (the launch file writes them as a parameters file, a section per node)."""
 
 
 def plan(machine: bool, scenario: str, controller: str = 'pid',
          attitude_controller: str = 'smc', mode: str = 'lockstep', record: str = '',
-         duration: float = 0.0, zone: int = 0) -> list[NodeSpec]:
+         duration: float = 0.0, zone: int = 0, composed: bool = False) -> list[NodeSpec]:
     """The nodes of the zone loop (``machine`` False) or the whole machine; InputError with a
-    one-line reason for an argument the nodes would refuse."""
+    one-line reason for an argument the nodes would refuse. ``composed`` (machine): the zone
+    and attitude controllers as one ``machine_controllers`` process."""
     shield = scenario in MACHINE_PROFILES
     if machine and not shield:
         raise InputError(f'scenario:={scenario!r}: machine.launch.py runs a shield scenario: '
@@ -83,6 +89,12 @@ def plan(machine: bool, scenario: str, controller: str = 'pid',
                               'attitude_controller',
                               parameters={**loop, 'scenario': scenario,
                                           'controller': attitude_controller}))
+    if machine and composed:
+        controllers = [n for n in nodes if n.package == 'tbm_thrust_control']
+        nodes = [n for n in nodes if n.package != 'tbm_thrust_control']
+        nodes.append(NodeSpec('tbm_thrust_control', 'machine_controllers',
+                              'machine_controllers',
+                              node_parameters={n.name: n.parameters for n in controllers}))
     if record:
         nodes.append(NodeSpec('tbm_thrust_sim', 'recorder', 'recorder',
                               parameters={'output': record,

@@ -14,8 +14,11 @@ four zones' set points with the load estimators and the thrust allocation
 models are ``attitude.<name>`` and ``plant.<name>``, the allocation ``allocation.<name>``, the
 gains ``<controller>.<name>``; ``sensors`` names the plant's sensor preset, whose estimator
 settings (rate observer, loop bandwidth, advance observer) are the defaults beneath them, as
-in the embedded runner. All are read-only: the steering loop's filters and load
-estimates would restart, so the attitude controller is chosen at start (docs/ROS.md).
+in the embedded runner. The models, the allocation and the preset are read-only;
+``controller`` and the gains change while running: the node builds the new controller and
+hands over at the next step through its ``initialize`` hook (rate observers taken over,
+set-point filters seeded, each plane's integrator solved so that the moment is the applied
+one) — the same hand-over as ``tbm-sim run --swap T=attitude:CONTROLLER`` (docs/ROS.md).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from tbm_thrust_msgs.msg import (
 )
 
 from tbm_thrust_control import messages as m
-from tbm_thrust_control import registry
+from tbm_thrust_control import registry, wire
 from tbm_thrust_control.allocation import AllocationParams
 from tbm_thrust_control.attitude_loop import (
     N_ZONES,
@@ -46,7 +49,9 @@ from tbm_thrust_control.attitude_loop import (
     scenario_defaults,
 )
 from tbm_thrust_control.attitude_params import AttitudeParams
+from tbm_thrust_control.base import ZoneSensorsData
 from tbm_thrust_control.nodes import common as c
+from tbm_thrust_control.nodes.executor import spin
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.profiles import MACHINE_PROFILES, SENSOR_PROFILES
 from tbm_thrust_control.spec import InputError, with_overrides
@@ -97,24 +102,36 @@ class AttitudeControllerNode(Node):
             alloc_spec, c.declare_spec(self, alloc_spec, read_only=True))},
             self.attitude_params, self.plant)
         ctrl_names = ', '.join(sorted(registry.ATTITUDE_CONTROLLERS))
+        # every registered controller's gains, the scenario's and the preset's defaults
+        # beneath them (a loop designed for the zones), as the embedded runner builds them
+        self.own_defaults = {name: scenario_defaults((*self.scenario.attitude_defaults,
+                                                      *preset.attitude_controller),
+                                                     entry.defaults)
+                             for name, entry in registry.ATTITUDE_CONTROLLERS.items()}
+        self.gain_specs = {name: c.spec_params(
+            with_overrides(entry.defaults, self.own_defaults[name], 'attitude_controller.'),
+            c.param_prefix(name)) for name, entry in registry.ATTITUDE_CONTROLLERS.items()}
+        self.values: dict[str, float] = {}
+        for specs in self.gain_specs.values():
+            self.values.update(c.declare_spec(self, specs, read_only=False))
         self.controller_name = self.declare_parameter(
-            'controller', 'smc', c.descriptor(doc='attitude controller (registry name)',
-                                              read_only=True,
-                                              additional_constraints=f'one of: {ctrl_names}')
-        ).value
+            'controller', 'smc', c.descriptor(
+                doc='attitude controller (registry name); changeable while running '
+                    '(bumpless hand-over at the next step)',
+                additional_constraints=f'one of: {ctrl_names}')).value
         if self.controller_name not in registry.ATTITUDE_CONTROLLERS:
             raise InputError(f'controller = {self.controller_name!r}; allowed: {ctrl_names}')
-        entry = registry.ATTITUDE_CONTROLLERS[self.controller_name]
-        own = scenario_defaults((*self.scenario.attitude_defaults,
-                                 *preset.attitude_controller), entry.defaults)
-        gain_spec = c.spec_params(  # the scenario's defaults (a loop designed for the zones)
-            with_overrides(entry.defaults, own, 'attitude_controller.'),
-            c.param_prefix(self.controller_name))
-        self.gains = {**own,
-                      **c.overrides_of(gain_spec, c.declare_spec(self, gain_spec,
-                                                                 read_only=True))}
-        self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
-                                                 dataclasses.asdict(self.attitude_params))
+        for name in registry.ATTITUDE_CONTROLLERS:  # as ros2 param set would: every gain set
+            try:
+                self._build(name, self.values)
+            except InputError as exc:
+                raise InputError(f'{c.param_prefix(name)}.* gains: {exc}') from None
+        self.controller = self._build(self.controller_name, self.values)
+        self._pending: Any = None
+        """The incoming controller of a change while running: takes over at the next step."""
+        self._last_step: tuple[float, float, float, float, float, tuple[float, float]] | None
+        self._last_step = None
+        """(t, pitch_d, yaw_d, pitch, yaw, moments) of the last step: the hand-over's start."""
         self.zones_mode = self.scenario.actuators == 'zones'
         self.estimator = (AllocationEstimator(self.est_p, self.alloc_p.area, self.h, N_ZONES)
                           if self.zones_mode else None)
@@ -128,27 +145,85 @@ class AttitudeControllerNode(Node):
         keys = ['attitude', 'setpoint'] + ([f'state_{i}' for i in range(N_ZONES)]
                                            if self.zones_mode else [])
         self.inputs = c.StepInputs(keys, lockstep=self.mode == 'lockstep', trigger='attitude')
+        # raw CDR in and out (tbm_thrust_control.wire): rclpy's message conversion is the
+        # largest cost of a lockstep step
+        dec_att = wire.decoder(m.SHIELD_ATTITUDE)
+        dec_sp = wire.decoder(m.ATTITUDE_SETPOINT)
+        dec_zone = wire.decoder(m.ZONE_SENSORS)
+        self._encode_setpoint = wire.encoder(m.ZONE_SETPOINT)
+        self._encode_status = wire.encoder(m.CONTROLLER_STATE)
         self.attitude_sub = self.create_subscription(
             ShieldAttitude, c.relative(m.ATTITUDE_MEASURED),
-            lambda msg: self._on_input('attitude', msg), qos)
+            lambda data: self._on_input('attitude', dec_att(data)), qos, raw=True)
         self.setpoint_sub = self.create_subscription(
             AttitudeSetpoint, c.relative(m.ATTITUDE_SETPOINT_TOPIC),
-            lambda msg: self._on_input('setpoint', msg), qos)
+            lambda data: self._on_input('setpoint', dec_sp(data)), qos, raw=True)
         self.state_subs = ([self.create_subscription(
             ZoneSensors, c.zone_topic(i, 'sensors'),
-            lambda msg, i=i: self._on_input(f'state_{i}', msg), qos)
+            lambda data, i=i: self._on_input(f'state_{i}', dec_zone(data)), qos, raw=True)
             for i in range(N_ZONES)] if self.zones_mode else [])
         self._last: list[Any] = []
         self.steady = c.steady_clock()
         self.period_watch = c.PeriodWatch(c.period_ns(self.h), realtime=self.mode == 'realtime')
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f'{self.controller_name}, scenario {self.scenario.name} '
             f'({self.scenario.actuators}), {self.mode}, dt = {self.h:g} s')
 
+    def _build(self, name: str, values: dict[str, float]) -> Any:
+        """Attitude controller ``name`` with the gains in ``values`` (InputError if invalid)."""
+        registry.attitude_entry(name)
+        return registry.make_attitude(name, {**self.own_defaults[name],
+                                             **c.overrides_of(self.gain_specs[name], values)},
+                                      self.h, dataclasses.asdict(self.attitude_params))
+
+    def _check_parameters(self, params: list[Parameter]) -> Any:
+        """Reject an unknown controller and gains the controller refuses, with the reason."""
+        values = dict(self.values)
+        name = self.controller_name
+        for p in params:
+            if p.name == 'controller':
+                name = p.value
+            elif p.name in values:
+                values[p.name] = float(p.value)
+        touched = {n for n, specs in self.gain_specs.items()
+                   for s in specs if any(p.name == s.name for p in params)}
+        try:
+            for n in touched | {name}:
+                self._build(n, values)
+        except InputError as exc:
+            return c.set_result(False, str(exc))
+        return c.set_result(True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """A new controller (name or gains of the active one): handed over at the next step
+        (``initialize``: rate observers, set-point filters, integrators seeded so that its
+        first moments continue the applied ones); before the first step it simply starts."""
+        rebuild = False
+        for p in params:
+            if p.name == 'controller' and p.value != self.controller_name:
+                self.controller_name = p.value
+                rebuild = True
+            elif p.name in self.values and self.values[p.name] != float(p.value):
+                self.values[p.name] = float(p.value)
+                rebuild = rebuild or any(s.name == p.name
+                                         for s in self.gain_specs[self.controller_name])
+        if not rebuild:
+            return
+        if self._last_step is not None:
+            self._pending = self._build(self.controller_name, self.values)
+            self.get_logger().info(f'hands over to {self.controller_name} at the next step '
+                                   '(bumpless)')
+        else:
+            self.controller = self._build(self.controller_name, self.values)
+            self.get_logger().info(f'{self.controller_name} starts with the next step')
+
     def _restart(self, why: str) -> None:
         """Fresh controller, load estimators and inputs (a new run of the plant)."""
-        self.controller = registry.make_attitude(self.controller_name, self.gains, self.h,
-                                                 dataclasses.asdict(self.attitude_params))
+        self.controller = self._build(self.controller_name, self.values)
+        self._pending = None
+        self._last_step = None
         self.estimator = (AllocationEstimator(self.est_p, self.alloc_p.area, self.h, N_ZONES)
                           if self.zones_mode else None)
         self.inputs = c.StepInputs(self.inputs.keys, lockstep=self.mode == 'lockstep',
@@ -156,8 +231,8 @@ class AttitudeControllerNode(Node):
         self._last = []
         self.get_logger().info(f'{why}; restarting {self.controller_name}')
 
-    def _on_input(self, key: str, msg: Any) -> None:
-        stamp = c.stamp_ns(msg.header)
+    def _on_input(self, key: str, msg: dict[str, Any]) -> None:
+        stamp = msg['stamp']
         if key == 'attitude':
             done = self.inputs.done
             if done is not None and stamp < done:
@@ -174,18 +249,24 @@ class AttitudeControllerNode(Node):
         for text in self.period_watch.observe(stamp, self.steady.now().nanoseconds):
             self.get_logger().warn(text)
         sp = inputs['setpoint']
-        zones = ([c.sensors_from(inputs[f'state_{i}']) for i in range(N_ZONES)]
-                 if self.zones_mode else None)
+        zones = ([ZoneSensorsData(pressure=inputs[f'state_{i}']['pressure'],
+                                  stroke=inputs[f'state_{i}']['stroke'])
+                  for i in range(N_ZONES)] if self.zones_mode else None)
         att = inputs['attitude']
+        t = c.sim_time(stamp, self.h)
+        if self._pending is not None and self._last_step is not None:
+            self._pending.initialize(*self._last_step, previous=self.controller)
+            self.controller, self._pending = self._pending, None
         res = c.attitude_step(self.controller, self.estimator, self.alloc_p,
-                              self.scenario.speed, c.sim_time(stamp, self.h), sp.pitch, sp.yaw,
-                              att.pitch, att.yaw, zones)
+                              self.scenario.speed, t, sp['pitch'], sp['yaw'], att['pitch'],
+                              att['yaw'], zones)
+        self._last_step = (t, sp['pitch'], sp['yaw'], att['pitch'], att['yaw'], res.moments)
         out: list[Any] = []
         if res.setpoints is not None:
             for i, zsp in enumerate(res.setpoints):
                 out.append((self.setpoint_pubs[i],
-                            c.fill(ZoneSetpoint, m.zone_setpoint(stamp, i, zsp))))
-        out.append((self.status_pub, c.fill(ControllerState, m.controller_state(
+                            self._encode_setpoint(m.zone_setpoint(stamp, i, zsp))))
+        out.append((self.status_pub, self._encode_status(m.controller_state(
             stamp, m.ATTITUDE_CONTROLLER_ID, self.controller.name, res.status))))
         for pub, msg in out:
             pub.publish(msg)
@@ -196,7 +277,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = c.create_node(AttitudeControllerNode, 'attitude_controller')
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

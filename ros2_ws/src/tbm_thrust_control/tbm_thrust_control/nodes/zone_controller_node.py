@@ -38,10 +38,16 @@ from rclpy.parameter import Parameter
 from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneSetpoint
 
 from tbm_thrust_control import messages as m
-from tbm_thrust_control import registry
+from tbm_thrust_control import registry, wire
 from tbm_thrust_control.attitude_loop import scenario_defaults
-from tbm_thrust_control.base import ZoneCommandData, ZoneController, ZoneSetpointData
+from tbm_thrust_control.base import (
+    ZoneCommandData,
+    ZoneController,
+    ZoneSensorsData,
+    ZoneSetpointData,
+)
 from tbm_thrust_control.nodes import common as c
+from tbm_thrust_control.nodes.executor import spin
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.profiles import MACHINE_PROFILES
 from tbm_thrust_control.spec import InputError, with_overrides
@@ -117,14 +123,17 @@ class ZoneControllerNode(Node):
                                                 c.zone_topic(i, 'controller_state'), qos)
         self.inputs = c.StepInputs(('state', 'setpoint'), lockstep=self.mode == 'lockstep',
                                    trigger='state')
+        # raw CDR in and out (tbm_thrust_control.wire): rclpy's message conversion is the
+        # largest cost of a lockstep step
+        self._sensors = wire.decoder(m.ZONE_SENSORS)
+        self._setpoint = wire.decoder(m.ZONE_SETPOINT)
+        self._command = wire.encoder(m.ZONE_COMMAND)
+        self._status = wire.encoder(m.CONTROLLER_STATE)
         self.state_sub = self.create_subscription(
-            ZoneSensors, c.zone_topic(i, 'sensors'),
-            lambda msg: self._on_input('state', msg, c.sensors_from(msg)), qos)
+            ZoneSensors, c.zone_topic(i, 'sensors'), self._on_sensors, qos, raw=True)
         self.setpoint_sub = self.create_subscription(
-            ZoneSetpoint, c.zone_topic(i, 'setpoint'),
-            lambda msg: self._on_input('setpoint', msg, ZoneSetpointData(
-                speed=msg.speed, pressure=msg.pressure)), qos)
-        self._last: tuple[ZoneCommand, ControllerState] | None = None
+            ZoneSetpoint, c.zone_topic(i, 'setpoint'), self._on_setpoint, qos, raw=True)
+        self._last: tuple[bytes, bytes] | None = None
         self._last_step: tuple[float, ZoneSetpointData, Any, ZoneCommandData] | None = None
         """(t, set point, readings, command) of the last step: what a hand-over starts from."""
         self._pending: ZoneController | None = None
@@ -207,8 +216,17 @@ class ZoneControllerNode(Node):
 
     # -- the loop -----------------------------------------------------------------------------
 
-    def _on_input(self, key: str, msg: Any, value: Any) -> None:
-        stamp = c.stamp_ns(msg.header)
+    def _on_sensors(self, data: bytes) -> None:
+        v = self._sensors(data)
+        self._on_input('state', v['stamp'], ZoneSensorsData(pressure=v['pressure'],
+                                                            stroke=v['stroke']))
+
+    def _on_setpoint(self, data: bytes) -> None:
+        v = self._setpoint(data)
+        self._on_input('setpoint', v['stamp'], ZoneSetpointData(speed=v['speed'],
+                                                                pressure=v['pressure']))
+
+    def _on_input(self, key: str, stamp: int, value: Any) -> None:
         if key == 'state':
             self._last_state_time = self.steady.now().nanoseconds
             done = self.inputs.done
@@ -232,8 +250,8 @@ class ZoneControllerNode(Node):
             self.controller, self._pending = self._pending, None
         cmd = self.controller.update(t, sp, y)
         self._last_step = (t, sp, y, cmd)
-        command = c.fill(ZoneCommand, m.zone_command(stamp, self.zone_id, cmd))
-        status = c.fill(ControllerState, m.controller_state(
+        command = self._command(m.zone_command(stamp, self.zone_id, cmd))
+        status = self._status(m.controller_state(
             stamp, self.zone_id, self.controller.name, self.controller.status()))
         self.command_pub.publish(command)
         self.status_pub.publish(status)
@@ -252,7 +270,7 @@ def main(args: list[str] | None = None) -> None:
 
     node = c.create_node(make, 'zone_controller')
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -38,7 +38,6 @@ import math
 from typing import Any
 
 import rclpy
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -52,6 +51,8 @@ from tbm_thrust_msgs.msg import (
     ZoneState,
 )
 
+from tbm_thrust_control import wire
+from tbm_thrust_control.nodes.executor import spin
 from tbm_thrust_control.spec import InputError, info, with_overrides
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim import scenarios
@@ -59,6 +60,7 @@ from tbm_thrust_sim.attitude import AttitudeParams, AttitudeState
 from tbm_thrust_sim.events import EventLog
 from tbm_thrust_sim.health import HealthMonitor
 from tbm_thrust_sim.nodes import common as c
+from tbm_thrust_sim.nodes import timing
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
 from tbm_thrust_sim.sensors import PRESETS, SensorBank
@@ -170,6 +172,13 @@ class PlantNode(Node):
         """Who the last timed-out step waited for (as the warning names them)."""
         self.moments = (0.0, 0.0)
         self.lockstep = self.mode == 'lockstep'
+        if not self.lockstep:  # compile/load the kernels now, not in the first deadline
+            self.model.outputs(self.x, self._grounds_at(0.0), 0.0)
+            self.model.step(self.x, self.u1, self.u2, self._grounds_at(0.0), 0.0,
+                            moments=(0.0, 0.0) if self.ideal else None)
+        self.realtime_stats = timing.RealtimeStats(self.h_ns)
+        """Realtime mode: deadline misses and latency histograms (logged at the end and on
+        /diagnostics, ``<ns>/plant/realtime``)."""
         keys = [f'command_{i}' for i in self.zones] + (['moments'] if self.ideal else [])
         self.inputs = c.StepInputs(keys) if keys else None
         self._waiting_since: int | None = None
@@ -195,12 +204,21 @@ class PlantNode(Node):
                                     lambda topic, msgtype, values, stamp: self.diag_pub.publish(
                                         c.diagnostic_array(values)),
                                     warn=lambda text: self.get_logger().error(text))
+        # raw CDR in and out (tbm_thrust_control.wire): rclpy's message conversion is the
+        # largest cost of a lockstep step
+        self._encode_state = wire.encoder(m.ZONE_STATE)
+        self._encode_sensors = wire.encoder(m.ZONE_SENSORS)
+        self._encode_attitude = wire.encoder(m.SHIELD_ATTITUDE)
+        decode_command = wire.decoder(m.ZONE_COMMAND)
+        decode_status = wire.decoder(m.CONTROLLER_STATE)
         self.command_subs = [
             self.create_subscription(ZoneCommand, c.zone_topic(i, 'command'),
-                                     lambda msg, i=i: self._on_command(i, msg), qos)
+                                     lambda data, i=i: self._on_command(i, decode_command(data)),
+                                     qos, raw=True)
             for i in range(N_ZONES)]
         self.moment_sub = (self.create_subscription(
-            ControllerState, c.relative(m.ATTITUDE_CONTROLLER_STATE), self._on_moments, qos)
+            ControllerState, c.relative(m.ATTITUDE_CONTROLLER_STATE),
+            lambda data: self._on_moments(decode_status(data)), qos, raw=True)
             if self.ideal else None)
         self.steady = c.steady_clock()
         period = min(self.h, 0.01) if not self.lockstep else 0.01
@@ -261,8 +279,7 @@ class PlantNode(Node):
         tick = self.n // self.clock_every  # realtime: the first step of each /clock period
         if self.lockstep or self._clock_tick is None or tick > self._clock_tick:
             self._clock_tick = tick
-            sec, nanosec = divmod(stamp, 1_000_000_000)
-            clock = Clock(clock=Time(sec=sec, nanosec=nanosec))
+            clock = wire.encode_clock(stamp)
             self.clock_pub.publish(clock)
             if self.global_clock_pub is not None:
                 self.global_clock_pub.publish(clock)
@@ -270,16 +287,18 @@ class PlantNode(Node):
         self.sensors.read(self.n, [v for y in ys for v in (float(y.pressure), float(y.stroke))]
                           + [a.pitch, a.yaw])
         sensed = self.sensors.zones()
+        # what the controllers read first (they start while the truth goes out)
+        self.measured_pub.publish(self._encode_attitude(m.shield_attitude(
+            stamp, *self.sensors.attitude())))
+        for i in range(N_ZONES):
+            self.sensor_pubs[i].publish(self._encode_sensors(m.zone_sensors(stamp, i,
+                                                                            sensed[i])))
         for i in range(N_ZONES):
             values = m.zone_state(stamp, i, ys[i])
             values['rejected_commands'] += self.gates[i].rejected  # never reached the model
-            self.state_pubs[i].publish(c.fill(ZoneState, values))
-            self.sensor_pubs[i].publish(c.fill(ZoneSensors, m.zone_sensors(stamp, i,
-                                                                          sensed[i])))
-        self.attitude_pub.publish(c.fill(ShieldAttitude, m.shield_attitude(
+            self.state_pubs[i].publish(self._encode_state(values))
+        self.attitude_pub.publish(self._encode_attitude(m.shield_attitude(
             stamp, a.pitch, a.yaw, a.pitch_rate, a.yaw_rate)))
-        self.measured_pub.publish(c.fill(ShieldAttitude, m.shield_attitude(
-            stamp, *self.sensors.attitude())))
         self._waiting_since = self._now()
 
     def _advance(self) -> None:
@@ -306,22 +325,30 @@ class PlantNode(Node):
             self.get_logger().info(f'scenario {self.scenario.name} done at t = '
                                    f'{self.n * self.h:g} s ({self.timeouts} timeouts'
                                    + (f'; {faults}' if faults else '') + ')')
+            if self._t0 is not None:
+                self.get_logger().info(f'{self.mode}: ' + timing.pace(
+                    self.n, self.h_ns, self._now() - self._t0))
+            if not self.lockstep:
+                self.get_logger().info('realtime: ' + self.realtime_stats.summary())
             self._publish_diagnostics()
             return
         if self.lockstep:
             self._publish_step()
 
-    def _on_command(self, i: int, msg: ZoneCommand) -> None:
-        """Apply a command only as :class:`CommandGate` allows; count and report the rest."""
+    def _on_command(self, i: int, msg: dict[str, Any]) -> None:
+        """Apply a command (decoded ZoneCommand) only as :class:`CommandGate` allows; count
+        and report the rest."""
         if self.finished:
             return
-        s = c.stamp_ns(msg.header)
-        verdict = self.gates[i].check(msg.zone_id, s, msg.pfcv_input, msg.pprv_input,
+        s = msg['stamp']
+        verdict = self.gates[i].check(msg['zone_id'], s, msg['pfcv_input'], msg['pprv_input'],
                                       self.n * self.h_ns if self.started else None)
         if verdict.apply:
             self.u1[i], self.u2[i] = verdict.u1, verdict.u2
         if verdict.answer:
             self.command_stamp[i] = s
+            if not self.lockstep:
+                self.realtime_stats.answer(s, self._now())
         if verdict.reason is not None:
             self._diag_due = True
             if self._throttle((i, verdict.reason), self._now()):
@@ -329,19 +356,22 @@ class PlantNode(Node):
                         f'rejected: {verdict.reason} ({c.REJECT_REASONS[verdict.reason]})')
                 self.get_logger().warn(
                     f'{self.command_subs[i].topic_name} stamped {s * 1e-9:.9g} s, zone_id '
-                    f'{msg.zone_id}, inputs ({msg.pfcv_input:g}, {msg.pprv_input:g}) at '
+                    f'{msg["zone_id"]}, inputs ({msg["pfcv_input"]:g}, '
+                    f'{msg["pprv_input"]:g}) at '
                     f't = {self.n * self.h:g} s {what}; zone {i} so far: '
                     f'{self.gates[i].summary()} (reported every 5 s at most)')
         if verdict.answer:
             self._answer(f'command_{i}', s)
 
-    def _on_moments(self, msg: ControllerState) -> None:
-        if len(msg.estimates) < 2:
+    def _on_moments(self, msg: dict[str, Any]) -> None:
+        """The moments of a decoded attitude ControllerState (ideal-moment mode)."""
+        estimates = msg['estimates']
+        if len(estimates) < 2:
             self.get_logger().warn('attitude controller_state without moments (estimates '
                                    'must end with M_pitch, M_yaw)', throttle_duration_sec=5.0)
             return
-        s = c.stamp_ns(msg.header)
-        moments = (float(msg.estimates[-2]), float(msg.estimates[-1]))
+        s = msg['stamp']
+        moments = (float(estimates[-2]), float(estimates[-1]))
         current = self.n * self.h_ns
         bad = ('non-finite moments' if not all(map(math.isfinite, moments)) else
                'not stamped with the current step' if self.lockstep and s != current else
@@ -416,7 +446,10 @@ class PlantNode(Node):
         if now - self._ready_since < self.startup_delay * 1e9:
             return
         self.started = True
-        self._t0 = now
+        # realtime: the timer ticks (period h, phase = this tick) fall half a period after
+        # each step's due time, so a tick's jitter of up to h/2 neither skips a step nor
+        # finds nothing due (t0 = a tick would put the ticks on the due times themselves)
+        self._t0 = now if self.lockstep else now - self.h_ns // 2
         self.get_logger().info('starting at t = 0')
         self._publish_step()
 
@@ -517,11 +550,16 @@ class PlantNode(Node):
                     for i, g in enumerate(self.gates) if g.counts]
         level = (m.DIAG_ERROR if self.ambiguous else m.DIAG_WARN if self.timeouts
                  else m.DIAG_OK)
+        rt = self.realtime_stats
+        if not self.lockstep and rt.deadline_misses and level == m.DIAG_OK:
+            level = m.DIAG_WARN
         statuses.append((level, f'{prefix}/plant/lockstep' if self.lockstep
                          else f'{prefix}/plant/realtime',
-                         self.ambiguous or f'{self.timeouts} timeouts',
+                         self.ambiguous or (f'{self.timeouts} timeouts' if self.lockstep else
+                                            f'{rt.deadline_misses} deadline misses'),
                          {'timeouts': str(self.timeouts), 'step': str(self.n),
-                          'ambiguous': self.ambiguous}))
+                          'ambiguous': self.ambiguous,
+                          **({} if self.lockstep else rt.values())}))
         self.diag_pub.publish(c.diagnostic_array(m.diagnostic_array(self.n * self.h_ns,
                                                                     statuses)))
 
@@ -531,10 +569,12 @@ class PlantNode(Node):
         due = min((now - self._t0) // self.h_ns, self.n_steps)
         if due <= self.n:
             return
+        skipped = due - self.n - 1  # integrated, never published: deadline misses
         while self.n < due and not self.finished:
             self._advance()
         if not self.finished:
             self._publish_step()
+            self.realtime_stats.published_step(self.n, skipped, self._t0, self._now())
             stale = [i for i in self.zones
                      if self.n * self.h_ns - self.command_stamp[i] > self.timeout * 1e9]
             if stale:
@@ -547,11 +587,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = c.create_node(PlantNode, 'plant')
     try:
-        if node.exit_when_done:
-            while rclpy.ok() and not node.finished:
-                rclpy.spin_once(node, timeout_sec=0.1)
-        else:
-            rclpy.spin(node)
+        spin(node, until=(lambda: node.finished) if node.exit_when_done else None)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -29,12 +29,14 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosidl_runtime_py.utilities import get_message
 
+from tbm_thrust_control.nodes.executor import spin
 from tbm_thrust_control.spec import InputError, ParamInfo
 from tbm_thrust_sim import bag
 from tbm_thrust_sim import messages as m
@@ -169,7 +171,10 @@ class RecorderNode(Node):
                 msg_class, topic,
                 lambda data, info, topic=topic, msgtype=msgtype, profile=profile:
                     self._on_message(topic, msgtype, profile, data, info),
-                qos, raw=True)
+                # no QoS event handlers: the QoS is the publisher's own (incompatibility
+                # impossible), and each handler costs a wait-set entry per wake-up
+                qos, raw=True,
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             self.count.setdefault(topic, 0)
             self.get_logger().info(f'subscribed to {topic} [{msgtype}]')
 
@@ -219,7 +224,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = c.create_node(RecorderNode, 'recorder')
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

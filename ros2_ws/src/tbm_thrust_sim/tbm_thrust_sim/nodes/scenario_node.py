@@ -26,7 +26,9 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from tbm_thrust_msgs.msg import AttitudeSetpoint, ZoneSetpoint
 
+from tbm_thrust_control import wire
 from tbm_thrust_control.base import ZoneSetpointData
+from tbm_thrust_control.nodes.executor import spin
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.nodes import common as c
@@ -61,15 +63,20 @@ class ScenarioNode(Node):
         self.zone_pubs = ({i: self.create_publisher(ZoneSetpoint, c.zone_topic(i, 'setpoint'),
                                                     qos) for i in self.zones}
                           if zone_setpoints else {})
-        self.clock_sub = self.create_subscription(Clock, c.CLOCK, self._on_clock, qos)
+        # raw CDR in and out (tbm_thrust_control.wire): rclpy's message conversion is the
+        # largest cost of a lockstep step
+        self._encode_attitude = wire.encoder(m.ATTITUDE_SETPOINT)
+        self._encode_zone = wire.encoder(m.ZONE_SETPOINT)
+        self.clock_sub = self.create_subscription(
+            Clock, c.CLOCK, lambda data: self._on_clock(wire.decode_clock(data)), qos, raw=True)
         self.last_stamp: int | None = None
         self.jumps_back = 0
         self._segment: Any = None
         self.get_logger().info(f'scenario {self.scenario.name} ({self.scenario.source}): '
                                f'{self.scenario.description}')
 
-    def _on_clock(self, msg: Clock) -> None:
-        stamp = c.stamp_ns(msg.clock)
+    def _on_clock(self, stamp: int) -> None:
+        """The set points at the clock's time ``stamp`` (ns)."""
         if self.last_stamp is not None and stamp < self.last_stamp:
             self.jumps_back += 1
             self.get_logger().info(f'time jumped back to {stamp * 1e-9:g} s')
@@ -84,20 +91,20 @@ class ScenarioNode(Node):
         if self.shield:
             pitch_d, yaw_d = self.scenario.attitude_setpoint(t)
             assert self.attitude_pub is not None
-            self.attitude_pub.publish(c.fill(AttitudeSetpoint,
-                                             m.attitude_setpoint(stamp, pitch_d, yaw_d)))
+            self.attitude_pub.publish(self._encode_attitude(
+                m.attitude_setpoint(stamp, pitch_d, yaw_d)))
             sp = ZoneSetpointData(speed=self.scenario.speed, pressure=self.scenario.pressure)
         else:
             sp = ZoneSetpointData(speed=seg.speed, pressure=seg.pressure)
         for i, pub in self.zone_pubs.items():
-            pub.publish(c.fill(ZoneSetpoint, m.zone_setpoint(stamp, i, sp)))
+            pub.publish(self._encode_zone(m.zone_setpoint(stamp, i, sp)))
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = c.create_node(ScenarioNode, 'scenario')
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
