@@ -101,16 +101,21 @@ def by_topic_and_stamp(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
     return out
 
 
-@pytest.mark.parametrize(('scenario', 'sensors'), [
-    ('speed-regulation', 'ideal'), ('attitude-rectification', 'ideal'),
-    ('attitude-rectification-zones', 'ideal'), ('speed-regulation', 'realistic'),
-    ('attitude-rectification-zones', 'realistic')])
-def test_lockstep_equals_embedded(scenario: str, sensors: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(('scenario', 'sensors', 'executor'), [
+    ('speed-regulation', 'ideal', 'loop'), ('attitude-rectification', 'ideal', 'loop'),
+    ('attitude-rectification-zones', 'ideal', 'loop'),
+    ('speed-regulation', 'realistic', 'loop'),
+    ('attitude-rectification-zones', 'realistic', 'loop'),
+    ('attitude-rectification-zones', 'ideal', 'rclpy')])
+def test_lockstep_equals_embedded(scenario: str, sensors: str, executor: str,
+                                  tmp_path: Path) -> None:
     """0.3 s of each scenario: the recorder at sample_rate 100 Hz (the embedded runner's
     publish_rate) writes exactly the embedded runner's messages, every field identical —
-    with the realistic sensors too (the plant node's seeded noise is the runner's)."""
+    with the realistic sensors too (the plant node's seeded noise is the runner's); the nodes
+    on their LoopExecutor, and once on rclpy's SingleThreadedExecutor."""
     duration = 0.3
-    with rosutil.ros_session() as ros:
+    with rosutil.ros_session(rosutil.LoopExecutor if executor == 'loop'
+                             else rosutil.SingleThreadedExecutor) as ros:
         plant = ros_run(ros, scenario, duration, tmp_path / 'ros.mcap', sample_rate=100.0,
                         sensors=sensors)
         assert plant.timeouts == 0

@@ -39,12 +39,18 @@ BLOCK = textwrap.dedent('''
 ''')
 
 
+RCLPY_MODULES = ('executor', 'machine_controllers')
+"""Modules of ``nodes/`` besides the ``*_node`` ones that import rclpy (the nodes' executor, the
+process hosting the machine's controllers; tests/ros/test_ros_isolated.py imports them)."""
+
+
 def _modules(ros: bool) -> list[str]:
     out = []
     for path in sorted(PKG.rglob('*.py')):
         rel = path.relative_to(SRC).with_suffix('')
         name = '.'.join(rel.parts).removesuffix('.__init__')
-        is_node = rel.parts[-2] == 'nodes' and rel.name.endswith('_node')
+        is_node = rel.parts[-2] == 'nodes' and (rel.name.endswith('_node')
+                                                or rel.name in RCLPY_MODULES)
         if is_node == ros:
             out.append(name)
     return out

@@ -45,3 +45,16 @@ def test_bad_arguments_are_one_line_errors(machine: bool, kwargs: dict, words: s
     with pytest.raises(InputError, match=words) as exc:
         plan(machine, **kwargs)
     assert '\n' not in str(exc.value)
+
+
+def test_composed_machine_plan_hosts_the_controllers_in_one_process() -> None:
+    nodes = plan(True, 'combined', 'asmc', 'pid', 'lockstep', '', 0.0, composed=True)
+    assert [n.executable for n in nodes] == ['plant', 'scenario', 'machine_controllers']
+    hosted = nodes[-1].node_parameters
+    separate = {n.name: n.parameters for n in plan(True, 'combined', 'asmc', 'pid')}
+    assert hosted == {k: v for k, v in separate.items()
+                      if k.startswith(('zone_controller_', 'attitude_controller'))}
+    assert len(hosted) == 5
+    # the zone loop has one controller: nothing to compose
+    assert [n.executable for n in plan(False, 'load-step', composed=True)] == [
+        'plant', 'scenario', 'zone_controller']
