@@ -46,7 +46,7 @@ def test_control_nodes_start_without_the_simulator() -> None:
 
 @pytest.mark.parametrize(('file', 'composed', 'n_nodes'), [
     ('zone.launch.py', 'true', 4), ('machine.launch.py', 'true', 4),
-    ('machine.launch.py', 'false', 8)])
+    ('machine.launch.py', 'false', 8), ('machine.launch.py', 'all', 1)])
 def test_launch_files_give_the_nodes(file: str, composed: str, n_nodes: int) -> None:
     launch = pytest.importorskip('launch', reason='needs the ROS launch package')
     from launch_ros.actions import Node
@@ -71,6 +71,9 @@ def test_launch_files_give_the_nodes(file: str, composed: str, n_nodes: int) -> 
     actions = opaque.execute(context) or []
     nodes = [a for a in actions if isinstance(a, Node)]
     assert len(nodes) == n_nodes
+    if composed == 'all':  # every node in one container process
+        assert [n.node_executable for n in nodes] == ['container']
+        return
     assert {n.node_package for n in nodes} == {'tbm_thrust_sim', 'tbm_thrust_control'}
     assert 'recorder' in {n.node_executable for n in nodes}
     if file == 'machine.launch.py' and composed == 'true':  # one process, a section per node
@@ -83,3 +86,12 @@ def test_launch_files_give_the_nodes(file: str, composed: str, n_nodes: int) -> 
         assert sections['/tbm/zone_controller_2']['ros__parameters'] == {
             'mode': 'lockstep', 'controller': 'asmc', 'scenario': 'combined'}
         assert sections['/tbm/attitude_controller']['ros__parameters']['controller'] == 'smc'
+
+
+def test_container_refuses_unknown_nodes() -> None:
+    from tbm_thrust_control.spec import InputError
+    from tbm_thrust_sim.nodes.container import make_nodes
+
+    for names in ([], ['plant', 'plant'], ['zone_controller_4'], ['planter']):
+        with pytest.raises(InputError, match='usage: container NODE'):
+            make_nodes(names)

@@ -58,3 +58,13 @@ def test_composed_machine_plan_hosts_the_controllers_in_one_process() -> None:
     # the zone loop has one controller: nothing to compose
     assert [n.executable for n in plan(False, 'load-step', composed=True)] == [
         'plant', 'scenario', 'zone_controller']
+
+
+def test_machine_plan_all_in_one_container() -> None:
+    nodes = plan(True, 'combined', 'asmc', 'pid', record='runs/x', composed='all')
+    assert [n.executable for n in nodes] == ['container']
+    separate = plan(True, 'combined', 'asmc', 'pid', record='runs/x')
+    assert nodes[0].arguments == tuple(n.name for n in separate)
+    assert nodes[0].node_parameters == {n.name: n.parameters for n in separate}
+    with pytest.raises(InputError, match="composed:='some'; allowed: true, false, all"):
+        plan(True, 'combined', composed='some')

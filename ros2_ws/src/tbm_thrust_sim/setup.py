@@ -28,6 +28,7 @@ setup(
             'scenario = tbm_thrust_sim.nodes.scenario_node:main',
             'recorder = tbm_thrust_sim.nodes.recorder_node:main',
             'replay = tbm_thrust_sim.nodes.replay_node:main',
+            'container = tbm_thrust_sim.nodes.container:main',
         ],
     },
 )

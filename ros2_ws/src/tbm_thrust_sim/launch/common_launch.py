@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import tempfile
 from typing import Any
 
@@ -23,7 +24,7 @@ def nodes(context: LaunchContext, machine: bool) -> list[Any]:
     scenario = arg['scenario'] or ('combined' if machine else 'speed-regulation')
     specs = plan(machine, scenario, arg['controller'], arg['attitude_controller'],
                  arg['mode'], arg['record'], float(arg['duration']), int(arg['zone']),
-                 arg['composed'].lower() in ('true', '1', 'yes'))
+                 arg['composed'])
     actions: list[Any] = []
     for s in specs:
         if s.node_parameters:  # several nodes in one process: a section per node, no rename
@@ -36,7 +37,7 @@ def nodes(context: LaunchContext, machine: bool) -> list[Any]:
                         namespace=arg['namespace'], arguments=list(s.arguments),
                         parameters=[s.parameters], output='screen')
         actions.append(node)
-        if s.executable == 'plant':
+        if s.executable in ('plant', 'container'):  # the container ends with the plant
             actions.append(RegisterEventHandler(OnProcessExit(
                 target_action=node, on_exit=[EmitEvent(event=Shutdown(
                     reason='the plant ended'))])))
@@ -49,6 +50,7 @@ def params_file(namespace: str, node_parameters: dict[str, dict[str, Any]]) -> s
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     sections = {f'{ns}/{name}': {'ros__parameters': params}
                 for name, params in node_parameters.items()}
+    sections = json.loads(json.dumps(sections))  # no shared objects: rcl refuses YAML aliases
     with tempfile.NamedTemporaryFile('w', prefix='tbm_params_', suffix='.yaml',
                                      delete=False) as f:
         yaml.safe_dump(sections, f)

@@ -29,8 +29,9 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
     'namespace': ('/tbm', 'namespace of every node (a second machine: /tbm2)'),
     'duration': ('0.0', 'simulated time, s (0 = the scenario\'s)'),
     'zone': ('0', 'zone loop: the zone id 0..3'),
-    'composed': ('true', 'machine: the attitude and zone controllers in one process '
-                 '(machine_controllers; faster lockstep); false: one process per node'),
+    'composed': ('true', 'machine: true = the attitude and zone controllers in one process '
+                 '(machine_controllers), all = every node in one process (container), '
+                 'false = one process per node'),
 }
 """Launch argument -> (default, description)."""
 
@@ -51,10 +52,16 @@ class NodeSpec:
 
 def plan(machine: bool, scenario: str, controller: str = 'pid',
          attitude_controller: str = 'smc', mode: str = 'lockstep', record: str = '',
-         duration: float = 0.0, zone: int = 0, composed: bool = False) -> list[NodeSpec]:
+         duration: float = 0.0, zone: int = 0, composed: bool | str = False
+         ) -> list[NodeSpec]:
     """The nodes of the zone loop (``machine`` False) or the whole machine; InputError with a
-    one-line reason for an argument the nodes would refuse. ``composed`` (machine): the zone
-    and attitude controllers as one ``machine_controllers`` process."""
+    one-line reason for an argument the nodes would refuse. ``composed`` (machine): True or
+    'true' = the zone and attitude controllers as one ``machine_controllers`` process; 'all' =
+    every node in one ``container`` process; False or 'false' = a process per node."""
+    composed = {'true': True, 'false': False, 'all': 'all'}.get(str(composed).lower(),
+                                                                composed)
+    if composed not in (True, False, 'all'):
+        raise InputError(f'composed:={composed!r}; allowed: true, false, all')
     shield = scenario in MACHINE_PROFILES
     if machine and not shield:
         raise InputError(f'scenario:={scenario!r}: machine.launch.py runs a shield scenario: '
@@ -89,14 +96,18 @@ def plan(machine: bool, scenario: str, controller: str = 'pid',
                               'attitude_controller',
                               parameters={**loop, 'scenario': scenario,
                                           'controller': attitude_controller}))
-    if machine and composed:
+    if record:
+        nodes.append(NodeSpec('tbm_thrust_sim', 'recorder', 'recorder',
+                              parameters={'output': record,
+                                          'sample_rate': 20.0 if machine else 100.0}))
+    if machine and composed == 'all':
+        nodes = [NodeSpec('tbm_thrust_sim', 'container', 'container',
+                          tuple(n.name for n in nodes),
+                          node_parameters={n.name: n.parameters for n in nodes})]
+    elif machine and composed:
         controllers = [n for n in nodes if n.package == 'tbm_thrust_control']
         nodes = [n for n in nodes if n.package != 'tbm_thrust_control']
         nodes.append(NodeSpec('tbm_thrust_control', 'machine_controllers',
                               'machine_controllers',
                               node_parameters={n.name: n.parameters for n in controllers}))
-    if record:
-        nodes.append(NodeSpec('tbm_thrust_sim', 'recorder', 'recorder',
-                              parameters={'output': record,
-                                          'sample_rate': 20.0 if machine else 100.0}))
     return nodes

@@ -29,6 +29,12 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
 
+EVENT_EVERY = 128
+"""QoS event handlers join every this many waits (and the stock path's)."""
+IDLE_WAIT_NS = 250_000_000
+"""Longest single wait (ns): an idle node runs the stock path this often."""
+
+
 class LoopExecutor(SingleThreadedExecutor):
     """``SingleThreadedExecutor`` with a cached wait set and a direct path for subscriptions
     and timers (module docstring). ``taken`` counts the messages taken on the fast path."""
@@ -46,6 +52,7 @@ class LoopExecutor(SingleThreadedExecutor):
         self._waitables: list[Any] = []
         self._events: list[Any] = []
         self._n_events = 0
+        self._spins = 0
         self.taken = 0
 
     def _entities(self) -> tuple[Any, ...]:
@@ -100,11 +107,19 @@ class LoopExecutor(SingleThreadedExecutor):
             ws.add_client(handle)
         for handle in self._services:
             ws.add_service(handle)
-        for event in self._events:
-            ws.add_event(event)
-        for w in self._waitables:
-            w.add_to_wait_set(ws)
-        ws.wait(-1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9))
+        # QoS events (incompatible QoS or type: a warning) are rare and stay set until
+        # taken: checked every EVENT_EVERY waits, and by the stock path whenever a wait
+        # returns nothing — which an idle node's capped wait does every IDLE_WAIT
+        events = self._spins % EVENT_EVERY == 0
+        self._spins += 1
+        if events:
+            for event in self._events:
+                ws.add_event(event)
+            for w in self._waitables:
+                w.add_to_wait_set(ws)
+        timeout = (IDLE_WAIT_NS if timeout_sec is None or timeout_sec < 0
+                   else min(int(timeout_sec * 1e9), IDLE_WAIT_NS))
+        ws.wait(timeout)
         if self._is_shutdown:
             return
         if not self._context.ok():
@@ -132,7 +147,7 @@ class LoopExecutor(SingleThreadedExecutor):
                         ran = True
         if (ready_guards or not ran or ws.get_ready_entities('service')
                 or ws.get_ready_entities('client')
-                or any(ws.is_ready('event', i) for i in range(self._n_events))):
+                or (events and any(ws.is_ready('event', i) for i in range(self._n_events)))):
             for gc in self._node_guards:  # consumed by this wait: the stock path runs them
                 if gc.handle.pointer in ready_guards:
                     gc.trigger()
