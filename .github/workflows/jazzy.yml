@@ -51,7 +51,8 @@ jobs:
         run: |
           source install/setup.bash
           for exe in "tbm_thrust_sim plant" "tbm_thrust_sim scenario" \
-                     "tbm_thrust_control zone_controller 0" "tbm_thrust_control attitude_controller"; do
+                     "tbm_thrust_control zone_controller 0" "tbm_thrust_control attitude_controller" \
+                     "tbm_thrust_control machine_controllers" "tbm_thrust_sim container plant scenario"; do
             setsid ros2 run $exe > run.log 2>&1 &
             group=$!
             sleep 5

@@ -18,7 +18,7 @@ from rosidl_runtime_py.utilities import get_message
 from tbm_thrust_control import wire
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tbm_thrust_control'))
-from test_wire import sample  # noqa: E402
+from test_wire import sample
 
 
 def _plain(d: object) -> object:

@@ -58,10 +58,10 @@ def plan(machine: bool, scenario: str, controller: str = 'pid',
     one-line reason for an argument the nodes would refuse. ``composed`` (machine): True or
     'true' = the zone and attitude controllers as one ``machine_controllers`` process; 'all' =
     every node in one ``container`` process; False or 'false' = a process per node."""
-    composed = {'true': True, 'false': False, 'all': 'all'}.get(str(composed).lower(),
-                                                                composed)
-    if composed not in (True, False, 'all'):
+    modes: dict[str, bool | str] = {'true': True, 'false': False, 'all': 'all'}
+    if str(composed).lower() not in modes:
         raise InputError(f'composed:={composed!r}; allowed: true, false, all')
+    composed = modes[str(composed).lower()]
     shield = scenario in MACHINE_PROFILES
     if machine and not shield:
         raise InputError(f'scenario:={scenario!r}: machine.launch.py runs a shield scenario: '

@@ -28,7 +28,6 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
-
 EVENT_EVERY = 128
 """QoS event handlers join every this many waits (and the stock path's)."""
 IDLE_WAIT_NS = 250_000_000

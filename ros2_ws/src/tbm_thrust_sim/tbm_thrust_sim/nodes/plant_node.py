@@ -39,6 +39,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -588,6 +589,8 @@ def main(args: list[str] | None = None) -> None:
     node = c.create_node(PlantNode, 'plant')
     try:
         spin(node, until=(lambda: node.finished) if node.exit_when_done else None)
+        if node.finished:  # the last /diagnostics (the run's counts) reach the recorder first
+            node.diag_pub.wait_for_all_acked(Duration(seconds=1.0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
