@@ -11,7 +11,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-import rosutil  # noqa: F401  (first: loopback DDS environment, skip without ROS)
+import rosutil
 
 SRC = Path(__file__).resolve().parents[2] / 'ros2_ws' / 'src'
 
@@ -95,3 +95,37 @@ def test_container_refuses_unknown_nodes() -> None:
     for names in ([], ['plant', 'plant'], ['zone_controller_4'], ['planter']):
         with pytest.raises(InputError, match='usage: container NODE'):
             make_nodes(names)
+
+
+@pytest.mark.parametrize('composed', ['true', 'all'])
+def test_machine_launch_runs_to_the_end(composed: str, tmp_path: Path) -> None:
+    """``ros2 launch tbm_thrust_sim machine.launch.py`` with the controllers composed (the
+    default) and with every node in one container: the run ends by itself, 0 timeouts, and
+    leaves a bag with every sampled step."""
+    import os
+    import shutil
+
+    ros2 = shutil.which('ros2')
+    if ros2 is None:
+        pytest.skip('needs the ros2 command line (the built workspace sourced)')
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    try:
+        get_package_share_directory('tbm_thrust_sim')
+    except PackageNotFoundError:
+        pytest.skip('needs tbm_thrust_sim installed by colcon (its launch files)')
+    from tbm_thrust_sim import bag
+
+    out = tmp_path / 'x'
+    with rosutil._domain_id() as did:
+        res = subprocess.run(
+            [ros2, 'launch', 'tbm_thrust_sim', 'machine.launch.py',
+             'scenario:=attitude-rectification-zones', 'duration:=0.5', 'controller:=asmc',
+             f'composed:={composed}', f'record:={out}'],
+            env={**os.environ, 'ROS_DOMAIN_ID': str(did)}, capture_output=True, text=True,
+            timeout=300, check=False)
+    log = res.stdout + res.stderr
+    assert res.returncode == 0, log[-3000:]
+    assert 'done at t = 0.5 s (0 timeouts)' in log
+    topics = [m.topic for m in bag.read_messages(out / 'x_0.mcap')]
+    assert topics.count('/tbm/attitude') == 10  # 20 Hz for 0.5 s
+    assert topics.count('/tbm/zone_3/command') == 10
