@@ -68,3 +68,11 @@ def test_machine_plan_all_in_one_container() -> None:
     assert nodes[0].node_parameters == {n.name: n.parameters for n in separate}
     with pytest.raises(InputError, match="composed:='some'; allowed: true, false, all"):
         plan(True, 'combined', composed='some')
+
+
+def test_zone_plan_all_in_one_container() -> None:
+    nodes = plan(False, 'load-step', 'asmc', record='runs/z', zone=1, composed='all')
+    assert [n.executable for n in nodes] == ['container']
+    assert nodes[0].arguments == ('plant', 'scenario', 'zone_controller_1', 'recorder')
+    assert nodes[0].node_parameters['zone_controller_1'] == {'mode': 'lockstep',
+                                                             'controller': 'asmc'}

@@ -29,8 +29,8 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
     'namespace': ('/tbm', 'namespace of every node (a second machine: /tbm2)'),
     'duration': ('0.0', 'simulated time, s (0 = the scenario\'s)'),
     'zone': ('0', 'zone loop: the zone id 0..3'),
-    'composed': ('true', 'machine: true = the attitude and zone controllers in one process '
-                 '(machine_controllers), all = every node in one process (container), '
+    'composed': ('true', 'all = every node in one process (container); machine: true = the '
+                 'attitude and zone controllers in one process (machine_controllers); '
                  'false = one process per node'),
 }
 """Launch argument -> (default, description)."""
@@ -55,9 +55,9 @@ def plan(machine: bool, scenario: str, controller: str = 'pid',
          duration: float = 0.0, zone: int = 0, composed: bool | str = False
          ) -> list[NodeSpec]:
     """The nodes of the zone loop (``machine`` False) or the whole machine; InputError with a
-    one-line reason for an argument the nodes would refuse. ``composed`` (machine): True or
-    'true' = the zone and attitude controllers as one ``machine_controllers`` process; 'all' =
-    every node in one ``container`` process; False or 'false' = a process per node."""
+    one-line reason for an argument the nodes would refuse. ``composed``: 'all' = every node in
+    one ``container`` process; True or 'true' (machine) = the zone and attitude controllers as
+    one ``machine_controllers`` process; False or 'false' = a process per node."""
     modes: dict[str, bool | str] = {'true': True, 'false': False, 'all': 'all'}
     if str(composed).lower() not in modes:
         raise InputError(f'composed:={composed!r}; allowed: true, false, all')
@@ -100,7 +100,7 @@ def plan(machine: bool, scenario: str, controller: str = 'pid',
         nodes.append(NodeSpec('tbm_thrust_sim', 'recorder', 'recorder',
                               parameters={'output': record,
                                           'sample_rate': 20.0 if machine else 100.0}))
-    if machine and composed == 'all':
+    if composed == 'all':
         nodes = [NodeSpec('tbm_thrust_sim', 'container', 'container',
                           tuple(n.name for n in nodes),
                           node_parameters={n.name: n.parameters for n in nodes})]
