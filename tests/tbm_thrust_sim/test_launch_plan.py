@@ -45,3 +45,34 @@ def test_bad_arguments_are_one_line_errors(machine: bool, kwargs: dict, words: s
     with pytest.raises(InputError, match=words) as exc:
         plan(machine, **kwargs)
     assert '\n' not in str(exc.value)
+
+
+def test_composed_machine_plan_hosts_the_controllers_in_one_process() -> None:
+    nodes = plan(True, 'combined', 'asmc', 'pid', 'lockstep', '', 0.0, composed=True)
+    assert [n.executable for n in nodes] == ['plant', 'scenario', 'machine_controllers']
+    hosted = nodes[-1].node_parameters
+    separate = {n.name: n.parameters for n in plan(True, 'combined', 'asmc', 'pid')}
+    assert hosted == {k: v for k, v in separate.items()
+                      if k.startswith(('zone_controller_', 'attitude_controller'))}
+    assert len(hosted) == 5
+    # the zone loop has one controller: nothing to compose
+    assert [n.executable for n in plan(False, 'load-step', composed=True)] == [
+        'plant', 'scenario', 'zone_controller']
+
+
+def test_machine_plan_all_in_one_container() -> None:
+    nodes = plan(True, 'combined', 'asmc', 'pid', record='runs/x', composed='all')
+    assert [n.executable for n in nodes] == ['container']
+    separate = plan(True, 'combined', 'asmc', 'pid', record='runs/x')
+    assert nodes[0].arguments == tuple(n.name for n in separate)
+    assert nodes[0].node_parameters == {n.name: n.parameters for n in separate}
+    with pytest.raises(InputError, match="composed:='some'; allowed: true, false, all"):
+        plan(True, 'combined', composed='some')
+
+
+def test_zone_plan_all_in_one_container() -> None:
+    nodes = plan(False, 'load-step', 'asmc', record='runs/z', zone=1, composed='all')
+    assert [n.executable for n in nodes] == ['container']
+    assert nodes[0].arguments == ('plant', 'scenario', 'zone_controller_1', 'recorder')
+    assert nodes[0].node_parameters['zone_controller_1'] == {'mode': 'lockstep',
+                                                             'controller': 'asmc'}

@@ -21,5 +21,6 @@ setup(
         'zone_controller = tbm_thrust_control.nodes.zone_controller_node:main',
         'attitude_controller = tbm_thrust_control.nodes.attitude_controller_node:main',
         'steering = tbm_thrust_control.nodes.steering_node:main',
+        'machine_controllers = tbm_thrust_control.nodes.machine_controllers:main',
     ]},
 )

@@ -29,6 +29,9 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
     'namespace': ('/tbm', 'namespace of every node (a second machine: /tbm2)'),
     'duration': ('0.0', 'simulated time, s (0 = the scenario\'s)'),
     'zone': ('0', 'zone loop: the zone id 0..3'),
+    'composed': ('true', 'all = every node in one process (container); machine: true = the '
+                 'attitude and zone controllers in one process (machine_controllers); '
+                 'false = one process per node'),
 }
 """Launch argument -> (default, description)."""
 
@@ -42,13 +45,23 @@ class NodeSpec:
     name: str
     arguments: tuple[str, ...] = ()
     parameters: dict[str, Any] = dataclasses.field(default_factory=dict)
+    node_parameters: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    """A process hosting several nodes (``machine_controllers``): node name -> its
+    parameters (the launch file writes them as a parameters file, a section per node)."""
 
 
 def plan(machine: bool, scenario: str, controller: str = 'pid',
          attitude_controller: str = 'smc', mode: str = 'lockstep', record: str = '',
-         duration: float = 0.0, zone: int = 0) -> list[NodeSpec]:
+         duration: float = 0.0, zone: int = 0, composed: bool | str = False
+         ) -> list[NodeSpec]:
     """The nodes of the zone loop (``machine`` False) or the whole machine; InputError with a
-    one-line reason for an argument the nodes would refuse."""
+    one-line reason for an argument the nodes would refuse. ``composed``: 'all' = every node in
+    one ``container`` process; True or 'true' (machine) = the zone and attitude controllers as
+    one ``machine_controllers`` process; False or 'false' = a process per node."""
+    modes: dict[str, bool | str] = {'true': True, 'false': False, 'all': 'all'}
+    if str(composed).lower() not in modes:
+        raise InputError(f'composed:={composed!r}; allowed: true, false, all')
+    composed = modes[str(composed).lower()]
     shield = scenario in MACHINE_PROFILES
     if machine and not shield:
         raise InputError(f'scenario:={scenario!r}: machine.launch.py runs a shield scenario: '
@@ -87,4 +100,14 @@ def plan(machine: bool, scenario: str, controller: str = 'pid',
         nodes.append(NodeSpec('tbm_thrust_sim', 'recorder', 'recorder',
                               parameters={'output': record,
                                           'sample_rate': 20.0 if machine else 100.0}))
+    if composed == 'all':
+        nodes = [NodeSpec('tbm_thrust_sim', 'container', 'container',
+                          tuple(n.name for n in nodes),
+                          node_parameters={n.name: n.parameters for n in nodes})]
+    elif machine and composed:
+        controllers = [n for n in nodes if n.package == 'tbm_thrust_control']
+        nodes = [n for n in nodes if n.package != 'tbm_thrust_control']
+        nodes.append(NodeSpec('tbm_thrust_control', 'machine_controllers',
+                              'machine_controllers',
+                              node_parameters={n.name: n.parameters for n in controllers}))
     return nodes
