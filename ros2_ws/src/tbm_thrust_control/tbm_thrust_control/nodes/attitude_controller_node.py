@@ -26,8 +26,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from tbm_thrust_msgs.msg import (
@@ -51,7 +49,7 @@ from tbm_thrust_control.attitude_loop import (
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.base import ZoneSensorsData
 from tbm_thrust_control.nodes import common as c
-from tbm_thrust_control.nodes.executor import spin
+from tbm_thrust_control.nodes.executor import run
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.profiles import MACHINE_PROFILES, SENSOR_PROFILES
 from tbm_thrust_control.spec import InputError, with_overrides
@@ -274,15 +272,7 @@ class AttitudeControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = c.create_node(AttitudeControllerNode, 'attitude_controller')
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(AttitudeControllerNode, 'attitude_controller', args)
 
 
 if __name__ == '__main__':

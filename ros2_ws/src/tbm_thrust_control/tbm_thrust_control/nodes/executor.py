@@ -168,3 +168,22 @@ def spin(*nodes: Any, until: Callable[[], bool] | None = None, period: float = 0
         for node in nodes:
             executor.remove_node(node)
         executor.shutdown(timeout_sec=0.0)
+
+
+def run(factory: Callable[[], Any], name: str, args: list[str] | None = None) -> None:
+    """A node's ``main()``: rclpy.init, the node from ``factory`` (common.create_node: a
+    configuration error is one line and exit status 2), :func:`spin` until Ctrl-C or an
+    external shutdown, then the node destroyed and rclpy shut down."""
+    import rclpy
+
+    from tbm_thrust_control.nodes.common import create_node
+
+    rclpy.init(args=args)
+    node = create_node(factory, name)
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from tbm_thrust_msgs.msg import AttitudeSetpoint, ControllerState, ShieldGuidance
@@ -24,6 +22,7 @@ from tbm_thrust_msgs.msg import AttitudeSetpoint, ControllerState, ShieldGuidanc
 from tbm_thrust_control import messages as m
 from tbm_thrust_control import steering
 from tbm_thrust_control.nodes import common as c
+from tbm_thrust_control.nodes.executor import run
 
 GUIDANCE = '/tbm/guidance'
 
@@ -85,15 +84,7 @@ class SteeringNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = c.create_node(SteeringNode, 'steering')
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(SteeringNode, 'steering', args)
 
 
 if __name__ == '__main__':
