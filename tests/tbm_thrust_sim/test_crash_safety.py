@@ -81,3 +81,39 @@ def test_interrupt_closes_the_bag(tmp_path: Path, sig: signal.Signals) -> None:
     with bag.BagReader(bag_path) as reader:
         last = max(r.log_time_ns for r in reader.messages(['/tbm/attitude'])) * 1e-9
     assert last - 1e-9 <= info['t_reached'] <= last + 0.05  # 1e-9: ns stamps vs n h
+
+
+def test_an_interrupt_inside_a_record_write_waits_for_the_record(tmp_path: Path) -> None:
+    """Ctrl-C arriving while the MCAP writer is in the middle of a record (here: between
+    two halves of add_message) is raised once the record is whole; the bag then closes into
+    a readable file with every message written (before, it could leave a footer over a
+    half-written chunk: 'corrupt MCAP data: EndOfFile')."""
+    import os
+
+    from tbm_thrust_sim import interrupts
+    from tbm_thrust_sim.messages import ATTITUDE, SHIELD_ATTITUDE, shield_attitude
+    old = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    interrupts.install()
+    path = tmp_path / 'b.mcap'
+    try:
+        with bag.BagWriter(path, chunk_size=256) as w:
+            inner = w._writer.add_message
+            done: list[int] = []
+
+            def slow_add(**kw: object) -> None:
+                os.kill(os.getpid(), signal.SIGINT)  # arrives now, in the middle
+                time.sleep(0.01)
+                inner(**kw)  # type: ignore[arg-type]
+                done.append(1)
+            for k in range(20):
+                w.write(ATTITUDE, SHIELD_ATTITUDE, shield_attitude(k, 0.0, 0.0, 0.0, 0.0), k)
+            w._writer.add_message = slow_add  # type: ignore[method-assign]
+            with pytest.raises(KeyboardInterrupt):
+                w.write(ATTITUDE, SHIELD_ATTITUDE, shield_attitude(20, 0.0, 0.0, 0.0, 0.0), 20)
+            assert done == [1]  # the record was completed before the interrupt was raised
+    finally:
+        signal.signal(signal.SIGINT, old[0])
+        signal.signal(signal.SIGTERM, old[1])
+    with bag.BagReader(path) as reader:
+        assert not reader.truncated
+        assert sum(1 for _ in reader.messages([ATTITUDE])) == 21

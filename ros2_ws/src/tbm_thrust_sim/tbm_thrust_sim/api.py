@@ -31,7 +31,7 @@ from tbm_thrust_control.swap import (
     check_schedule,
     parse_swap,
 )
-from tbm_thrust_sim import analysis, bag, runinfo, runsetup, scenarios
+from tbm_thrust_sim import analysis, bag, interrupts, runinfo, runsetup, scenarios
 from tbm_thrust_sim import sensors as sensor_models
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.health import HealthMonitor, HealthViolationError
@@ -140,10 +140,7 @@ def worker_init(parent: int) -> None:
     """Initializer of a report's worker processes: SIGTERM interrupts the run like Ctrl-C
     (the bag closed, run.json ``interrupted``), and a worker whose parent died (SIGKILL)
     interrupts itself and exits instead of simulating on as an orphan."""
-    def _interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, _interrupt)
+    interrupts.install()
 
     def _watch() -> None:
         time.sleep(1.0)

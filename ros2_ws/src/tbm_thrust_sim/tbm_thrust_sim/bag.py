@@ -39,7 +39,7 @@ from mcap_ros2._dynamic import EncoderFunction, serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
 from tbm_thrust_control.messages import header as header  # re-export
-from tbm_thrust_sim import cdr, msgdefs
+from tbm_thrust_sim import cdr, interrupts, msgdefs
 
 MAGIC = b'\x89MCAP0\r\n'
 _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
@@ -216,9 +216,13 @@ class BagWriter:
             self._qos[topic] = qos
         channel_id = self._channel(topic, msgtype)
         self._sequence[channel_id] += 1
-        self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
-                                 publish_time=publish_time_ns,
-                                 sequence=self._sequence[channel_id])
+        interrupts.enter()  # a Ctrl-C waits until the record is whole (tbm_thrust_sim.interrupts)
+        try:
+            self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
+                                     publish_time=publish_time_ns,
+                                     sequence=self._sequence[channel_id])
+        finally:
+            interrupts.leave()
 
     def _type(self, msgtype: str) -> tuple[EncoderFunction, frozenset[str]]:
         """Encoder and field names of a type; registers its schema the first time."""
@@ -258,16 +262,22 @@ class BagWriter:
         after this loses nothing written before it (a truncated bag's complete chunks are
         readable, :class:`BagReader` ``allow_truncated``)."""
         if not self._closed:
-            self._writer.flush()
+            interrupts.enter()
+            try:
+                self._writer.flush()
+            finally:
+                interrupts.leave()
 
     def close(self) -> None:
         """Write the last chunk, the summary (with Statistics) and the footer; close the file."""
         if not self._closed:
             self._closed = True
+            interrupts.enter()
             try:
                 self._writer.finish()
             finally:
                 self._file.close()
+                interrupts.leave()
 
     def __enter__(self) -> Self:
         return self

@@ -13,14 +13,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.spec import InputError, describe
-from tbm_thrust_sim import analysis, api, bag, runinfo, scenarios
+from tbm_thrust_sim import analysis, api, bag, interrupts, runinfo, scenarios
 from tbm_thrust_sim.health import HealthParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams
@@ -297,14 +296,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tbm-sim`` console script."""
     args = build_parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, _interrupt)  # a polite kill closes the bag like Ctrl-C
+    interrupts.install()  # Ctrl-C and a polite kill close the bag, never mid-record
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
