@@ -178,20 +178,10 @@ class AttitudeControllerNode(Node):
 
     def _check_parameters(self, params: list[Parameter]) -> Any:
         """Reject an unknown controller and gains the controller refuses, with the reason."""
-        values = dict(self.values)
-        name = self.controller_name
-        for p in params:
-            if p.name == 'controller':
-                name = p.value
-            elif p.name in values:
-                values[p.name] = float(p.value)
-        touched = {n for n, specs in self.gain_specs.items()
-                   for s in specs if any(p.name == s.name for p in params)}
-        try:
-            for n in touched | {name}:
-                self._build(n, values)
-        except InputError as exc:
-            return c.set_result(False, str(exc))
+        error = c.controller_change_error(params, self.values, self.controller_name,
+                                          self.gain_specs, self._build)
+        if error is not None:
+            return c.set_result(False, error)
         return c.set_result(True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:

@@ -529,3 +529,26 @@ def non_ros_args(args: Sequence[str] | None) -> list[str]:
     from rclpy.utilities import remove_ros_args
 
     return remove_ros_args(args=list(sys.argv if args is None else args))[1:]
+
+
+def controller_change_error(params: Sequence[Any], values: Mapping[str, float], name: str,
+                            gain_specs: Mapping[str, Sequence[Any]],
+                            build: Callable[[str, dict[str, float]], object]) -> str | None:
+    """Why a parameter change of a controller node is refused (an unknown controller, gains
+    the controller refuses: ``build(controller, values)`` raises InputError), or None: the
+    controller named after the change and every controller whose gains it touches are built
+    with the new values."""
+    new = dict(values)
+    for p in params:
+        if p.name == 'controller':
+            name = p.value
+        elif p.name in new:
+            new[p.name] = float(p.value)
+    touched = {n for n, specs in gain_specs.items()
+               for s in specs if any(p.name == s.name for p in params)}
+    try:
+        for n in touched | {name}:
+            build(n, new)
+    except InputError as exc:
+        return str(exc)
+    return None

@@ -31,8 +31,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneSetpoint
@@ -47,7 +45,7 @@ from tbm_thrust_control.base import (
     ZoneSetpointData,
 )
 from tbm_thrust_control.nodes import common as c
-from tbm_thrust_control.nodes.executor import spin
+from tbm_thrust_control.nodes.executor import run
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.profiles import MACHINE_PROFILES
 from tbm_thrust_control.spec import InputError, with_overrides
@@ -161,20 +159,10 @@ class ZoneControllerNode(Node):
     def _check_parameters(self, params: list[Parameter]) -> Any:
         """Reject an unknown controller, gains the controller refuses, and an ``idle_time``
         change while the loop runs, each with the reason."""
-        values = dict(self.values)
-        name = self.controller_name
-        for p in params:
-            if p.name == 'controller':
-                name = p.value
-            elif p.name in values:
-                values[p.name] = float(p.value)
-        touched = {n for n, specs in self.gain_specs.items()
-                   for s in specs if any(p.name == s.name for p in params)}
-        try:
-            for n in touched | {name}:
-                self._build(n, values)
-        except InputError as exc:
-            return c.set_result(False, str(exc))
+        error = c.controller_change_error(params, self.values, self.controller_name,
+                                          self.gain_specs, self._build)
+        if error is not None:
+            return c.set_result(False, error)
         if self.running() and any(p.name == 'idle_time' and p.value != self.idle_time
                                   for p in params):
             return c.set_result(False, (
@@ -259,23 +247,14 @@ class ZoneControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    argv = c.non_ros_args(args)
-
     def make() -> ZoneControllerNode:
+        argv = c.non_ros_args(args)
         if len(argv) > 1 or (argv and argv[0] not in ('0', '1', '2', '3')):
             raise InputError(f'usage: zone_controller [ZONE_ID]; ZONE_ID one of 0, 1, 2, 3, '
                              f'got {" ".join(argv)!r}')
         return ZoneControllerNode(int(argv[0]) if argv else None)
 
-    node = c.create_node(make, 'zone_controller')
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(make, 'zone_controller', args)
 
 
 if __name__ == '__main__':

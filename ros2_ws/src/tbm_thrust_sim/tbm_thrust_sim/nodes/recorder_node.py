@@ -28,15 +28,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosidl_runtime_py.utilities import get_message
 
-from tbm_thrust_control.nodes.executor import spin
+from tbm_thrust_control.nodes.executor import run
 from tbm_thrust_control.spec import InputError, ParamInfo
 from tbm_thrust_sim import bag
 from tbm_thrust_sim import messages as m
@@ -221,15 +219,7 @@ class RecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = c.create_node(RecorderNode, 'recorder')
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(RecorderNode, 'recorder', args)
 
 
 if __name__ == '__main__':

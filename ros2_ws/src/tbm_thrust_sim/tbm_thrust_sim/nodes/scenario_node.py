@@ -19,8 +19,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -28,7 +26,7 @@ from tbm_thrust_msgs.msg import AttitudeSetpoint, ZoneSetpoint
 
 from tbm_thrust_control import wire
 from tbm_thrust_control.base import ZoneSetpointData
-from tbm_thrust_control.nodes.executor import spin
+from tbm_thrust_control.nodes.executor import run
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.nodes import common as c
@@ -101,15 +99,7 @@ class ScenarioNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = c.create_node(ScenarioNode, 'scenario')
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(ScenarioNode, 'scenario', args)
 
 
 if __name__ == '__main__':
