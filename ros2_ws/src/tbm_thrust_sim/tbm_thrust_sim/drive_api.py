@@ -17,8 +17,8 @@ from tbm_thrust_sim import bag, drive, runinfo
 from tbm_thrust_sim import guidance as gd
 from tbm_thrust_sim import sensors as sensor_models
 from tbm_thrust_sim.attitude import AttitudeParams
-from tbm_thrust_sim.health import HealthMonitor, HealthParams, HealthViolationError
-from tbm_thrust_sim.params import ZoneParams, check_period
+from tbm_thrust_sim.health import HealthMonitor, HealthViolationError
+from tbm_thrust_sim.params import check_period
 from tbm_thrust_sim.runner import Progress, RunParams
 
 DTA_QOS = bag.QosProfile(depth=1, durability='transient_local')
@@ -39,7 +39,7 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
               seed: int = 0, strict: bool = False, log: Any = None) -> Any:
     """Run drive ``name`` (:data:`tbm_thrust_sim.drive.DRIVES`) with steering ``steering``
     (default ``lookahead``) and record it to ``out``; returns an api.RunResult."""
-    from tbm_thrust_sim import api
+    from tbm_thrust_sim import api, runsetup
     from tbm_thrust_sim.shield_runner import (
         allocation_params,
         shield_controllers,
@@ -54,16 +54,10 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
     steer = steering_mod.make(steering_name, groups['steering'])
     scenario, guidance_p = drive.drive_overrides(groups, scenario, sensors)
     dta = drive.alignment_of(scenario)
-    plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
-    nominal = plant.nominal(groups['nominal'])
-    preset = sensor_models.preset(sensors)
-    sensor_p = sensor_models.sensor_params(sensors, groups['sensors'])
-    health_p = with_overrides(HealthParams(), groups['health'], 'health.')
-    run = with_overrides(RunParams(publish_rate=scenario.publish_rate), groups['run'], 'run.')
+    plant, nominal, preset, sensor_p, health_p, run = runsetup.plant_parts(
+        groups, sensors, RunParams(publish_rate=scenario.publish_rate))
     if groups['run'].get('duration'):
         raise InputError('--set run.duration: not for drives (set drive.rings)')
-    for channel in sensor_models.CHANNELS:
-        sensor_p.steps(channel, run.control_period)
     attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
     drive.check_range(dta, scenario.params, attitude.length)
     if groups['ground']:

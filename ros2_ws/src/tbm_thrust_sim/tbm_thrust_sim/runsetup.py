@@ -87,6 +87,25 @@ class RunSetup:
                                   preset.controller, preset.attitude_controller)
 
 
+def plant_parts(groups: Mapping[str, Mapping[str, float]], sensors: str,
+                run_defaults: RunParams) -> tuple[ZoneParams, ZoneParams,
+                                                  sensor_models.SensorPreset,
+                                                  sensor_models.SensorParams, HealthParams,
+                                                  RunParams]:
+    """The plant, the controllers' nominal model, the sensor preset and its (overridden)
+    sensors, the health tolerances and the run settings from ``--set`` groups, validated
+    (every sensor's rate and delay a whole number of control steps) — what every run needs."""
+    plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
+    nominal = plant.nominal(groups['nominal'])
+    preset = sensor_models.preset(sensors)
+    sensor_p = sensor_models.sensor_params(sensors, groups['sensors'])
+    health_p = with_overrides(HealthParams(), groups['health'], 'health.')
+    run = with_overrides(run_defaults, groups['run'], 'run.')
+    for channel in sensor_models.CHANNELS:
+        sensor_p.steps(channel, run.control_period)
+    return plant, nominal, preset, sensor_p, health_p, run
+
+
 def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[str, float]],
             *, attitude_controller: str = 'smc', sensors: str = 'ideal',
             seed: int = 0) -> RunSetup:
@@ -100,17 +119,10 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
             raise InputError(f'--set {g}.*: only for drives (' + ', '.join(DRIVES) + ')')
     if not 0 <= seed <= SEED_MAX:
         raise InputError(f'--seed {seed}: allowed 0 .. 2^63 - 1')
-    plant = with_overrides(ZoneParams(), groups['plant'], 'plant.')
-    nominal = plant.nominal(groups['nominal'])
-    preset = sensor_models.preset(sensors)
-    sensor_p = sensor_models.sensor_params(sensors, groups['sensors'])
-    health_p = with_overrides(HealthParams(), groups['health'], 'health.')
     run_defaults = RunParams()
     if isinstance(scenario, scenarios.ShieldScenario):
         run_defaults = dataclasses.replace(run_defaults, publish_rate=scenario.publish_rate)
-    run = with_overrides(run_defaults, groups['run'], 'run.')
-    for channel in sensor_models.CHANNELS:
-        sensor_p.steps(channel, run.control_period)
+    plant, nominal, preset, sensor_p, health_p, run = plant_parts(groups, sensors, run_defaults)
     check_period(plant, run.control_period, scenario.stroke_init)
     attitude: AttitudeParams | None = None
     allocation: tuple[AllocationParams, LoadEstimateParams] | None = None
