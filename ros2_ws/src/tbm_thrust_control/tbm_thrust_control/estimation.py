@@ -34,6 +34,7 @@ from tbm_thrust_control.base import (
     ZoneSensorsData,
     ZoneSetpointData,
 )
+from tbm_thrust_control.kernels import estimator_kernel as ek
 from tbm_thrust_control.machine_mode import ValveModel, ZoneNominal
 from tbm_thrust_control.spec import param
 
@@ -61,35 +62,80 @@ def alpha_beta_gains(omega: float, dt: float) -> tuple[float, float]:
     return 1.0 - p * p, (1.0 - p) ** 2
 
 
-class AlphaBetaObserver:
-    """Position and rate from sampled positions (module docstring). Works on floats or on
-    numpy arrays (a batch, leading axis) alike."""
+def _cfg(dt: float, alpha: float = 0.0, beta: float = 0.0) -> np.ndarray:
+    """An estimator configuration (kernels.estimator_kernel layout) with dt, alpha, beta."""
+    cfg = np.zeros(ek.CFG_SIZE)
+    cfg[ek.DT], cfg[ek.ALPHA], cfg[ek.BETA] = dt, alpha, beta
+    return cfg
 
-    def __init__(self, omega: float, dt: float) -> None:
+
+class _Slots:
+    """Named slots of a state array (one member: floats; a batch: arrays, copied out)."""
+
+    def __init__(self, st: np.ndarray | None) -> None:
+        self._st = st
+
+    def _get(self, slot: int, flag: int | None = None) -> Any:
+        st = self._st
+        if st is None or (flag is not None and not st[..., flag].all()):
+            return None
+        return float(st[slot]) if st.ndim == 1 else st[:, slot].copy()
+
+    def _set(self, slot: int, value: Any, flag: int | None = None) -> None:
+        if flag is not None and value is None:
+            if self._st is not None:
+                self._st[..., flag] = 0.0
+            return
+        self._allocate(value)
+        assert self._st is not None
+        self._st[..., slot] = value
+        if flag is not None:
+            self._st[..., flag] = 1.0
+
+    def _allocate(self, like: Any) -> None:
+        """A state of its own, shaped by the first value it sees (float or batch array)."""
+        if self._st is None:
+            n = np.shape(like)
+            self._st = np.zeros(ek.ST_SIZE) if n == () else np.zeros((n[0], ek.ST_SIZE))
+
+
+class AlphaBetaObserver(_Slots):
+    """Position and rate from sampled positions (module docstring;
+    kernels.estimator_kernel.ab_update). Works on floats or on numpy arrays (a batch, leading
+    axis) alike; ``state``: the slots of an estimator's state array it reads and writes."""
+
+    def __init__(self, omega: float, dt: float, state: np.ndarray | None = None) -> None:
+        super().__init__(state)
         self.alpha, self.beta = alpha_beta_gains(omega, dt)
         self.dt = dt
-        self.x: Any = None
-        self.rate: Any = 0.0
+        self.cfg = _cfg(dt, self.alpha, self.beta)
+
+    x = property(lambda self: self._get(ek.X, ek.X_SET),
+                 lambda self, v: self._set(ek.X, v, ek.X_SET), doc='position estimate')
+    rate = property(lambda self: 0.0 if self._st is None else self._get(ek.RATE),
+                    lambda self, v: self._set(ek.RATE, v), doc='rate estimate')
 
     def update(self, x: Any) -> Any:
         """The rate estimate after the sample x (the first sample starts at rest)."""
-        if self.x is None:
-            self.x = x
-            self.rate = 0.0 * x
-            return self.rate
-        r = x - (self.x + self.dt * self.rate)
-        self.x = self.x + self.dt * self.rate + self.alpha * r
-        self.rate = self.rate + (self.beta / self.dt) * r
+        self._allocate(x)
+        assert self._st is not None
+        if self._st.ndim == 1:
+            return ek.ab_update(self.cfg, self._st, float(x))
+        ek.ab_update_batch(self.cfg, self._st, np.asarray(x, dtype=float))
         return self.rate
 
     def predict(self) -> Any:
         """Advance one period without a sample (a rejected reading)."""
-        if self.x is not None:
-            self.x = self.x + self.dt * self.rate
+        if self._st is None:
+            return 0.0
+        if self._st.ndim == 1:
+            return ek.ab_predict(self.cfg, self._st)
+        for row in self._st:
+            ek.ab_predict(self.cfg, row)
         return self.rate
 
 
-class LoadLineObserver:
+class LoadLineObserver(_Slots):
     """Speed from the pressure through the load line, corrected by the stroke.
 
     The zone's force balance (quasi-static, seed 000 eq. 4) ties speed to pressure:
@@ -98,115 +144,145 @@ class LoadLineObserver:
     s_hat = s- + alpha r, F_hat = F_hat - a (beta/h) r — the alpha-beta observer with F_hat/a
     in the place of the rate, so a load step is learnt at the same double pole exp(-omega h).
     Pressure changes reach the estimate at once (no observer lag); the stroke's noise is
-    filtered at omega.
+    filtered at omega (kernels.estimator_kernel.ll_update). The first readings start on the
+    load line at rest (F_hat = P A); while the prediction is clipped at v = 0 (standing)
+    F_hat may only fall, so the stroke's noise cannot walk it up while the machine stands.
     """
 
-    def __init__(self, omega: float, dt: float, area: float, a: float) -> None:
+    def __init__(self, omega: float, dt: float, area: float, a: float,
+                 state: np.ndarray | None = None) -> None:
+        super().__init__(state)
         self.alpha, self.beta = alpha_beta_gains(omega, dt)
         self.dt, self.area, self.a = dt, area, a
-        self.x: Any = None
-        self.F_hat: Any = 0.0
-        self._p_prev: Any = 0.0
+        self.cfg = _cfg(dt, self.alpha, self.beta)
+        self.cfg[ek.AREA], self.cfg[ek.LOAD_A], self.cfg[ek.LOAD_LINE] = area, a, 1.0
+
+    x = property(lambda self: self._get(ek.X, ek.X_SET),
+                 lambda self, v: self._set(ek.X, v, ek.X_SET), doc='stroke estimate')
+    F_hat = property(lambda self: 0.0 if self._st is None else self._get(ek.F_HAT),
+                     lambda self, v: self._set(ek.F_HAT, v), doc='load estimate, N')
+    _p_prev = property(lambda self: 0.0 if self._st is None else self._get(ek.P_PREV),
+                       lambda self, v: self._set(ek.P_PREV, v), doc='last pressure, Pa')
 
     def _v(self, pressure: Any) -> Any:
         v = (pressure * self.area - self.F_hat) / self.a
-        return np.maximum(v, 0.0) if isinstance(v, np.ndarray) else max(v, 0.0)
+        return np.maximum(v, 0.0) if isinstance(v, np.ndarray) else (0.0 if v < 0.0 else v)
 
     def update(self, stroke: Any, pressure: Any) -> Any:
-        """The speed estimate after the readings (the first starts on the load line at rest:
-        F_hat = P A). While the prediction is clipped at v = 0 (the load above the thrust:
-        standing) F_hat may only fall — when the stroke shows motion — so the stroke's noise
-        cannot walk it up while the machine stands."""
-        if self.x is None:
-            self.x = stroke
-            self.F_hat = pressure * self.area
-            self._p_prev = pressure
-            return self._v(pressure)
-        standing = (self._p_prev * self.area - self.F_hat) <= 0.0
-        r = stroke - (self.x + self.dt * self._v(self._p_prev))
-        self.x = stroke - r + self.alpha * r
-        dF = -self.a * (self.beta / self.dt) * r
-        if isinstance(dF, np.ndarray):
-            dF = np.where(standing & (dF > 0.0), 0.0, dF)
-        elif standing and dF > 0.0:
-            dF = 0.0
-        self.F_hat = self.F_hat + dF
-        self._p_prev = pressure
-        return self._v(pressure)
+        """The speed estimate after the readings."""
+        self._allocate(stroke)
+        assert self._st is not None
+        if self._st.ndim == 1:
+            return ek.ll_update(self.cfg, self._st, float(stroke), float(pressure))
+        s, p = np.asarray(stroke, dtype=float), np.asarray(pressure, dtype=float)
+        return np.array([ek.ll_update(self.cfg, row, s[i], p[i])
+                         for i, row in enumerate(self._st)])
 
     def predict(self) -> Any:
         """Advance one period without a reading."""
-        if self.x is not None:
-            self.x = self.x + self.dt * self._v(self._p_prev)
-        return self._v(self._p_prev)
-
-
-def _finite_or(u: Any, held: Any) -> Any:
-    """u where finite, else the held value (floats or arrays)."""
-    if isinstance(u, np.ndarray):
-        return np.where(np.isfinite(u), u, held)
-    return u if math.isfinite(u) else held
+        if self._st is None:
+            return 0.0
+        if self._st.ndim == 1:
+            return ek.ll_predict(self.cfg, self._st)
+        return np.array([ek.ll_predict(self.cfg, row) for row in self._st])
 
 
 class ZoneEstimator:
     """The ZoneEstimate of one zone from its ZoneSensorsData and the controller's commands
-    (floats; or arrays of ``batch`` members, Monte Carlo)."""
+    (floats; or arrays of ``batch`` members, Monte Carlo). The state is one array
+    ``st`` (kernels.estimator_kernel layout; (batch, ST_SIZE) for a batch) stepped by the
+    kernels; ``speed``/``load_line``/``pfcv``/``pprv`` are views onto its slots."""
 
     def __init__(self, nominal: ZoneNominal, dt: float, speed_bandwidth: float,
                  batch: int | None = None, load_line_a: float | None = None,
                  pressure_bandwidth: float = 0.0) -> None:
         self.n = nominal
         self.k_p = 1.0 if pressure_bandwidth <= 0.0 else 1.0 - math.exp(-pressure_bandwidth * dt)
-        self.p_f: Any = None
+        self.batch = batch
+        self.st = np.zeros(ek.ST_SIZE) if batch is None else np.zeros((batch, ek.ST_SIZE))
         self.speed: AlphaBetaObserver | None = None
         self.load_line: LoadLineObserver | None = None
         if load_line_a is None:
-            self.speed = AlphaBetaObserver(speed_bandwidth, dt)
+            self.speed = AlphaBetaObserver(speed_bandwidth, dt, self.st)
+            cfg = self.speed.cfg
         else:
-            self.load_line = LoadLineObserver(speed_bandwidth, dt, nominal.A, load_line_a)
-        self.pfcv = ValveModel(nominal.K_sv, nominal.omega_n, nominal.zeta_n, dt, batch)
-        self.pprv = ValveModel(nominal.K_sp, nominal.omega_m, nominal.zeta_m, dt, batch)
-        self._pos: Any = (lambda x: x if x > 0.0 else 0.0) if batch is None else (
-            lambda x: np.maximum(x, 0.0))
-        self._clip: Any = (lambda u: min(max(u, 0.0), 1.0)) if batch is None else (
-            lambda u: np.clip(u, 0.0, 1.0))
-        self._last_u: tuple[Any, Any] = (0.0, 0.0)
+            self.load_line = LoadLineObserver(speed_bandwidth, dt, nominal.A, load_line_a,
+                                              self.st)
+            cfg = self.load_line.cfg
+        self.pfcv = ValveModel(nominal.K_sv, nominal.omega_n, nominal.zeta_n, dt, batch,
+                               state=self.st, slot=ek.Q1)
+        self.pprv = ValveModel(nominal.K_sp, nominal.omega_m, nominal.zeta_m, dt, batch,
+                               state=self.st, slot=ek.P1)
+        self.cfg = cfg.copy()
+        self.cfg[ek.K_P], self.cfg[ek.K_R] = self.k_p, nominal.K_r
+        self.cfg[ek.K_SV], self.cfg[ek.K_SP] = nominal.K_sv, nominal.K_sp
+        self.cfg[ek.PFCV_MAP:ek.PFCV_MAP + 6] = self.pfcv.m
+        self.cfg[ek.PPRV_MAP:ek.PPRV_MAP + 6] = self.pprv.m
+        self._out = np.zeros(ek.EST_SIZE) if batch is None else np.zeros((batch, ek.EST_SIZE))
+
+    @property
+    def p_f(self) -> Any:
+        """The (filtered) pressure, Pa; None before the first reading."""
+        if not self.st[..., ek.PF_SET].all():
+            return None
+        return float(self.st[ek.PF]) if self.batch is None else self.st[:, ek.PF].copy()
+
+    @p_f.setter
+    def p_f(self, value: Any) -> None:
+        self.st[..., ek.PF_SET] = 0.0 if value is None else 1.0
+        if value is not None:
+            self.st[..., ek.PF] = value
+
+    @property
+    def _last_u(self) -> tuple[Any, Any]:
+        st = self.st
+        if self.batch is None:
+            return float(st[ek.LAST_U1]), float(st[ek.LAST_U2])
+        return st[:, ek.LAST_U1].copy(), st[:, ek.LAST_U2].copy()
+
+    @_last_u.setter
+    def _last_u(self, value: tuple[Any, Any]) -> None:
+        self.st[..., ek.LAST_U1], self.st[..., ek.LAST_U2] = value
+
+    def _pos(self, x: Any) -> Any:
+        return np.where(x > 0.0, x, 0.0) if isinstance(x, np.ndarray) else (
+            x if x > 0.0 else 0.0)
+
+    def _clip(self, u: Any) -> Any:
+        return np.clip(u, 0.0, 1.0) if isinstance(u, np.ndarray) else min(max(u, 0.0), 1.0)
 
     def estimate(self, y: ZoneSensorsData) -> ZoneEstimate:
         """The estimate at the time of the readings y (before this period's command)."""
-        pos = self._pos
-        P1 = pos(self.pprv.value)
-        self.p_f = y.pressure if self.p_f is None else self.p_f + self.k_p * (y.pressure
-                                                                            - self.p_f)
-        P = self.p_f
-        if self.load_line is not None:
-            v = self.load_line.update(y.stroke, P)
-        else:
-            assert self.speed is not None  # exactly one of the two observers exists
-            v = self.speed.update(y.stroke)
-        return ZoneEstimate(pressure=P, speed=v,
-                            stroke=y.stroke, pfcv_flow=pos(self.pfcv.value),
-                            pprv_flow=self.n.K_r * pos(P - P1),
-                            pprv_pressure=P1, pfcv_flow_rate=self.pfcv.rate,
-                            pprv_pressure_rate=self.pprv.rate)
+        out = self._out
+        if self.batch is None:
+            ek.estimate(self.cfg, self.st, float(y.pressure), float(y.stroke), out)
+            return ZoneEstimate(*out.tolist())
+        ek.estimate_batch(self.cfg, self.st, np.asarray(y.pressure, dtype=float),
+                         np.asarray(y.stroke, dtype=float), out)
+        cols = out.T.copy()
+        return ZoneEstimate(*cols)
 
     def commit(self, cmd: ZoneCommandData) -> None:
         """Advance the valve models with the command sent for this period (clipped to the
         valve range, as the plant applies it; a non-finite one is held at the last finite
         command, as the plant holds it)."""
-        last = self._last_u
-        u1 = _finite_or(self._clip(cmd.pfcv_input), last[0])
-        u2 = _finite_or(self._clip(cmd.pprv_input), last[1])
-        self._last_u = (u1, u2)
-        self.pfcv.update(u1)
-        self.pprv.update(u2)
+        if self.batch is None:
+            ek.commit(self.cfg, self.st, float(cmd.pfcv_input), float(cmd.pprv_input))
+            return
+        n = self.batch
+        ek.commit_batch(self.cfg, self.st,
+                       np.broadcast_to(np.asarray(cmd.pfcv_input, dtype=float), (n,)),
+                       np.broadcast_to(np.asarray(cmd.pprv_input, dtype=float), (n,)))
 
     def hold(self, cmd: ZoneCommandData) -> None:
         """A period without a valid reading: predict, and advance the valves with ``cmd``."""
-        for observer in (self.speed, self.load_line):
-            if observer is not None:
-                observer.predict()
-        self.commit(cmd)
+        if self.batch is None:
+            ek.hold(self.cfg, self.st, float(cmd.pfcv_input), float(cmd.pprv_input))
+            return
+        n = self.batch
+        ek.hold_batch(self.cfg, self.st,
+                     np.broadcast_to(np.asarray(cmd.pfcv_input, dtype=float), (n,)),
+                     np.broadcast_to(np.asarray(cmd.pprv_input, dtype=float), (n,)))
 
     def adopt(self, other: ZoneEstimator, last: ZoneEstimate,
               y: ZoneSensorsData) -> ZoneEstimate:
@@ -251,9 +327,9 @@ class ZoneEstimator:
         """Start from the readings ``y`` with the valve models at the steady state of
         ``cmd`` (a hand-over without the outgoing estimator): the estimate at y, ``cmd``
         committed."""
-        for model, u, K in ((self.pfcv, cmd.pfcv_input, self.n.K_sv),
-                            (self.pprv, cmd.pprv_input, self.n.K_sp)):
-            model.y, model.yd = K * self._clip(u), 0.0
+        for model, u, gain in ((self.pfcv, cmd.pfcv_input, self.n.K_sv),
+                               (self.pprv, cmd.pprv_input, self.n.K_sp)):
+            model.y, model.yd = gain * self._clip(u), 0.0
         est = self.estimate(y)
         self.commit(cmd)
         return est

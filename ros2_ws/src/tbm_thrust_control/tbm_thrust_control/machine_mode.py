@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
+from tbm_thrust_control.kernels import estimator_kernel as ek
 from tbm_thrust_control.spec import InputError, param
 
 LPM = 1e-3 / 60.0
@@ -114,34 +115,55 @@ def valve_zoh(K: float, omega: float, zeta: float, tau: float) -> np.ndarray:
 
 class ValveModel:
     """The controller's nominal model of a second-order valve (seed 000 eq. 7), driven by its
-    own commands: y'' = w^2 (K u - y) - 2 zeta w y', exact for a held command. ``batch``
-    members step side by side (arrays of that length in and out) with the same arithmetic,
-    term by term, so a member equals the single model to the last bit."""
+    own commands: y'' = w^2 (K u - y) - 2 zeta w y', exact for a held command
+    (kernels.estimator_kernel.valve_step). ``batch`` members step side by side (arrays of
+    that length in and out) through the same kernel, so a member equals the single model to
+    the last bit. ``state``/``slot``: the (y, y') live at state[..., slot], state[..., slot + 1]
+    of an estimator's state array (a view), else in an array of its own."""
 
     def __init__(self, K: float, omega: float, zeta: float, dt: float,
-                 batch: int | None = None) -> None:
-        e = valve_zoh(K, omega, zeta, dt)
-        self._m = tuple(tuple(float(v) for v in row) for row in e[:2])
-        zero: Any = 0.0 if batch is None else np.zeros(batch)
-        self.y: Any = zero
-        self.yd: Any = zero
+                 batch: int | None = None, *, state: np.ndarray | None = None,
+                 slot: int = 0) -> None:
+        self.m = np.ascontiguousarray(valve_zoh(K, omega, zeta, dt)[:2].ravel())
+        """(m0 .. m5): the first two rows of the exact map, as the kernel takes them."""
+        if state is None:
+            state = np.zeros(2) if batch is None else np.zeros((batch, 2))
+            slot = 0
+        self._st, self._slot = state, slot
+        self._batch = state.ndim == 2
 
     @property
-    def value(self) -> Any:
+    def y(self) -> Any:
         """The modelled output y (a float, or an array for a batch)."""
-        return self.y
+        if self._batch:
+            return self._st[:, self._slot].copy()
+        return float(self._st[self._slot])
+
+    @y.setter
+    def y(self, value: Any) -> None:
+        self._st[..., self._slot] = value
 
     @property
-    def rate(self) -> Any:
+    def yd(self) -> Any:
         """The modelled rate y'."""
-        return self.yd
+        if self._batch:
+            return self._st[:, self._slot + 1].copy()
+        return float(self._st[self._slot + 1])
+
+    @yd.setter
+    def yd(self, value: Any) -> None:
+        self._st[..., self._slot + 1] = value
+
+    value = property(lambda self: self.y, doc='The modelled output y.')
+    rate = property(lambda self: self.yd, doc="The modelled rate y'.")
 
     def update(self, u: Any) -> None:
         """Advance one period with the (clipped) command u held."""
-        (a, b, c), (d, e, f) = self._m
-        y, yd = self.y, self.yd
-        self.y = a * y + b * yd + c * u
-        self.yd = d * y + e * yd + f * u
+        if self._batch:
+            ek.valve_step_batch(self.m, self._st, self._slot,
+                               np.broadcast_to(np.asarray(u, dtype=float), self._st.shape[:1]))
+        else:
+            ek.valve_step(self.m, self._st, self._slot, float(u))
 
 
 class ChamberPressureLoop:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,7 @@ from tbm_thrust_control.base import (
     ZoneSetpointData,
 )
 from tbm_thrust_control.estimation import EstimatorParams
+from tbm_thrust_control.kernels import pid_kernel as pk
 from tbm_thrust_control.machine_mode import (
     ChamberPressureLoop,
     FlowFeed,
@@ -66,45 +68,60 @@ class PidParams(MachineModeParams, EstimatorParams):
 
 
 class PidLoop:
-    """One discrete PID loop with derivative filter, anti-windup and output limits.
+    """One discrete PID loop with derivative filter, anti-windup and output limits
+    (kernels.pid_kernel.pid_loop; gains in ``cfg``, state in ``st``).
 
     r and y may be floats (one run) or numpy arrays (a batch of runs, leading axis): the
-    same arithmetic, so a batch member equals the single run with the same inputs.
+    same kernel per member, so a batch member equals the single run with the same inputs.
     """
 
     def __init__(self, kp: float, ki: float, kd: float, tf: float, kaw: float,
                  dt: float) -> None:
         self.kp, self.ki, self.kd, self.tf, self.kaw, self.dt = kp, ki, kd, tf, kaw, dt
-        self.integral = 0.0
-        self.derivative = 0.0
-        self.y_prev: float | None = None
-        self.saturated = False
+        self.cfg = np.zeros(pk.CFG_SIZE)
+        self.cfg[[pk.KP, pk.KI, pk.KD, pk.TF, pk.KAW, pk.DT]] = kp, ki, kd, tf, kaw, dt
+        self.st = np.zeros(pk.ST_SIZE)
 
-    def update(self, r: float, y: float) -> float:
+    def _slot(self, i: int) -> Any:
+        return float(self.st[i]) if self.st.ndim == 1 else self.st[:, i].copy()
+
+    integral = property(lambda self: self._slot(pk.INTEGRAL),
+                        lambda self, v: self.st.__setitem__((..., pk.INTEGRAL), v))
+    derivative = property(lambda self: self._slot(pk.DERIVATIVE),
+                          lambda self, v: self.st.__setitem__((..., pk.DERIVATIVE), v))
+
+    @property
+    def y_prev(self) -> Any:
+        """The previous measurement (None before the first)."""
+        return self._slot(pk.Y_PREV) if self.st[..., pk.Y_PREV_SET].all() else None
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last output was clipped (any member of a batch)."""
+        return bool(self.st[..., pk.SATURATED].any())
+
+    def update(self, r: Any, y: Any) -> Any:
         """Saturated output for reference r and measurement y (same unit)."""
-        e = r - y
-        if self.y_prev is not None and self.kd > 0.0:
-            # backward-Euler filtered derivative of -y: D' = (-kd y' - D) / tf
-            a = self.tf / (self.tf + self.dt)
-            self.derivative = a * self.derivative - (1 - a) * self.kd * (y - self.y_prev) / self.dt
-        self.y_prev = y
-        u = self.kp * e + self.integral + self.derivative
-        if isinstance(u, float):
-            u_sat = min(max(u, U_MIN), U_MAX)
-            self.saturated = u_sat != u
-        else:
-            u_sat = np.clip(u, U_MIN, U_MAX)
-            self.saturated = bool(np.any(u_sat != u))
-        self.integral += self.dt * (self.ki * e + self.kaw * (u_sat - u))
-        return u_sat
+        if not isinstance(y, np.ndarray) and not isinstance(r, np.ndarray):
+            return pk.pid_loop(self.cfg, self.st, float(r), float(y))
+        y = np.asarray(y, dtype=float)
+        n = y.shape[0]
+        if self.st.ndim == 1:  # the first batch update: one state per member
+            self.st = np.tile(self.st, (n, 1))
+        out = np.empty(n)
+        pk.pid_loop_batch(self.cfg, self.st, np.broadcast_to(np.asarray(r, dtype=float),
+                                                             (n,)), y, out)
+        return out
 
     def initialize(self, r: float, y: float, u: float) -> None:
         """Bumpless hand-over: the state after an update at (r, y) whose output was the
         applied ``u``: the integrator back-computed, I = u - kp e (derivative zero, y the
         previous measurement), then advanced as update() does, I += dt ki e."""
         e = r - y
-        self.y_prev, self.derivative, self.saturated = y, 0.0, False
-        self.integral = u - self.kp * e + self.dt * self.ki * e
+        st = self.st
+        st[..., pk.Y_PREV], st[..., pk.Y_PREV_SET] = y, 1.0
+        st[..., pk.DERIVATIVE], st[..., pk.SATURATED] = 0.0, 0.0
+        st[..., pk.INTEGRAL] = u - self.kp * e + self.dt * self.ki * e
 
 
 class PidController:
