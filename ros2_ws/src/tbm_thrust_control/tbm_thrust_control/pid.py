@@ -137,6 +137,12 @@ class PidController:
         self.speed = PidLoop(p.speed_kp, p.speed_ki, p.speed_kd, p.speed_tf, p.kaw, dt)
         self.pressure = PidLoop(p.pressure_kp, p.pressure_ki, p.pressure_kd, p.pressure_tf,
                                 p.kaw, dt)
+        # one state and one configuration for both loops (the compiled runner's view):
+        # cfg = (speed loop, pressure loop, pressure_feedback), st = (speed, pressure)
+        self.cfg = np.concatenate([self.speed.cfg, self.pressure.cfg,
+                                   [float(p.pressure_feedback)]])
+        self.st = np.zeros(2 * pk.ST_SIZE)
+        self.speed.st, self.pressure.st = self.st[:pk.ST_SIZE], self.st[pk.ST_SIZE:]
         parts = machine_mode_parts(p, plant, dt)
         self.feed: FlowFeed | None = parts[0] if parts else None
         self.chamber: ChamberPressureLoop | None = parts[1] if parts else None

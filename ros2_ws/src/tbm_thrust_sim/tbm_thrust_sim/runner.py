@@ -15,22 +15,26 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any, TextIO
 
+import numpy as np
+
 from tbm_thrust_control import registry
 from tbm_thrust_control.base import (
     ControllerStatus,
+    GuardedController,
     ZoneCommandData,
     ZoneController,
     ZoneSensorsData,
     ZoneSetpointData,
 )
 from tbm_thrust_control.spec import InputError, param, validate
+from tbm_thrust_sim import compiled_runner
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.effort import EffortMeter
 from tbm_thrust_sim.health import HealthMonitor, HealthParams
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.scenarios import Scenario
 from tbm_thrust_sim.sensors import SensorBank, SensorParams
-from tbm_thrust_sim.zone import ZoneModel, ZoneOutputs, initial_state
+from tbm_thrust_sim.zone import ZoneModel, ZoneOutputs, ZoneState, initial_state
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,6 +47,9 @@ class RunParams:
     duration: float = param(0.0, 's', 0.0, 1e7,
                             'simulated time; 0 = the scenario duration')
     zone_id: float = param(0, '1', 0, 3, 'zone simulated (0 top, 1 right, 2 bottom, 3 left)')
+    compiled: float = param(1, '1', 0, 1,
+                            '1: the compiled loop where the controller has kernels (the same '
+                            'bits), 0: the Python loop')
 
     def __post_init__(self) -> None:
         validate(self, 'run.')
@@ -135,6 +142,34 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
     dec = run.decimation
     bank = SensorBank(sensors or SensorParams(), h, [zone_id], False, seed)
     effort = EffortMeter(1, h)
+    if run.compiled and compiled_runner.compilable(controller):
+        assert isinstance(controller, GuardedController)
+        loop = compiled_runner.CompiledZoneRun(scenario, controller, model, x, bank, effort,
+                                               monitor, h, dec)
+
+        def publish(rows: np.ndarray, loop: compiled_runner.CompiledZoneRun) -> None:
+            for r in rows:
+                n, y, sensed, sp, cmd, st = loop.samples(r)
+                publish_zone(sink, n * h_ns, zone_id, y, sensed, sp, cmd, controller.name, st)
+
+        x = loop.run(0, n_steps, publish, progress.update if progress is not None else None)
+    else:
+        x = _python_loop(scenario, controller, model, x, bank, effort, monitor, sink, progress,
+                         n_steps, h, dec, zone_id)
+    if progress is not None:
+        progress.done()
+    return {'t_end': n_steps * h, 'pressure': float(x.P), 'speed': float(x.v),
+            'stroke': float(x.stroke), 'rejected_commands': float(x.rejected),
+            'valve_effort': effort.summary()[0],
+            **monitor.summary()}
+
+
+def _python_loop(scenario: Scenario, controller: ZoneController, model: ZoneModel,
+                 x: ZoneState, bank: SensorBank, effort: EffortMeter, monitor: HealthMonitor,
+                 sink: Sink, progress: Progress | None, n_steps: int, h: float, dec: int,
+                 zone_id: int) -> ZoneState:
+    """The loop of :func:`simulate` in Python, one object call per step."""
+    h_ns = round(h * 1e9)
     for n in range(n_steps):
         t = n * h
         seg = scenario.segment_at(t)
@@ -153,12 +188,7 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
         monitor.after_step(t, x, x_next, cmd.pfcv_input, cmd.pprv_input, seg.ground,
                            estimate=n % dec == 0)
         x = x_next
-    if progress is not None:
-        progress.done()
-    return {'t_end': n_steps * h, 'pressure': float(x.P), 'speed': float(x.v),
-            'stroke': float(x.stroke), 'rejected_commands': float(x.rejected),
-            'valve_effort': effort.summary()[0],
-            **monitor.summary()}
+    return x
 
 
 def zone_model(plant: ZoneParams, run: RunParams) -> ZoneModel:
