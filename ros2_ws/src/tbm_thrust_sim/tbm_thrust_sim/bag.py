@@ -24,6 +24,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO, NamedTuple, Self
 
+import numpy as np
 from mcap.exceptions import EndOfFile
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Schema
@@ -39,11 +40,13 @@ from mcap_ros2._dynamic import EncoderFunction, serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
 from tbm_thrust_control.messages import header as header  # re-export
-from tbm_thrust_sim import cdr, interrupts, msgdefs
+from tbm_thrust_sim import cdr, columns, interrupts, msgdefs
 
 MAGIC = b'\x89MCAP0\r\n'
 _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}
+_GROUP = 256
+"""Samples of a block written per interrupt deferral (BagWriter.write_blocks)."""
 # rmw's RMW_DURATION_INFINITE, (sec, nsec): what rmw reports for an unset deadline/lifespan/lease.
 INFINITE = (9223372036, 854775807)
 
@@ -223,6 +226,92 @@ class BagWriter:
                                      sequence=self._sequence[channel_id])
         finally:
             interrupts.leave()
+
+    def write_columns(self, topic: str, msgtype: str, stamps_ns: Any,
+                      fields: Mapping[str, Any], *, frame_id: str = '',
+                      log_times_ns: Any = None) -> None:
+        """Write a block of n messages of a fixed-layout type given as columns
+        (:func:`tbm_thrust_sim.columns.encode_block`: stamps_ns int (n,), a field as (n,) or a
+        scalar, a ``T[]`` as (n, k), strings constant). Each record (data, times, sequence)
+        is the one :meth:`write` writes for the equivalent dict.
+
+        :param log_times_ns: log times (ns, (n,)); default the stamps.
+        :raises ValueError: naming the topic and field, before anything is written.
+        """
+        self.write_blocks(stamps_ns, [columns.Block(topic, msgtype, fields, frame_id)],
+                          log_times_ns=log_times_ns)
+
+    def write_blocks(self, stamps_ns: Any, blocks: Sequence[columns.Block], *,
+                     log_times_ns: Any = None) -> None:
+        """Write several topics' blocks sharing the stamps (n,), interleaved sample by
+        sample in the order of ``blocks``: the same records in the same order as n rounds of
+        :meth:`write` calls, one per block (e.g. ``publish_zone`` per sample), so the file is
+        byte for byte the one those calls write. All blocks are validated before anything
+        is written (ValueError naming the topic and field).
+
+        Interrupts are deferred (as in :meth:`write_raw`) per group of :data:`_GROUP`
+        samples (~1-5 ms of writing): a Ctrl-C inside the block is raised after the group,
+        leaving the samples before it written, each record whole.
+        """
+        if self._closed:
+            raise BagError(f'{self.path}: write() after close()')
+        encoded: list[tuple[str, str, bytes, int]] = []
+        stamps: np.ndarray | None = None
+        if len({block.topic for block in blocks}) < len(blocks):
+            raise ValueError(f'write_blocks: a topic appears twice in'
+                             f' {[block.topic for block in blocks]}')
+        for block in blocks:
+            known = self._channels.get(block.topic)
+            if known and known[1] != block.msgtype:
+                raise ValueError(
+                    f'{block.topic}: already written as {known[1]}, not {block.msgtype}')
+            data, size, these = columns.encode_block(block.topic, block.msgtype, stamps_ns,
+                                                     block.fields, frame_id=block.frame_id)
+            stamps = these
+            encoded.append((block.topic, block.msgtype, data, size))
+        if stamps is None or not stamps.shape[0]:
+            return
+        n = stamps.shape[0]
+        if log_times_ns is None:
+            logs = stamps
+        else:
+            logs = np.asarray(log_times_ns)
+            if logs.shape != (n,) or logs.dtype.kind not in 'iu':
+                raise ValueError(f'{encoded[0][0]}: log_times_ns must be integers of shape'
+                                 f' ({n},), not {logs.dtype} {logs.shape}')
+            if logs.min() < 0:
+                raise ValueError(
+                    f'{encoded[0][0]}: MCAP times must be >= 0 ns (log {logs.min()})')
+        add, sequence = self._writer.add_message, self._sequence
+        stamp_list, log_list = stamps.tolist(), logs.tolist()
+        rows: list[tuple[int, int, list[bytes]]] = []  # channel id, first sequence, messages
+        written = 0
+        try:
+            interrupts.enter()  # a Ctrl-C waits until the record is whole (interrupts module)
+            try:
+                for topic, msgtype, data, size in encoded:
+                    self._type(msgtype)  # schema and channel registered where write() does:
+                    channel_id = self._channel(topic, msgtype)  # just before the first message
+                    msgs = [data[k:k + size] for k in range(0, len(data), size)]
+                    rows.append((channel_id, sequence[channel_id] + 1, msgs))
+                    add(channel_id, log_list[0], msgs[0], stamp_list[0], rows[-1][1])
+                    written += 1
+            finally:
+                interrupts.leave()
+            for start in range(1, n, _GROUP):
+                interrupts.enter()  # deferred per group of samples: short, always whole records
+                try:
+                    for i in range(start, min(start + _GROUP, n)):
+                        stamp, log = stamp_list[i], log_list[i]
+                        for channel_id, first, msgs in rows:
+                            add(channel_id, log, msgs[i], stamp, first + i)
+                            written += 1
+                finally:
+                    interrupts.leave()
+        finally:  # the sequence counters of what was written (all, or up to the interrupt)
+            whole, rest = divmod(written, len(encoded))
+            for j, (channel_id, first, _) in enumerate(rows):
+                sequence[channel_id] = first - 1 + whole + (j < rest)
 
     def _type(self, msgtype: str) -> tuple[EncoderFunction, frozenset[str]]:
         """Encoder and field names of a type; registers its schema the first time."""
