@@ -10,7 +10,8 @@ zone model (tight tolerances, the reference of the plant tests), so the figures 
 ratios across machines. Goals: one zone recorded at 100 Hz >= 300x real time (pid and asmc);
 the 60-min attitude-rectification-zones run recorded at 20 Hz <= 10 s of wall time (>= 360x),
 >= 1000x without recording; a Monte Carlo of 100 such runs >= 5000x in aggregate;
-report paper-001 <= 60 s, paper-000 <= 30 s; numba's first-run compile time stated.
+report paper-001 <= 60 s, paper-000 <= 30 s; numba's first-run compile time stated;
+columnar recording (BagWriter.write_blocks) <= 1.5x mcap's add_message floor (~3 us/message).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from tbm_thrust_control import registry
 from tbm_thrust_control.base import ZoneSensorsData, ZoneSetpointData
 from tbm_thrust_sim import montecarlo, runner, scenarios
 from tbm_thrust_sim.attitude import AttitudeParams
-from tbm_thrust_sim.bag import BagWriter
+from tbm_thrust_sim.bag import BagReader, BagWriter
 from tbm_thrust_sim.messages import ZONE_STATE, zone_state
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.reference import simulate_reference
@@ -112,6 +113,86 @@ def recording() -> None:
                                       zone_state(k * 10_000_000, 0, y), k * 10_000_000)
                               for k in range(n)])
     print(f'{"bag writer, ZoneState (flat CDR encoder)":52} {n / wall:9.0f} messages/s')
+
+
+def recording_columns() -> None:
+    """The five zone topics at 100 Hz (60 s: 6000 samples, 30 000 messages) into a bag:
+    write() of the dicts ``publish_zone`` builds per sample, against record_zone_block's
+    columns (BagWriter.write_blocks) in blocks of 100 and 1000 samples; the floor is mcap's
+    Writer.add_message alone (the bytes ready). Best of 3."""
+    from types import SimpleNamespace
+
+    from tbm_thrust_control.base import ControllerStatus, ZoneCommandData
+    from tbm_thrust_sim.record_blocks import record_zone_block
+    n = 6000
+    rng = np.random.default_rng(0)
+    stamps = np.arange(n, dtype=np.int64) * 10_000_000
+    state = {k: rng.normal(size=n) for k in (
+        'pressure', 'speed', 'stroke', 'pfcv_flow', 'pprv_flow', 'pprv_pressure', 'load_force',
+        'pfcv_flow_rate', 'pprv_pressure_rate')}
+    state['rejected_commands'] = np.zeros(n)
+    sensors = {'pressure': rng.normal(size=n), 'stroke': rng.normal(size=n)}
+    setpoint = {'speed': rng.normal(size=n), 'pressure': rng.normal(size=n)}
+    command = {'pfcv_input': rng.random(n), 'pprv_input': rng.random(n)}
+    status = {'sliding_surface': rng.normal(size=(n, 1)), 'estimates': rng.normal(size=(n, 3)),
+              'saturated': np.zeros(n), 'rejected_inputs': np.zeros(n)}
+    ys = [SimpleNamespace(**{k: float(v[i]) for k, v in state.items()}) for i in range(n)]
+
+    def dicts(w: BagWriter) -> None:
+        for i in range(n):
+            runner.publish_zone(
+                w.write, int(stamps[i]), 0, ys[i],
+                ZoneSensorsData(sensors['pressure'][i], sensors['stroke'][i]),
+                ZoneSetpointData(setpoint['speed'][i], setpoint['pressure'][i]),
+                ZoneCommandData(command['pfcv_input'][i], command['pprv_input'][i]), 'asmc',
+                ControllerStatus(tuple(status['sliding_surface'][i]),
+                                 tuple(status['estimates'][i]), False, 0))
+
+    def blocks(size: int) -> Callable[[BagWriter], None]:
+        def write(w: BagWriter) -> None:
+            for a in range(0, n, size):
+                cut = slice(a, a + size)
+                record_zone_block(w, 0, 'asmc', stamps[cut],
+                                  *({k: v[cut] for k, v in cols.items()}
+                                    for cols in (state, sensors, setpoint, command, status)))
+        return write
+
+    def floor(w: BagWriter) -> None:
+        """add_message of the very records the columnar path writes, the bytes ready."""
+        for args in ready:
+            w._writer.add_message(*args)
+
+    with tempfile.TemporaryDirectory() as d, BagWriter(Path(d) / 'b.mcap') as w:
+        blocks(1000)(w)  # the records, read back below
+        path = w.path
+        w.close()
+        with BagReader(path) as reader:
+            ready = [(r.channel_id, r.log_time, bytes(r.data), r.publish_time, r.sequence)
+                     for _, _, r in reader.records()]
+        topics = {c.id: (c.topic, s.name if s else '') for c, s in reader.channels().values()}
+
+    cases = [('write() of publish_zone dicts', dicts),
+             ('record_zone_block, blocks of 100 samples', blocks(100)),
+             ('record_zone_block, blocks of 1000 samples', blocks(1000)),
+             ('floor: mcap Writer.add_message alone', floor)]
+    walls: dict[str, list[float]] = {label: [] for label, _ in cases}
+    for _ in range(5):  # round robin, best of 5: the machine is shared
+        for label, fn in cases:
+            with tempfile.TemporaryDirectory() as d, BagWriter(Path(d) / 'b.mcap') as w:
+                if fn is floor:
+                    for cid in sorted(topics):
+                        w._type(topics[cid][1])
+                        assert w._channel(topics[cid][0], topics[cid][1]) == cid
+                walls[label].append(timed(fn, w))
+    floor_us = min(walls[cases[-1][0]]) / len(ready) * 1e6
+    for label, _ in cases:
+        us = min(walls[label]) / len(ready) * 1e6
+        print(f'{"5 zone topics at 100 Hz, " + label:62} {1e6 / us:9.0f} messages/s '
+              f'{us:6.2f} us/message  ({us / floor_us:.2f}x floor)')
+        if label.endswith('1000 samples'):
+            goal('columnar recording, 5 zone topics at 100 Hz (blocks of 1000)',
+                 f'{us:.2f} us/message = {us / floor_us:.2f}x the add_message floor'
+                 f' ({floor_us:.2f} us)', '<= 1.5x floor', us <= 1.5 * floor_us)
 
 
 def controller_costs() -> None:
@@ -277,6 +358,7 @@ def main() -> int:
     zone_runs()
     controller_costs()
     recording()
+    recording_columns()
     zone_recorded()
     shield_runs()
     shield_recorded(args.long)
