@@ -5,13 +5,14 @@ figures and health report, and the controller objects left in the same state."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
 from tbm_thrust_control.base import GuardedController
-from tbm_thrust_sim import compiled_runner
+from tbm_thrust_sim import api, compiled_runner
 from tbm_thrust_sim.health import HealthMonitor, HealthParams, HealthViolationError
 from tbm_thrust_sim.params import ZoneParams
 from tbm_thrust_sim.runner import RunParams, build_controller, simulate, zone_model
@@ -129,3 +130,17 @@ def test_what_the_compiled_loop_does_not_know_runs_the_python_loop() -> None:
     assert compiled_runner.compilable(build_controller('pid', {}, plant, run))
     assert math.isfinite(simulate(get_scenario('speed-regulation'), machine, plant, run,
                                   lambda *a: None)['pressure'])
+
+
+def test_a_recorded_run_writes_the_same_bag_bytes_either_way(tmp_path: Path) -> None:
+    """`tbm-sim run` records the compiled loop's samples a block at a time
+    (BagWriter.write_blocks): the MCAP file is the Python loop's, byte for byte."""
+    bags = []
+    for compiled in (1, 0):
+        result = api.run_scenario('load-step', 'pid', tmp_path / str(compiled), progress=False,
+                                  sensors='realistic', seed=2,
+                                  sets=['run.duration=6', f'run.compiled={compiled}'])
+        assert result.status == 'complete'
+        bags.append(result.bag.read_bytes())
+    assert len(bags[0]) > 10_000
+    assert bags[0] == bags[1]

@@ -247,7 +247,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     prog = Progress(label, run.duration or scenario.duration) if progress else None
     status = 'complete'
     with bag.BagWriter(bag_path) as writer:
-        beat = runinfo.Heartbeat(run_json, info, writer.write)
+        beat = runinfo.Heartbeat(run_json, info, writer.write, blocks=writer.write_blocks)
         try:
             if isinstance(scenario, scenarios.ShieldScenario):
                 monitor = HealthMonitor(shield_model(scenario, plant, attitude, run),
@@ -262,7 +262,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                                         params=health_p, strict=strict)
                 info['final_state'] = simulate(scenario, controller, plant, run, beat.sink,
                                                prog, health=monitor, sensors=sensor_p,
-                                               seed=seed)
+                                               seed=seed, blocks=beat)
         except KeyboardInterrupt:
             status = 'interrupted'
         except HealthViolationError:

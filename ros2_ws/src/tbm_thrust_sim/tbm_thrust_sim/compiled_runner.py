@@ -24,6 +24,7 @@ from tbm_thrust_control.pid import PidController
 from tbm_thrust_sim import zone_loop as zl
 from tbm_thrust_sim.effort import EffortMeter
 from tbm_thrust_sim.health import HealthMonitor
+from tbm_thrust_sim.record_blocks import BlockWriter, Sink, record_zone_block
 from tbm_thrust_sim.scenarios import Scenario
 from tbm_thrust_sim.sensors import SensorBank
 from tbm_thrust_sim.zone import _BODY, ZoneModel, ZoneOutputs, ZoneState
@@ -189,6 +190,24 @@ class CompiledZoneRun:
             sliding_surface=tuple(float(v) for v in r[zl.C_SURF:zl.C_SURF + n_surf]),
             estimates=tuple(float(v) for v in r[zl.C_EST:zl.C_EST + n_est]),
             saturated=bool(r[zl.C_SAT]), rejected=int(r[zl.C_GUARD_REJ]))
+
+
+def record_rows(sink: BlockWriter | Sink, rows: np.ndarray, h_ns: int, zone_id: int,
+                controller: str, law: int) -> None:
+    """The five zone topics of a block of published rows (zone_loop columns), as
+    :func:`tbm_thrust_sim.runner.publish_zone` writes them sample by sample."""
+    n_surf, n_est = _STATUS_SHAPE[law]
+    stamps = rows[:, zl.C_N].astype(np.int64) * h_ns
+    state = {name: rows[:, zl.C_P + i] for i, name in enumerate(_OUTPUTS)}
+    state['rejected_commands'] = rows[:, zl.C_REJ]
+    record_zone_block(
+        sink, zone_id, controller, stamps, state,
+        {'pressure': rows[:, zl.C_SENS_P], 'stroke': rows[:, zl.C_SENS_S]},
+        {'speed': rows[:, zl.C_SP_V], 'pressure': rows[:, zl.C_SP_P]},
+        {'pfcv_input': rows[:, zl.C_U1], 'pprv_input': rows[:, zl.C_U2]},
+        {'sliding_surface': rows[:, zl.C_SURF:zl.C_SURF + n_surf],
+         'estimates': rows[:, zl.C_EST:zl.C_EST + n_est],
+         'saturated': rows[:, zl.C_SAT], 'rejected_inputs': rows[:, zl.C_GUARD_REJ]})
 
 
 _OUTPUTS = ('pressure', 'speed', 'stroke', 'pfcv_flow', 'pprv_flow', 'pprv_pressure',

@@ -55,14 +55,28 @@ class Heartbeat:
     """Wraps a sink: notes the simulated time reached and rewrites run.json now and then."""
 
     def __init__(self, path: Path, info: MutableMapping[str, Any], sink: Sink,
-                 every: float = HEARTBEAT_S) -> None:
+                 every: float = HEARTBEAT_S,
+                 blocks: Callable[..., None] | None = None) -> None:
         self.path, self.info, self.inner, self.every = path, info, sink, every
+        self.blocks = blocks
+        """The writer's ``write_blocks`` (columns of many samples at once), if any."""
         self.t_reached = 0.0
         self._last = time.monotonic()
 
     def sink(self, topic: str, msgtype: str, msg: dict, stamp: int) -> None:
         """Pass the message on; beat when it is time."""
         self.inner(topic, msgtype, msg, stamp)
+        self._reached(stamp)
+
+    def write_blocks(self, stamps_ns: Any, blocks: Any, *, log_times_ns: Any = None) -> None:
+        """Pass a block of samples on (BagWriter.write_blocks); beat when it is time."""
+        if self.blocks is None:
+            raise TypeError('this heartbeat wraps no block writer')
+        self.blocks(stamps_ns, blocks, log_times_ns=log_times_ns)
+        if len(stamps_ns):
+            self._reached(int(max(stamps_ns)))
+
+    def _reached(self, stamp: int) -> None:
         self.t_reached = max(self.t_reached, stamp * 1e-9)
         now = time.monotonic()
         if now - self._last >= self.every:

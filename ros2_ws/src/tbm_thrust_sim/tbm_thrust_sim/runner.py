@@ -32,6 +32,7 @@ from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.effort import EffortMeter
 from tbm_thrust_sim.health import HealthMonitor, HealthParams
 from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.record_blocks import BlockWriter
 from tbm_thrust_sim.scenarios import Scenario
 from tbm_thrust_sim.sensors import SensorBank, SensorParams
 from tbm_thrust_sim.zone import ZoneModel, ZoneOutputs, ZoneState, initial_state
@@ -123,10 +124,13 @@ class Progress:
 def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
              run: RunParams, sink: Sink, progress: Progress | None = None,
              sensors: SensorParams | None = None, seed: int | None = None,
-             health: HealthParams | HealthMonitor | None = None) -> dict[str, Any]:
+             health: HealthParams | HealthMonitor | None = None,
+             blocks: BlockWriter | None = None) -> dict[str, Any]:
     """Run the closed loop of one zone; returns a few end-of-run figures (SI) and the
     health monitor's summary (``health``: its tolerances, or a monitor built for this run's
-    model by :func:`zone_model`).
+    model by :func:`zone_model`). ``blocks``: where the compiled loop writes its samples a
+    block at a time (a BagWriter's ``write_blocks``; else one message dict at a time to
+    ``sink``), the same bytes either way.
 
     The controller reads the zone's sensors (``sensors``, ideal when None; noise from
     ``seed``), never the plant's state."""
@@ -148,9 +152,8 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
                                                monitor, h, dec)
 
         def publish(rows: np.ndarray, loop: compiled_runner.CompiledZoneRun) -> None:
-            for r in rows:
-                n, y, sensed, sp, cmd, st = loop.samples(r)
-                publish_zone(sink, n * h_ns, zone_id, y, sensed, sp, cmd, controller.name, st)
+            compiled_runner.record_rows(blocks if blocks is not None else sink, rows, h_ns,
+                                        zone_id, controller.name, loop.law)
 
         x = loop.run(0, n_steps, publish, progress.update if progress is not None else None)
     else:
