@@ -43,10 +43,11 @@ paper's unweighted values. Deviations from the paper (docs/CONTROL.md explains e
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from collections.abc import Mapping
+
+import numpy as np
 
 from tbm_thrust_control.base import (
     ControllerStatus,
@@ -55,6 +56,7 @@ from tbm_thrust_control.base import (
     ZoneSetpointData,
 )
 from tbm_thrust_control.estimation import EstimatorParams
+from tbm_thrust_control.kernels import asmc_kernel as ak
 from tbm_thrust_control.machine_mode import (
     ChamberPressureLoop,
     FlowFeed,
@@ -63,10 +65,8 @@ from tbm_thrust_control.machine_mode import (
 )
 from tbm_thrust_control.spec import InputError, param, validate
 
-MM_S = 1e-3  # m/s per mm/s
-MPA = 1e6  # Pa per MPa
-LPM = 1e-3 / 60.0  # m^3/s per L/min
-U_MIN, U_MAX = 0.0, 1.0
+U_MIN, U_MAX = ak.U_MIN, ak.U_MAX
+MM_S, MPA, LPM = ak.MM_S, ak.MPA, ak.LPM  # m/s per mm/s, Pa per MPa, m^3/s per L/min
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,61 +128,61 @@ def check_q1(p: AsmcParams) -> None:
                          'raise t1, h3 or c_s')
 
 
-def sat(x: float) -> float:
-    """Saturation function replacing sgn: x clipped to [-1, 1]."""
-    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
-
-
-def clip(x: float, lo: float, hi: float) -> float:
-    """x clipped to [lo, hi]."""
-    return lo if x < lo else (hi if x > hi else x)
-
-
-def dead_zone(s: float, phi: float) -> float:
-    """s - phi sat(s/phi): zero inside the boundary layer."""
-    return s - phi * sat(s / phi)
-
-
-def load_estimate_rate(e1: float, lambda_f: float) -> float:
-    """d_hat' = -lambda_f e1 (eq. 18, scaled; the 1/M is folded into lambda_f)."""
-    return -lambda_f * e1
+load_estimate_rate = ak.load_estimate_rate
+"""d_hat' = -lambda_f e1 (eq. 18, scaled; the 1/M is folded into lambda_f): the kernel's."""
 
 
 def speed_tau_rates(sd: float, e3_dot: float, alpha3_dot: float, x3: float, x4: float,
                     p: AsmcParams) -> tuple[float, float, float, float]:
-    """tau_hat_1..4' (eq. 42) with sD = s1 outside the boundary layer."""
-    return (p.lambda_1 * sd * (p.c_s * e3_dot - alpha3_dot), p.lambda_2 * sd,
-            p.lambda_3 * sd * x3, p.lambda_4 * sd * x4)
+    """tau_hat_1..4' (eq. 42) with sD = s1 outside the boundary layer (the kernel's)."""
+    return ak.speed_tau_rates(sd, e3_dot, alpha3_dot, x3, x4, p.c_s, p.lambda_1, p.lambda_2,
+                             p.lambda_3, p.lambda_4)
 
 
 def pressure_tau_rates(sd: float, e5_dot: float, x5d_ddot: float, x5: float, x6: float,
                        p: AsmcParams) -> tuple[float, float, float, float]:
-    """tau_hat_5..8' (eq. 57) with sD = s2 outside the boundary layer."""
-    return (p.lambda_5 * sd * x5, p.lambda_6 * sd * x6, p.lambda_7 * sd,
-            p.lambda_8 * sd * (p.c_s2 * e5_dot - x5d_ddot))
+    """tau_hat_5..8' (eq. 57) with sD = s2 outside the boundary layer (the kernel's)."""
+    return ak.pressure_tau_rates(sd, e5_dot, x5d_ddot, x5, x6, p.c_s2, p.lambda_5, p.lambda_6,
+                                p.lambda_7, p.lambda_8)
 
 
-class Prefilter:
-    """Critically damped 2nd-order set-point filter: r'' = w^2 (r_in - r) - 2 w r'."""
+class PrefilterState:
+    """A view of one set-point prefilter's state in the controller's ``st`` array
+    (critically damped r'' = w^2 (r_in - r) - 2 w r', stepped by the kernel): r is None
+    until the first update (or until set), r' and r'' in the scaled units of its signal."""
 
-    def __init__(self, omega: float, dt: float) -> None:
-        self.omega, self.dt = omega, dt
-        self.r: float | None = None
-        self.rd = 0.0
-        self.rdd = 0.0
+    def __init__(self, st: np.ndarray, offset: int, omega: float, dt: float) -> None:
+        self.st, self.offset, self.omega, self.dt = st, offset, omega, dt
 
-    def update(self, r_in: float, start: float) -> tuple[float, float, float]:
-        """(r, r', r'') after one period; the first call starts at ``start``."""
-        if self.r is None:
-            self.r = start
-        w, dt = self.omega, self.dt
-        n = max(1, math.ceil(dt * w / 0.05))  # keep w*h_sub <= 0.05 (semi-implicit Euler)
-        hs = dt / n
-        for _ in range(n):
-            self.rdd = w * w * (r_in - self.r) - 2.0 * w * self.rd
-            self.rd += hs * self.rdd
-            self.r += hs * self.rd
-        return self.r, self.rd, self.rdd
+    @property
+    def r(self) -> float | None:
+        """Filtered set point; None before the filter started."""
+        o = self.offset
+        return float(self.st[o + ak.PF_R]) if self.st[o + ak.PF_STARTED] else None
+
+    @r.setter
+    def r(self, value: float | None) -> None:
+        o = self.offset
+        self.st[o + ak.PF_R] = 0.0 if value is None else value
+        self.st[o + ak.PF_STARTED] = 0.0 if value is None else 1.0
+
+    @property
+    def rd(self) -> float:
+        """r' (per s)."""
+        return float(self.st[self.offset + ak.PF_RD])
+
+    @rd.setter
+    def rd(self, value: float) -> None:
+        self.st[self.offset + ak.PF_RD] = value
+
+    @property
+    def rdd(self) -> float:
+        """r'' (per s^2)."""
+        return float(self.st[self.offset + ak.PF_RDD])
+
+    @rdd.setter
+    def rdd(self, value: float) -> None:
+        self.st[self.offset + ak.PF_RDD] = value
 
 
 class DirtyDerivative:
@@ -239,41 +239,100 @@ class Nominal:
         return self.E / (self.V_dead + self.A * stroke) * LPM / MPA
 
 
+def pack_config(p: AsmcParams, dt: float, n: Nominal, omega_p: float) -> np.ndarray:
+    """The kernel's ``cfg`` (kernels.asmc_kernel, C_* slots): dt, the gains, the prefilter
+    bandwidths (omega_p: the pressure prefilter's, rad/s), the DSC gain 1 - exp(-dt/tau_f),
+    the nominal plant values and the nominal valve parameters (eqs. 37, 52): tau1 = 1/a1,
+    tau2 = d1/a1 = 0, tau3 = b1/a1, tau4 = c_v/a1, tau5 = b2/a2, tau6 = c_p/a2, tau7 = 0,
+    tau8 = 1/a2."""
+    cfg = np.zeros(ak.CFG_SIZE)
+    for slot, value in ((ak.C_DT, dt), (ak.C_H1, p.h1), (ak.C_LAMBDA_F, p.lambda_f),
+                        (ak.C_H2, p.h2), (ak.C_KAPPA, p.kappa), (ak.C_H3, p.h3),
+                        (ak.C_RHO, p.rho), (ak.C_C_S, p.c_s), (ak.C_T1, p.t1), (ak.C_T2, p.t2),
+                        (ak.C_PHI1, p.phi1), (ak.C_C_S2, p.c_s2), (ak.C_T3, p.t3),
+                        (ak.C_T4, p.t4), (ak.C_PHI2, p.phi2), (ak.C_TAU_F, p.tau_f),
+                        (ak.C_RELIEF_MARGIN, p.relief_margin),
+                        (ak.C_ESTIMATE_BOX, p.estimate_box), (ak.C_INCLUDE_Q2, p.include_q2),
+                        (ak.C_OMEGA_V, p.omega_ref), (ak.C_OMEGA_P, omega_p),
+                        (ak.C_DSC_K, 1.0 - math.exp(-dt / p.tau_f)), (ak.C_AS, n.As),
+                        (ak.C_A_FLOW, n.A_flow), (ak.C_CTP, n.Ctp), (ak.C_E, n.E),
+                        (ak.C_A, n.A), (ak.C_V_DEAD, n.V_dead)):
+        cfg[slot] = value
+    cfg[ak.C_LAMBDA:ak.C_LAMBDA + 8] = [p.lambda_1, p.lambda_2, p.lambda_3, p.lambda_4,
+                                      p.lambda_5, p.lambda_6, p.lambda_7, p.lambda_8]
+    cfg[ak.C_TAU_NOM:ak.C_TAU_NOM + 8] = (1 / n.a1, 0.0, n.b1 / n.a1, n.c_v / n.a1,
+                                        n.b2 / n.a2, n.c_p / n.a2, 0.0, 1 / n.a2)
+    return cfg
+
+
+def initial_state(cfg: np.ndarray) -> np.ndarray:
+    """The kernel's ``st`` before the first update: filters not started, d_hat not set,
+    tau_hat at the nominal values, everything else 0."""
+    st = np.zeros(ak.ST_SIZE)
+    st[ak.S_TAU_HAT:ak.S_TAU_HAT + 8] = cfg[ak.C_TAU_NOM:ak.C_TAU_NOM + 8]
+    return st
+
+
 class AsmcController:
-    """Speed ASMC on the PFCV and pressure ASMC on the PPRV of one zone."""
+    """Speed ASMC on the PFCV and pressure ASMC on the PPRV of one zone.
+
+    A thin wrapper over the compiled kernel (kernels.asmc_kernel): ``cfg`` and ``st`` are
+    its arrays, the attributes below are views of ``st``. The arrays stay the same objects
+    for the controller's life (a compiled loop may hold them)."""
 
     name = 'asmc'
 
     def __init__(self, params: AsmcParams, dt: float, nominal: Nominal) -> None:
         self.params, self.dt, self.nom = params, dt, nominal
-        p, n = params, nominal
-        self.ref_v = Prefilter(p.omega_ref, dt)
-        self.ref_p = Prefilter(p.omega_ref_p, dt)
-        self.d_alpha1 = DirtyDerivative(p.tau_f, dt)
-        self.d_alpha2 = DirtyDerivative(p.tau_f, dt)
-        self.d_alpha3 = DirtyDerivative(p.tau_f, dt)
-        # nominal valve parameters (eqs. 37, 52): tau1 = 1/a1, tau2 = d1/a1, tau3 = b1/a1, ...
-        self.tau_nominal = (1 / n.a1, 0.0, n.b1 / n.a1, n.c_v / n.a1,
-                            n.b2 / n.a2, n.c_p / n.a2, 0.0, 1 / n.a2)
-        self.tau_hat = list(self.tau_nominal)
-        self.d_hat: float | None = None
-        self.s1 = self.s2 = 0.0
-        self.errors = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        """(e1 .. e4, e5, e5') after the last update, scaled units (tests, diagnostics)."""
-        self.saturated = False
-        parts = machine_mode_parts(p, n.plant, dt)
+        p = params
+        parts = machine_mode_parts(p, nominal.plant, dt)
         self.feed: FlowFeed | None = parts[0] if parts else None
         self.chamber: ChamberPressureLoop | None = parts[1] if parts else None
-        if parts:
-            self.ref_p = Prefilter(max(p.omega_ref_p, 3.0 * p.pressure_bandwidth), dt)
+        omega_p = max(p.omega_ref_p, 3.0 * p.pressure_bandwidth) if parts else p.omega_ref_p
+        self.cfg = pack_config(p, dt, nominal, omega_p)
+        self.st = initial_state(self.cfg)
+        self.ref_v = PrefilterState(self.st, ak.S_REF_V, p.omega_ref, dt)
+        self.ref_p = PrefilterState(self.st, ak.S_REF_P, omega_p, dt)
+        self.tau_nominal = tuple(float(x) for x in self.cfg[ak.C_TAU_NOM:ak.C_TAU_NOM + 8])
 
-    def _project(self, i: int, value: float) -> float:
-        """Keep tau_hat_i in a box around its nominal (offsets tau2, tau7 within +-0.5)."""
-        nom, box = self.tau_nominal[i], self.params.estimate_box
-        if nom == 0.0:
-            return clip(value, -0.5, 0.5)
-        lo, hi = sorted((nom / box, nom * box))
-        return clip(value, lo, hi)
+    @property
+    def tau_hat(self) -> list[float]:
+        """tau_hat_1..8 (scaled units), a copy."""
+        return self.st[ak.S_TAU_HAT:ak.S_TAU_HAT + 8].tolist()
+
+    @tau_hat.setter
+    def tau_hat(self, values: list[float]) -> None:
+        self.st[ak.S_TAU_HAT:ak.S_TAU_HAT + 8] = values
+
+    @property
+    def d_hat(self) -> float | None:
+        """The load estimate (mm/s^2, the load over M); None before the first update."""
+        return float(self.st[ak.S_D_HAT]) if self.st[ak.S_D_HAT_SET] else None
+
+    @d_hat.setter
+    def d_hat(self, value: float | None) -> None:
+        self.st[ak.S_D_HAT] = 0.0 if value is None else value
+        self.st[ak.S_D_HAT_SET] = 0.0 if value is None else 1.0
+
+    @property
+    def s1(self) -> float:
+        """Speed sliding variable after the last update (L/min/s, eq. 34)."""
+        return float(self.st[ak.S_S1])
+
+    @property
+    def s2(self) -> float:
+        """Pressure sliding variable after the last update (MPa/s, eq. 49)."""
+        return float(self.st[ak.S_S2])
+
+    @property
+    def errors(self) -> tuple[float, ...]:
+        """(e1 .. e4, e5, e5') after the last update, scaled units (tests, diagnostics)."""
+        return tuple(self.st[ak.S_ERRORS:ak.S_ERRORS + 6].tolist())
+
+    @property
+    def saturated(self) -> bool:
+        """A valve command was clipped to [0, 1] at the last update."""
+        return bool(self.st[ak.S_SATURATED])
 
     def update(self, t: float, setpoint: ZoneSetpointData,
                y: ZoneEstimate) -> ZoneCommandData:
@@ -282,12 +341,12 @@ class AsmcController:
             target = self.chamber.target(setpoint.pressure, y.pressure, y.stroke)
             u2, sat2 = self._pressure(target / MPA, y)
             self.chamber.commit(setpoint.pressure, y.pressure, target)
-            self.saturated = sat2
+            self.st[ak.S_SATURATED] = 1.0 if sat2 else 0.0
             return ZoneCommandData(pfcv_input=self.feed.command(setpoint.speed, y.pressure),
                                    pprv_input=u2)
-        u1, sat1 = self._speed(setpoint.speed / MM_S, y)
-        u2, sat2 = self._pressure(setpoint.pressure / MPA, y)
-        self.saturated = sat1 or sat2
+        u1, u2 = ak.asmc_step(self.cfg, self.st, setpoint.speed, setpoint.pressure,
+                             y.pressure, y.speed, y.stroke, y.pfcv_flow, y.pprv_flow,
+                             y.pprv_pressure, y.pfcv_flow_rate, y.pprv_pressure_rate)
         return ZoneCommandData(pfcv_input=u1, pprv_input=u2)
 
     def initialize(self, t: float, setpoint: ZoneSetpointData, y: ZoneEstimate,
@@ -297,16 +356,16 @@ class AsmcController:
         the load estimate from the force balance; the load estimate d_hat is then set so that
         the speed law's output at y is the applied PFCV command (the law is affine in d_hat
         while unsaturated: two probes give the slope), and in machine mode the chamber
-        loop's integrator is back-computed."""
+        loop's integrator is back-computed. The probes restore ``st`` in place."""
         if self.feed is not None and self.chamber is not None:
             self.update(t, setpoint, y)  # seeds the filters
             self.chamber.initialize(setpoint.pressure, y, command.pprv_input)
             return
-        fresh = copy.deepcopy(self.__dict__)
+        fresh = self.st.copy()
         n = self.nom
 
         def speed_output(d_hat: float) -> float:
-            self.__dict__.update(copy.deepcopy(fresh))
+            self.st[:] = fresh
             self.d_hat = d_hat
             return self._speed(setpoint.speed / MM_S, y)[0]
 
@@ -318,60 +377,15 @@ class AsmcController:
         self._pressure(setpoint.pressure / MPA, y)
 
     def _speed(self, v_set: float, y: ZoneEstimate) -> tuple[float, bool]:
-        p, n, dt, th = self.params, self.nom, self.dt, self.tau_hat
-        x1, x2 = y.speed / MM_S, y.pressure / MPA
-        x3, x4 = y.pfcv_flow / LPM, y.pfcv_flow_rate / LPM
-        P1 = y.pprv_pressure / MPA
-        if self.d_hat is None:  # initialise the load estimate from the force balance
-            self.d_hat = n.As * x2
-        x1d, x1d_dot, _ = self.ref_v.update(v_set, x1)
-        g1 = n.g1(y.stroke)
-        e1 = x1 - x1d
-        alpha1 = (self.d_hat + x1d_dot - p.h1 * e1) / n.As
-        alpha1_dot = self.d_alpha1.update(alpha1)
-        e2 = x2 - alpha1
-        alpha2 = ((alpha1_dot - p.h2 * e2 - p.kappa * e1) / g1 + n.A_flow * x1 + n.Ctp * x2
-                  + (y.pprv_flow / LPM if p.include_q2 else 0.0))
-        alpha2_dot = self.d_alpha2.update(alpha2)
-        e3 = x3 - alpha2
-        e3_dot = x4 - alpha2_dot
-        alpha3 = alpha2_dot - p.h3 * e3 - p.rho * e2
-        alpha3_dot = self.d_alpha3.update(alpha3)
-        e4 = x4 - alpha3
-        s1 = p.c_s * e3 + e4
-        u = (th[0] * (alpha3_dot - p.c_s * e3_dot) - th[2] * x3 - th[3] * x4 - th[1]
-             - p.t1 * s1 - p.t2 * sat(s1 / p.phi1))
-        u_sat = clip(u, U_MIN, U_MAX)
-        saturated = u_sat != u
-        if not saturated:  # adaptation (eqs. 18, 42) only while the valve has authority
-            rates = speed_tau_rates(dead_zone(s1, p.phi1), e3_dot, alpha3_dot, x3, x4, p)
-            for i, rate in enumerate(rates):
-                th[i] = self._project(i, th[i] + dt * rate)
-            self.d_hat += dt * load_estimate_rate(e1, p.lambda_f)
-        # projection: never ask for a chamber pressure above the relief setting
-        self.d_hat = clip(self.d_hat, 0.0, n.As * max(P1 - p.relief_margin, 0.0))
-        self.s1 = s1
-        self.errors = (e1, e2, e3, e4, *self.errors[4:])
-        return u_sat, saturated
+        """The speed law (kernel asmc_speed) at the set point v_set (mm/s)."""
+        return ak.asmc_speed(self.cfg, self.st, v_set, y.speed / MM_S, y.pressure / MPA,
+                            y.pfcv_flow / LPM, y.pfcv_flow_rate / LPM, y.pprv_pressure / MPA,
+                            y.stroke, y.pprv_flow / LPM)
 
     def _pressure(self, p_set: float, y: ZoneEstimate) -> tuple[float, bool]:
-        p, dt, th = self.params, self.dt, self.tau_hat
-        x5, x6 = y.pprv_pressure / MPA, y.pprv_pressure_rate / MPA
-        x5d, x5d_dot, x5d_ddot = self.ref_p.update(p_set, x5)
-        e5 = x5 - x5d
-        e5_dot = x6 - x5d_dot
-        s2 = p.c_s2 * e5 + e5_dot
-        u = (th[7] * (x5d_ddot - p.c_s2 * e5_dot) - th[4] * x5 - th[5] * x6 - th[6]
-             - p.t3 * s2 - p.t4 * sat(s2 / p.phi2))
-        u_sat = clip(u, U_MIN, U_MAX)
-        saturated = u_sat != u
-        if not saturated:  # adaptation (eq. 57)
-            rates = pressure_tau_rates(dead_zone(s2, p.phi2), e5_dot, x5d_ddot, x5, x6, p)
-            for i, rate in enumerate(rates, start=4):
-                th[i] = self._project(i, th[i] + dt * rate)
-        self.s2 = s2
-        self.errors = (*self.errors[:4], e5, e5_dot)
-        return u_sat, saturated
+        """The pressure law (kernel asmc_pressure) at the set point p_set (MPa)."""
+        return ak.asmc_pressure(self.cfg, self.st, p_set, y.pprv_pressure / MPA,
+                               y.pprv_pressure_rate / MPA)
 
     def status(self) -> ControllerStatus:
         """sliding_surface = (s1 m^3/s^2, s2 Pa/s); estimates = (d_hat N, tau_hat_1..8 SI).
