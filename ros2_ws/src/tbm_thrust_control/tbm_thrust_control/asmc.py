@@ -273,6 +273,10 @@ def initial_state(cfg: np.ndarray) -> np.ndarray:
     return st
 
 
+_WARM = False
+"""The kernel's entry points were compiled or loaded in this process."""
+
+
 class AsmcController:
     """Speed ASMC on the PFCV and pressure ASMC on the PPRV of one zone.
 
@@ -294,6 +298,10 @@ class AsmcController:
         self.ref_v = PrefilterState(self.st, ak.S_REF_V, p.omega_ref, dt)
         self.ref_p = PrefilterState(self.st, ak.S_REF_P, omega_p, dt)
         self.tau_nominal = tuple(float(x) for x in self.cfg[ak.C_TAU_NOM:ak.C_TAU_NOM + 8])
+        global _WARM
+        if not _WARM:  # compile / load the kernel now, not in the first period
+            ak.warm_up()
+            _WARM = True
 
     @property
     def tau_hat(self) -> list[float]:

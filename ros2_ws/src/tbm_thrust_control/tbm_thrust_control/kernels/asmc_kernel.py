@@ -285,3 +285,14 @@ def asmc_step(cfg: np.ndarray, st: np.ndarray, v_set: float, p_set: float, press
                              pprv_pressure_rate / MPA)
     st[S_SATURATED] = 1.0 if (sat1 or sat2) else 0.0
     return u1, u2
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the three entry points for the argument types the
+    wrapper passes (float64[::1] arrays, floats), on scratch arrays: a controller built before
+    a real-time loop starts does not stall its first period (~6 s to compile, ~0.2 s to load
+    the cache)."""
+    cfg, st = np.ones(CFG_SIZE), np.zeros(ST_SIZE)
+    asmc_step(cfg, st, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    asmc_speed(cfg, st, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    asmc_pressure(cfg, st, 0.0, 0.0, 0.0)
