@@ -39,6 +39,10 @@ paper's unweighted values. Deviations from the paper (docs/CONTROL.md explains e
   the relief setting, so d_hat cannot wind up while the relief is open;
 - the +q2 term of alpha2 is dropped by default (it makes the PFCV pour oil into the open
   relief; the term it cancels is dissipative when e2 > 0).
+
+Implementation: the laws' arithmetic is the compiled kernel kernels/asmc_kernel.py (numba);
+AsmcController packs its parameters and state into the kernel's float64 arrays and converts
+units at the edges, so a compiled loop calling the kernel gives the class's bits.
 """
 
 from __future__ import annotations
