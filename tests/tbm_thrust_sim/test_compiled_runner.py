@@ -60,6 +60,10 @@ CASES = [
     ('load-step', 'pid', {}, 'realistic', 3),  # noise blocks of 4096 steps crossed
     ('load-disturbance', 'pid', {'speed_observer_load_line': 0}, 'ideal', None),  # dF(t)
     ('speed-regulation', 'pid', {'pressure_feedback': 1, 'speed_kd': 5.0}, 'realistic', 8),
+    ('speed-regulation', 'asmc', {}, 'ideal', None),
+    ('load-step', 'asmc', {}, 'realistic', 4),
+    ('load-disturbance', 'asmc', {'lambda_1': 0.5, 'lambda_5': 0.5, 'include_q2': 1},
+     'realistic', 6),  # the adaptation moving the tau estimates
 ]
 
 

@@ -406,11 +406,9 @@ class AsmcController:
         (tau2, tau7 are dimensionless command offsets); d_hat is M * (mm/s^2) -> N, with the
         mass folded in: reported as d_hat * A/As (the load force the estimate stands for).
         """
-        th = self.tau_hat
-        d_hat = 0.0 if self.d_hat is None else self.d_hat
-        load_n = d_hat / self.nom.As * MPA * self.nom.A
-        return ControllerStatus(
-            sliding_surface=(self.s1 * LPM, self.s2 * MPA),
-            estimates=(load_n, th[0] / LPM, th[1], th[2] / LPM, th[3] / LPM,
-                       th[4] / MPA, th[5] / MPA, th[6], th[7] / MPA),
-            saturated=self.saturated)
+        out = np.empty(ak.STATUS_SURFACES + ak.STATUS_ESTIMATES)
+        ak.asmc_status(self.cfg, self.st, out)
+        values = out.tolist()
+        return ControllerStatus(sliding_surface=tuple(values[:ak.STATUS_SURFACES]),
+                                estimates=tuple(values[ak.STATUS_SURFACES:]),
+                                saturated=self.saturated)

@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tbm_thrust_control.asmc import AsmcController
 from tbm_thrust_control.base import (
     ControllerStatus,
     GuardedController,
@@ -40,6 +41,8 @@ def law_arrays(law: object) -> tuple[int, np.ndarray, np.ndarray] | None:
     """(kernel id, cfg, st) of a law the compiled loop runs, or None."""
     if type(law) is PidController and law.feed is None:
         return zl.LAW_PID, law.cfg, law.st
+    if type(law) is AsmcController and law.feed is None:
+        return zl.LAW_ASMC, law.cfg, law.st
     return None
 
 
@@ -214,6 +217,6 @@ _OUTPUTS = ('pressure', 'speed', 'stroke', 'pfcv_flow', 'pprv_flow', 'pprv_press
             'load_force', 'pfcv_flow_rate', 'pprv_pressure_rate')
 """ZoneOutputs' float fields, in the order of the columns C_P .. C_P1D."""
 
-_STATUS_SHAPE: dict[int, tuple[int, int]] = {zl.LAW_PID: (0, 2)}
+_STATUS_SHAPE: dict[int, tuple[int, int]] = {zl.LAW_PID: (0, 2), zl.LAW_ASMC: (2, 9)}
 """(sliding surfaces, estimates) of each law's ControllerStatus."""
 

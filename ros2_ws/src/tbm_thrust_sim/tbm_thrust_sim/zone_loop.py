@@ -21,12 +21,13 @@ import math
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels import asmc_kernel as ak
 from tbm_thrust_control.kernels import estimator_kernel as ek
 from tbm_thrust_control.kernels import pid_kernel as pk
 from tbm_thrust_sim import machine_kernel as mk
 from tbm_thrust_sim.health import _check_bench
 
-LAW_PID = 0
+LAW_PID, LAW_ASMC = 0, 1
 
 # columns of a published sample
 (C_N, C_P, C_V, C_S, C_Q1, C_Q2, C_P1, C_LOAD, C_Q1D, C_P1D, C_REJ, C_SENS_P, C_SENS_S,
@@ -98,15 +99,22 @@ def _law(law: int, lcfg: np.ndarray, lst: np.ndarray, sp_v: float, sp_p: float,
         cmd[0] = pk.pid_loop(lcfg[0:6], lst[0:5], sp_v, e[ek.E_V])
         y = e[ek.E_P] if lcfg[12] != 0.0 else e[ek.E_P1]
         cmd[1] = pk.pid_loop(lcfg[6:12], lst[5:10], sp_p, y)
+    elif law == LAW_ASMC:
+        cmd[0], cmd[1] = ak.asmc_step(lcfg, lst, sp_v, sp_p, e[ek.E_P], e[ek.E_V], e[ek.E_S],
+                                      e[ek.E_Q1], e[ek.E_Q2], e[ek.E_P1], e[ek.E_Q1D],
+                                      e[ek.E_P1D])
 
 
 @njit(cache=True)
-def _status(law: int, lst: np.ndarray, row: np.ndarray) -> None:
+def _status(law: int, lcfg: np.ndarray, lst: np.ndarray, row: np.ndarray) -> None:
     """The law's ControllerState fields (saturated, sliding surfaces, estimates) into row."""
     if law == LAW_PID:
         row[C_EST] = lst[pk.INTEGRAL]
         row[C_EST + 1] = lst[5 + pk.INTEGRAL]
         row[C_SAT] = 1.0 if (lst[pk.SATURATED] != 0.0 or lst[5 + pk.SATURATED] != 0.0) else 0.0
+    elif law == LAW_ASMC:
+        ak.asmc_status(lcfg, lst, row[C_SURF:C_SURF + ak.STATUS_SURFACES + ak.STATUS_ESTIMATES])
+        row[C_SAT] = lst[ak.S_SATURATED]
 
 
 @njit(cache=True)
@@ -214,7 +222,7 @@ def run_block(n0: int, n1: int, dec: int, h: float,
             r[C_SENS_P], r[C_SENS_S] = sout[0], sout[1]
             r[C_SP_V], r[C_SP_P] = sp_v, sp_p
             r[C_U1], r[C_U2] = u1, u2
-            _status(law, lst, r)
+            _status(law, lcfg, lst, r)
             r[C_GUARD_REJ] = guard[G_REJ]
         # the plant step, the health check (HealthMonitor.after_step)
         before[:7] = x

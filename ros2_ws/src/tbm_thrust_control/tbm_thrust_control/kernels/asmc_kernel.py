@@ -287,6 +287,30 @@ def asmc_step(cfg: np.ndarray, st: np.ndarray, v_set: float, p_set: float, press
     return u1, u2
 
 
+STATUS_SURFACES, STATUS_ESTIMATES = 2, 9
+"""Lengths of ControllerState's sliding_surface and estimates (:func:`asmc_status`)."""
+
+
+@njit(cache=True)
+def asmc_status(cfg: np.ndarray, st: np.ndarray, out: np.ndarray) -> None:
+    """ControllerState fields, SI, into out: (s1 m^3/s^2, s2 Pa/s, d_hat as the load force
+    N = d_hat / As * MPa * A, tau_hat_1..8 with the flow-side taus per L/min, the
+    pressure-side per MPa, tau2 and tau7 dimensionless)."""
+    th = S_TAU_HAT
+    d_hat = st[S_D_HAT] if st[S_D_HAT_SET] != 0.0 else 0.0
+    out[0] = st[S_S1] * LPM
+    out[1] = st[S_S2] * MPA
+    out[2] = d_hat / cfg[C_AS] * MPA * cfg[C_A]
+    out[3] = st[th] / LPM
+    out[4] = st[th + 1]
+    out[5] = st[th + 2] / LPM
+    out[6] = st[th + 3] / LPM
+    out[7] = st[th + 4] / MPA
+    out[8] = st[th + 5] / MPA
+    out[9] = st[th + 6]
+    out[10] = st[th + 7] / MPA
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) the three entry points for the argument types the
     wrapper passes (float64[::1] arrays, floats), on scratch arrays: a controller built before
@@ -296,3 +320,4 @@ def warm_up() -> None:
     asmc_step(cfg, st, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     asmc_speed(cfg, st, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     asmc_pressure(cfg, st, 0.0, 0.0, 0.0)
+    asmc_status(cfg, st, np.zeros(STATUS_SURFACES + STATUS_ESTIMATES))
