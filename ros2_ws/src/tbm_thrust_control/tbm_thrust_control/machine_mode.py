@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
+from tbm_thrust_control.kernels import cascade_kernel as ck
 from tbm_thrust_control.kernels import estimator_kernel as ek
 from tbm_thrust_control.spec import InputError, param
 
@@ -85,21 +86,31 @@ class ZoneNominal:
                              f'{exc.args[0]!r}') from None
 
     def relief_pole(self, stroke: float) -> float:
-        """p_c = K_r E / (V_dead + A s), 1/s."""
-        return self.K_r * self.E / (self.V_dead + self.A * max(stroke, 0.0))
+        """p_c = K_r E / (V_dead + A s), 1/s (kernels.cascade_kernel.relief_pole)."""
+        return ck.relief_pole(_cascade_cfg(self, 0.0), float(stroke))
 
 
 class FlowFeed:
-    """PFCV command q1 = A v_sp + Ctp P + q_m, as a fraction of the rated flow."""
+    """PFCV command q1 = A v_sp + Ctp P + q_m, as a fraction of the rated flow
+    (kernels.cascade_kernel.flow_feed)."""
 
     def __init__(self, nominal: ZoneNominal, margin: float) -> None:
         self.n, self.margin = nominal, margin
+        self.cfg = _cascade_cfg(nominal, margin)
 
     def command(self, speed_sp: float, pressure: float) -> float:
         """PFCV input in [0, 1] for the set speed (m/s) at the measured pressure (Pa)."""
-        n = self.n
-        q = n.A * max(speed_sp, 0.0) + n.Ctp * max(pressure, 0.0) + self.margin
-        return min(max(q / n.K_sv, 0.0), 1.0)
+        return ck.flow_feed(self.cfg, float(speed_sp), float(pressure))
+
+
+def _cascade_cfg(n: ZoneNominal, margin: float, bandwidth: float = 0.0, dt: float = 0.0,
+                 feedforward: float = 0.0) -> np.ndarray:
+    """The cascade kernel's configuration (kernels.cascade_kernel slots)."""
+    cfg = np.zeros(ck.CFG_SIZE)
+    cfg[[ck.A, ck.CTP, ck.K_SV, ck.K_SP, ck.K_R, ck.E, ck.V_DEAD, ck.MARGIN, ck.W_C, ck.K_FF,
+         ck.DT]] = (n.A, n.Ctp, n.K_sv, n.K_sp, n.K_r, n.E, n.V_dead, margin, bandwidth,
+                    feedforward, dt)
+    return cfg
 
 
 def valve_zoh(K: float, omega: float, zeta: float, tau: float) -> np.ndarray:
@@ -167,41 +178,48 @@ class ValveModel:
 
 
 class ChamberPressureLoop:
-    """PI on the chamber pressure whose output is the PPRV setting target P1* (Pa)."""
+    """PI on the chamber pressure whose output is the PPRV setting target P1* (Pa)
+    (kernels.cascade_kernel: chamber_target, chamber_commit; state in ``st``, the PPRV model
+    a view onto it)."""
 
     def __init__(self, nominal: ZoneNominal, margin: float, bandwidth: float, dt: float,
                  feedforward: float = 0.5) -> None:
         self.n, self.margin, self.w_c, self.dt = nominal, margin, bandwidth, dt
         self.k_ff = feedforward
-        self.integral: float | None = None
-        self.saturated = False
-        self.relief_open = False
-        self.pprv = ValveModel(nominal.K_sp, nominal.omega_m, nominal.zeta_m, dt)
+        self.st = np.zeros(ck.ST_SIZE)
+        self.pprv = ValveModel(nominal.K_sp, nominal.omega_m, nominal.zeta_m, dt,
+                               state=self.st, slot=ck.PPRV_Y)
+        self.cfg = _cascade_cfg(nominal, margin, bandwidth, dt, feedforward)
+        self.cfg[ck.PPRV_MAP:ck.PPRV_MAP + 6] = self.pprv.m
+
+    @property
+    def integral(self) -> float | None:
+        """The integrator (Pa); None before the first target()."""
+        return float(self.st[ck.INTEGRAL]) if self.st[ck.INTEGRAL_SET] else None
+
+    @integral.setter
+    def integral(self, value: float | None) -> None:
+        self.st[ck.INTEGRAL_SET] = 0.0 if value is None else 1.0
+        if value is not None:
+            self.st[ck.INTEGRAL] = value
+
+    saturated = property(lambda self: bool(self.st[ck.SATURATED]),
+                         doc='whether the last target was beyond the PPRV range')
+    relief_open = property(lambda self: bool(self.st[ck.RELIEF_OPEN]),
+                           doc='whether the relief was open (modelled) at the last target')
 
     def target(self, pressure_sp: float, pressure: float, stroke: float) -> float:
         """P1* for [t, t + dt): k_ff P_sp - q_m/K_r plus the scheduled PI while the relief is
         open (modelled), else the set point's own setting P_sp - q_m/K_r."""
-        if self.integral is None:  # start as if at steady state: P1* = P_sp - q_m/K_r
-            self.integral = (1.0 - self.k_ff) * pressure_sp
-        # open: the margin flow passes the relief, P - P1 ~ q_m/K_r; a quarter of it decides
-        self.relief_open = pressure - self.pprv.value > 0.25 * self.margin / self.n.K_r
-        if not self.relief_open:
-            return pressure_sp - self.margin / self.n.K_r
-        e = pressure_sp - pressure
-        kp = self.w_c / self.n.relief_pole(stroke)
-        return self.k_ff * pressure_sp - self.margin / self.n.K_r + kp * e + self.integral
+        return ck.chamber_target(self.cfg, self.st, float(pressure_sp), float(pressure),
+                                 float(stroke))
 
     def commit(self, pressure_sp: float, pressure: float, target: float) -> None:
         """Integrate the error unless the loop lacks authority (relief closed, or the target
         beyond the PPRV's range [0, K_sp] in the error's direction); advance the PPRV model
         with the command actually sent."""
-        e = pressure_sp - pressure
-        u = target / self.n.K_sp
-        self.saturated = u > 1.0 or u < 0.0
-        blocked = (u > 1.0 and e > 0.0) or (u < 0.0 and e < 0.0) or not self.relief_open
-        if not blocked and self.integral is not None:
-            self.integral += self.dt * self.w_c * e
-        self.pprv.update(min(max(u, 0.0), 1.0))
+        ck.chamber_commit(self.cfg, self.st, float(pressure_sp), float(pressure),
+                          float(target))
 
     def initialize(self, pressure_sp: float, y: Any, pprv_input: float) -> None:
         """Bumpless hand-over: the PPRV model at the estimate ``y`` (a ZoneEstimate: P, P1,
