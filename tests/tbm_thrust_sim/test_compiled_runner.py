@@ -64,6 +64,8 @@ CASES = [
     ('load-step', 'asmc', {}, 'realistic', 4),
     ('load-disturbance', 'asmc', {'lambda_1': 0.5, 'lambda_5': 0.5, 'include_q2': 1},
      'realistic', 6),  # the adaptation moving the tau estimates
+    ('load-step', 'pid', {'machine_mode': 1}, 'realistic', 9),  # the cascade's zone part
+    ('load-step', 'asmc', {'machine_mode': 1}, 'ideal', None),
 ]
 
 
@@ -129,10 +131,12 @@ def test_an_invariant_violation_is_reported_alike() -> None:
 
 def test_what_the_compiled_loop_does_not_know_runs_the_python_loop() -> None:
     plant, run = ZoneParams(), RunParams(duration=1.0)
-    machine = build_controller('pid', {'machine_mode': 1}, plant, run)
-    assert not compiled_runner.compilable(machine)
-    assert compiled_runner.compilable(build_controller('pid', {}, plant, run))
-    assert math.isfinite(simulate(get_scenario('speed-regulation'), machine, plant, run,
+    ctrl = build_controller('pid', {}, plant, run)
+    assert compiled_runner.compilable(ctrl)
+    assert isinstance(ctrl, GuardedController)
+    unguarded = ctrl.inner  # no input guard: not the loop the compiled kernels mirror
+    assert not compiled_runner.compilable(unguarded)
+    assert math.isfinite(simulate(get_scenario('speed-regulation'), unguarded, plant, run,
                                   lambda *a: None)['pressure'])
 
 

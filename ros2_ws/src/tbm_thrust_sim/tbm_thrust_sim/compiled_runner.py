@@ -37,13 +37,22 @@ Rows = np.ndarray
 Publish = Callable[[Rows, 'CompiledZoneRun'], None]
 
 
-def law_arrays(law: object) -> tuple[int, np.ndarray, np.ndarray] | None:
-    """(kernel id, cfg, st) of a law the compiled loop runs, or None."""
-    if type(law) is PidController and law.feed is None:
-        return zl.LAW_PID, law.cfg, law.st
-    if type(law) is AsmcController and law.feed is None:
-        return zl.LAW_ASMC, law.cfg, law.st
-    return None
+def law_arrays(law: object) -> tuple[int, np.ndarray, np.ndarray, np.ndarray,
+                                      np.ndarray] | None:
+    """(kernel id, cfg, st, chamber cfg, chamber st) of a law the compiled loops run (the
+    chamber-pressure loop's arrays in machine mode, else empty ones), or None."""
+    if type(law) not in (PidController, AsmcController):
+        return None
+    assert isinstance(law, (PidController, AsmcController))
+    chamber = law.chamber
+    pid = type(law) is PidController
+    if chamber is None:
+        return (zl.LAW_PID if pid else zl.LAW_ASMC), law.cfg, law.st, _EMPTY, _EMPTY
+    return ((zl.LAW_PID_MACHINE if pid else zl.LAW_ASMC_MACHINE), law.cfg, law.st,
+            chamber.cfg, chamber.st)
+
+
+_EMPTY = np.zeros(1)
 
 
 def compilable(controller: object) -> bool:
@@ -69,7 +78,7 @@ class CompiledZoneRun:
         self.inner = inner
         arrays = law_arrays(inner.law)
         assert arrays is not None
-        self.law, self.lcfg, self.lst = arrays
+        self.law, self.lcfg, self.lst, self.ccfg, self.cst = arrays
         self.x = x.x.astype(float).copy()
         self.contact = np.asarray(x.contact, dtype=float).reshape(-1).copy()
         self.held = np.array([float(x.u1), float(x.u2), float(x.rejected), float(x.events)])
@@ -125,7 +134,8 @@ class CompiledZoneRun:
                 bank.ideal, bank.period, bank.delay, bank.sigma, bank.res, noise,
                 bank.history, bank.held, bank.out, bank.out_rate, self.guard,
                 self.inner.estimator.cfg, self.inner.estimator.st, self.eout, self.law,
-                self.lcfg, self.lst, self.eff, self.monitor.lim, self.hp, self.rows,
+                self.lcfg, self.lst, self.ccfg, self.cst, self.eff, self.monitor.lim, self.hp,
+                self.rows,
                 self.before)
             bank._n = done - 1
             self._write_back(done)
@@ -217,6 +227,8 @@ _OUTPUTS = ('pressure', 'speed', 'stroke', 'pfcv_flow', 'pprv_flow', 'pprv_press
             'load_force', 'pfcv_flow_rate', 'pprv_pressure_rate')
 """ZoneOutputs' float fields, in the order of the columns C_P .. C_P1D."""
 
-_STATUS_SHAPE: dict[int, tuple[int, int]] = {zl.LAW_PID: (0, 2), zl.LAW_ASMC: (2, 9)}
+_STATUS_SHAPE: dict[int, tuple[int, int]] = {zl.LAW_PID: (0, 2), zl.LAW_ASMC: (2, 9),
+                                              zl.LAW_PID_MACHINE: (0, 2),
+                                              zl.LAW_ASMC_MACHINE: (2, 9)}
 """(sliding surfaces, estimates) of each law's ControllerStatus."""
 

@@ -10,8 +10,9 @@ kernel states (tbm_thrust_control.kernels). It returns the published samples as 
 something to report (a violated invariant, a step-doubling error beyond tolerance): the Python
 monitor then reports that step from the saved state before it, as in the Python loop.
 
-Laws compiled: ``pid`` and ``asmc`` in seed 000's mode (kernel ids LAW_*); a controller the
-loop does not know (machine mode, a user's law, a swap schedule) runs the Python loop.
+Laws compiled: ``pid`` and ``asmc``, in seed 000's mode and in the machine mode (kernel ids
+LAW_*); a controller the loop does not know (a user's law, a swap schedule) runs the Python
+loop.
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ import numpy as np
 from numba import njit
 
 from tbm_thrust_control.kernels import asmc_kernel as ak
+from tbm_thrust_control.kernels import cascade_kernel as ck
 from tbm_thrust_control.kernels import estimator_kernel as ek
 from tbm_thrust_control.kernels import pid_kernel as pk
 from tbm_thrust_sim import machine_kernel as mk
 from tbm_thrust_sim.health import _check_bench
 
-LAW_PID, LAW_ASMC = 0, 1
+LAW_PID, LAW_ASMC, LAW_PID_MACHINE, LAW_ASMC_MACHINE = 0, 1, 2, 3
 
 # columns of a published sample
 (C_N, C_P, C_V, C_S, C_Q1, C_Q2, C_P1, C_LOAD, C_Q1D, C_P1D, C_REJ, C_SENS_P, C_SENS_S,
@@ -91,9 +93,11 @@ def _read(n: int, truth: np.ndarray, h: float, ideal: bool, period: np.ndarray,
 
 
 @njit(cache=True)
-def _law(law: int, lcfg: np.ndarray, lst: np.ndarray, sp_v: float, sp_p: float,
-         e: np.ndarray, cmd: np.ndarray) -> None:
-    """The law's command (PFCV, PPRV) into cmd from the estimate e (estimator_kernel E_*)."""
+def zone_law(law: int, lcfg: np.ndarray, lst: np.ndarray, ccfg: np.ndarray, cst: np.ndarray,
+             sp_v: float, sp_p: float, e: np.ndarray, cmd: np.ndarray) -> None:
+    """The law's command (PFCV, PPRV) into cmd from the estimate e (estimator_kernel E_*):
+    PidController.update / AsmcController.update in either mode (machine mode: the flow
+    feed and the chamber-pressure loop, kernels.cascade_kernel, on ccfg/cst)."""
     if law == LAW_PID:
         # lcfg: speed loop cfg, pressure loop cfg, pressure_feedback; lst: the two states
         cmd[0] = pk.pid_loop(lcfg[0:6], lst[0:5], sp_v, e[ek.E_V])
@@ -103,18 +107,40 @@ def _law(law: int, lcfg: np.ndarray, lst: np.ndarray, sp_v: float, sp_p: float,
         cmd[0], cmd[1] = ak.asmc_step(lcfg, lst, sp_v, sp_p, e[ek.E_P], e[ek.E_V], e[ek.E_S],
                                       e[ek.E_Q1], e[ek.E_Q2], e[ek.E_P1], e[ek.E_Q1D],
                                       e[ek.E_P1D])
+    elif law == LAW_PID_MACHINE:
+        cmd[0] = ck.flow_feed(ccfg, sp_v, e[ek.E_P])
+        target = ck.chamber_target(ccfg, cst, sp_p, e[ek.E_P], e[ek.E_S])
+        ck.chamber_commit(ccfg, cst, sp_p, e[ek.E_P], target)
+        cmd[1] = ek.clip01(target / ccfg[ck.K_SP])
+    elif law == LAW_ASMC_MACHINE:
+        target = ck.chamber_target(ccfg, cst, sp_p, e[ek.E_P], e[ek.E_S])
+        u2, sat2 = ak.asmc_pressure(lcfg, lst, target / ak.MPA, e[ek.E_P1] / ak.MPA,
+                                    e[ek.E_P1D] / ak.MPA)
+        ck.chamber_commit(ccfg, cst, sp_p, e[ek.E_P], target)
+        lst[ak.S_SATURATED] = 1.0 if sat2 else 0.0
+        cmd[0] = ck.flow_feed(ccfg, sp_v, e[ek.E_P])
+        cmd[1] = u2
 
 
 @njit(cache=True)
-def _status(law: int, lcfg: np.ndarray, lst: np.ndarray, row: np.ndarray) -> None:
-    """The law's ControllerState fields (saturated, sliding surfaces, estimates) into row."""
+def zone_status(law: int, lcfg: np.ndarray, lst: np.ndarray, cst: np.ndarray,
+                row: np.ndarray, o: int) -> None:
+    """The law's ControllerState fields (saturated, sliding surfaces, estimates) into
+    row[o + C_SAT], row[o + C_SURF ...], row[o + C_EST ...] (the classes' status())."""
     if law == LAW_PID:
-        row[C_EST] = lst[pk.INTEGRAL]
-        row[C_EST + 1] = lst[5 + pk.INTEGRAL]
-        row[C_SAT] = 1.0 if (lst[pk.SATURATED] != 0.0 or lst[5 + pk.SATURATED] != 0.0) else 0.0
-    elif law == LAW_ASMC:
-        ak.asmc_status(lcfg, lst, row[C_SURF:C_SURF + ak.STATUS_SURFACES + ak.STATUS_ESTIMATES])
-        row[C_SAT] = lst[ak.S_SATURATED]
+        row[o + C_EST] = lst[pk.INTEGRAL]
+        row[o + C_EST + 1] = lst[5 + pk.INTEGRAL]
+        row[o + C_SAT] = 1.0 if (lst[pk.SATURATED] != 0.0
+                                 or lst[5 + pk.SATURATED] != 0.0) else 0.0
+    elif law in (LAW_ASMC, LAW_ASMC_MACHINE):
+        ak.asmc_status(lcfg, lst, row[o + C_SURF:o + C_SURF + ak.STATUS_SURFACES
+                                      + ak.STATUS_ESTIMATES])
+        row[o + C_SAT] = lst[ak.S_SATURATED]
+    elif law == LAW_PID_MACHINE:
+        v = cst[ck.INTEGRAL] if cst[ck.INTEGRAL_SET] != 0.0 else 0.0
+        row[o + C_EST] = 0.0
+        row[o + C_EST + 1] = 0.0 if v == 0.0 else v  # ``integral or 0.0``
+        row[o + C_SAT] = cst[ck.SATURATED]
 
 
 @njit(cache=True)
@@ -161,7 +187,8 @@ def run_block(n0: int, n1: int, dec: int, h: float,
               res: np.ndarray, noise: np.ndarray, history: np.ndarray, sheld: np.ndarray,
               sout: np.ndarray, srate: np.ndarray,
               guard: np.ndarray, ecfg: np.ndarray, est: np.ndarray, eout: np.ndarray,
-              law: int, lcfg: np.ndarray, lst: np.ndarray,
+              law: int, lcfg: np.ndarray, lst: np.ndarray, ccfg: np.ndarray,
+              cst: np.ndarray,
               eff: np.ndarray, lim: np.ndarray, hp: np.ndarray,
               rows: np.ndarray, before: np.ndarray) -> tuple[int, int, bool]:
     """Steps n0 .. n1 - 1 (module docstring). Returns (the step after the last one done,
@@ -201,7 +228,7 @@ def run_block(n0: int, n1: int, dec: int, h: float,
             ek.hold(ecfg, est, guard[G_U1], guard[G_U2])
         else:
             ek.estimate(ecfg, est, sout[0], sout[1], e)
-            _law(law, lcfg, lst, guard[G_SP_V], guard[G_SP_P], e, cmd)
+            zone_law(law, lcfg, lst, ccfg, cst, guard[G_SP_V], guard[G_SP_P], e, cmd)
             ek.commit(ecfg, est, cmd[0], cmd[1])
             guard[G_U1], guard[G_U2], guard[G_UPDATED] = cmd[0], cmd[1], 1.0
         u1, u2 = guard[G_U1], guard[G_U2]
@@ -222,7 +249,7 @@ def run_block(n0: int, n1: int, dec: int, h: float,
             r[C_SENS_P], r[C_SENS_S] = sout[0], sout[1]
             r[C_SP_V], r[C_SP_P] = sp_v, sp_p
             r[C_U1], r[C_U2] = u1, u2
-            _status(law, lcfg, lst, r)
+            zone_status(law, lcfg, lst, cst, r, 0)
             r[C_GUARD_REJ] = guard[G_REJ]
         # the plant step, the health check (HealthMonitor.after_step)
         before[:7] = x
