@@ -8,6 +8,7 @@ Python loop of :func:`tbm_thrust_sim.runner.simulate` leaves them.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -90,17 +91,9 @@ class CompiledZoneRun:
         self.maps = np.ascontiguousarray(model._maps[0])
         self.maps_half = np.ascontiguousarray(monitor.half._maps[0])
         self.geo, self.body, self.m_ideal = np.zeros((1, 3)), _BODY.copy(), np.zeros(2)
-        sp, cmd = controller._setpoint, controller._command
-        self.guard = np.array([sp.speed if sp else 0.0, sp.pressure if sp else 0.0,
-                               1.0 if sp else 0.0, cmd.pfcv_input, cmd.pprv_input,
-                               float(controller.rejected), 0.0])
+        self.guard = guard_array(controller)
         self.eout = np.zeros(8)
-        self.eff = np.zeros(9)
-        self.eff[zl.F_PREV:zl.F_PREV + 2] = effort.prev
-        self.eff[zl.F_TV:zl.F_TV + 2] = effort.tv
-        self.eff[zl.F_HITS:zl.F_HITS + 2] = effort.at_limit
-        self.eff[zl.F_STEPS], self.eff[zl.F_COUNTED] = effort.steps, effort.counted
-        self.eff[zl.F_SETTLE] = effort.settle_steps
+        self.eff = effort.state_array()
         hp = monitor.hp
         self.hp = np.array([hp.err_p, hp.err_rel, hp.err_stroke, monitor.max_error])
         self.rows = np.zeros((BLOCK // dec + 2, zl.N_COLUMNS))
@@ -150,20 +143,10 @@ class CompiledZoneRun:
 
     def _write_back(self, done: int) -> None:
         """The objects' state after step ``done`` - 1."""
-        g, c = self.guard, self.controller
-        if g[zl.G_SP_SET]:
-            c._setpoint = ZoneSetpointData(speed=float(g[zl.G_SP_V]),
-                                           pressure=float(g[zl.G_SP_P]))
-        c._command = ZoneCommandData(pfcv_input=float(g[zl.G_U1]),
-                                     pprv_input=float(g[zl.G_U2]))
-        c.rejected = int(g[zl.G_REJ])
-        if g[zl.G_UPDATED]:
-            self.inner.last_estimate = ZoneEstimate(*self.eout.tolist())
-        e, f = self.effort, self.eff
-        e.prev = f[zl.F_PREV:zl.F_PREV + 2].tolist()
-        e.tv = f[zl.F_TV:zl.F_TV + 2].tolist()
-        e.at_limit = [int(v) for v in f[zl.F_HITS:zl.F_HITS + 2]]
-        e.steps, e.counted = int(f[zl.F_STEPS]), int(f[zl.F_COUNTED])
+        write_guard(self.controller, self.guard)
+        if self.guard[zl.G_UPDATED]:
+            self.inner.last_estimate = estimate_of(self.eout)
+        self.effort.load_array(self.eff)
         m = self.monitor
         m.max_error = float(self.hp[zl.H_MAX])
         m.t_checked = (done - 1) * self.h + m.h
@@ -205,22 +188,46 @@ class CompiledZoneRun:
             saturated=bool(r[zl.C_SAT]), rejected=int(r[zl.C_GUARD_REJ]))
 
 
+def guard_array(c: GuardedController) -> np.ndarray:
+    """A guard's state in zone_loop's G_* layout."""
+    sp, cmd = c._setpoint, c._command
+    return np.array([sp.speed if sp else 0.0, sp.pressure if sp else 0.0, 1.0 if sp else 0.0,
+                     cmd.pfcv_input, cmd.pprv_input, float(c.rejected), 0.0])
+
+
+def write_guard(c: GuardedController, g: np.ndarray) -> None:
+    """The guard's state back from its G_* array."""
+    if g[zl.G_SP_SET]:
+        c._setpoint = ZoneSetpointData(speed=float(g[zl.G_SP_V]), pressure=float(g[zl.G_SP_P]))
+    c._command = ZoneCommandData(pfcv_input=float(g[zl.G_U1]), pprv_input=float(g[zl.G_U2]))
+    c.rejected = int(g[zl.G_REJ])
+
+
+def estimate_of(e: np.ndarray) -> ZoneEstimate:
+    """The ZoneEstimate of an estimator kernel's output array."""
+    return ZoneEstimate(*e.tolist())
+
+
+def zone_columns(rows: np.ndarray, law: int) -> tuple[dict[str, Any], ...]:
+    """(state, sensors, setpoint, command, status) columns of one zone's rows (the zone
+    loop's C_* layout) for record_blocks.zone_blocks."""
+    n_surf, n_est = _STATUS_SHAPE[law]
+    state: dict[str, Any] = {name: rows[:, zl.C_P + i] for i, name in enumerate(_OUTPUTS)}
+    state['rejected_commands'] = rows[:, zl.C_REJ]
+    return (state, {'pressure': rows[:, zl.C_SENS_P], 'stroke': rows[:, zl.C_SENS_S]},
+            {'speed': rows[:, zl.C_SP_V], 'pressure': rows[:, zl.C_SP_P]},
+            {'pfcv_input': rows[:, zl.C_U1], 'pprv_input': rows[:, zl.C_U2]},
+            {'sliding_surface': rows[:, zl.C_SURF:zl.C_SURF + n_surf],
+             'estimates': rows[:, zl.C_EST:zl.C_EST + n_est],
+             'saturated': rows[:, zl.C_SAT], 'rejected_inputs': rows[:, zl.C_GUARD_REJ]})
+
+
 def record_rows(sink: BlockWriter | Sink, rows: np.ndarray, h_ns: int, zone_id: int,
                 controller: str, law: int) -> None:
     """The five zone topics of a block of published rows (zone_loop columns), as
     :func:`tbm_thrust_sim.runner.publish_zone` writes them sample by sample."""
-    n_surf, n_est = _STATUS_SHAPE[law]
     stamps = rows[:, zl.C_N].astype(np.int64) * h_ns
-    state = {name: rows[:, zl.C_P + i] for i, name in enumerate(_OUTPUTS)}
-    state['rejected_commands'] = rows[:, zl.C_REJ]
-    record_zone_block(
-        sink, zone_id, controller, stamps, state,
-        {'pressure': rows[:, zl.C_SENS_P], 'stroke': rows[:, zl.C_SENS_S]},
-        {'speed': rows[:, zl.C_SP_V], 'pressure': rows[:, zl.C_SP_P]},
-        {'pfcv_input': rows[:, zl.C_U1], 'pprv_input': rows[:, zl.C_U2]},
-        {'sliding_surface': rows[:, zl.C_SURF:zl.C_SURF + n_surf],
-         'estimates': rows[:, zl.C_EST:zl.C_EST + n_est],
-         'saturated': rows[:, zl.C_SAT], 'rejected_inputs': rows[:, zl.C_GUARD_REJ]})
+    record_zone_block(sink, zone_id, controller, stamps, *zone_columns(rows, law))
 
 
 _OUTPUTS = ('pressure', 'speed', 'stroke', 'pfcv_flow', 'pprv_flow', 'pprv_pressure',

@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from tbm_thrust_control.base import ZoneCommandData
 
 EDGE = 1e-9
@@ -40,6 +42,20 @@ class EffortMeter:
                 prev[j] = u
         self.counted += counting
         self.steps += 1
+
+    def state_array(self) -> np.ndarray:
+        """The meter as one array (the compiled loops' layout, zone_loop.effort_add): prev,
+        TV, hits per channel, then steps, counted, settle steps."""
+        return np.array([*self.prev, *self.tv, *self.at_limit, self.steps, self.counted,
+                         self.settle_steps], dtype=float)
+
+    def load_array(self, a: np.ndarray) -> None:
+        """Take the state of :meth:`state_array`'s layout back."""
+        c = len(self.prev)
+        self.prev = a[:c].tolist()
+        self.tv = a[c:2 * c].tolist()
+        self.at_limit = [int(v) for v in a[2 * c:3 * c]]
+        self.steps, self.counted = int(a[3 * c]), int(a[3 * c + 1])
 
     def summary(self) -> list[dict[str, Any]]:
         """Per zone: {'pfcv': {...}, 'pprv': {...}} with ``at_limit_fraction`` (after the

@@ -40,7 +40,7 @@ N_COLUMNS = 30
 
 # guard slots: held set point, whether one is held, held command, rejections
 G_SP_V, G_SP_P, G_SP_SET, G_U1, G_U2, G_REJ, G_UPDATED = range(7)
-# effort slots: previous (2), TV (2), hits at a limit (2), steps, counted, settle steps
+# effort slots of one zone (effort_add with C = 2 channels)
 F_PREV, F_TV, F_HITS, F_STEPS, F_COUNTED, F_SETTLE = 0, 2, 4, 6, 7, 8
 EDGE = 1e-9
 # health scalars: err_p, err_rel, err_stroke, largest step-doubling error seen
@@ -144,20 +144,22 @@ def zone_status(law: int, lcfg: np.ndarray, lst: np.ndarray, cst: np.ndarray,
 
 
 @njit(cache=True)
-def _effort(eff: np.ndarray, u1: float, u2: float) -> None:
-    """EffortMeter.add of one step's command."""
-    first = eff[F_STEPS] == 0.0
-    counting = eff[F_STEPS] >= eff[F_SETTLE]
-    for j in range(2):
-        u = u1 if j == 0 else u2
+def effort_add(eff: np.ndarray, us: np.ndarray) -> None:
+    """EffortMeter.add of one step's commands us (C channels: zone 0's PFCV, PPRV, zone 1's
+    ...); eff holds prev (C), TV (C), hits at a limit (C), steps, counted, settle steps."""
+    c = us.shape[0]
+    first = eff[3 * c] == 0.0
+    counting = eff[3 * c] >= eff[3 * c + 2]
+    for j in range(c):
+        u = us[j]
         if not first:
-            eff[F_TV + j] += abs(u - eff[F_PREV + j])
+            eff[c + j] += abs(u - eff[j])
         if counting and (u <= EDGE or u >= 1.0 - EDGE):
-            eff[F_HITS + j] += 1.0
-        eff[F_PREV + j] = u
+            eff[2 * c + j] += 1.0
+        eff[j] = u
     if counting:
-        eff[F_COUNTED] += 1.0
-    eff[F_STEPS] += 1.0
+        eff[3 * c + 1] += 1.0
+    eff[3 * c] += 1.0
 
 
 @njit(cache=True)
@@ -198,6 +200,7 @@ def run_block(n0: int, n1: int, dec: int, h: float,
     truth = np.empty(2)
     e = eout
     cmd = np.empty(2)
+    us = np.empty(2)
     fine = np.empty(7)
     cfine = np.empty(1)
     half = np.empty(4)
@@ -232,7 +235,8 @@ def run_block(n0: int, n1: int, dec: int, h: float,
             ek.commit(ecfg, est, cmd[0], cmd[1])
             guard[G_U1], guard[G_U2], guard[G_UPDATED] = cmd[0], cmd[1], 1.0
         u1, u2 = guard[G_U1], guard[G_U2]
-        _effort(eff, u1, u2)
+        us[0], us[1] = u1, u2
+        effort_add(eff, us)
         tick = n % dec == 0
         if tick:
             r = rows[n_rows]
