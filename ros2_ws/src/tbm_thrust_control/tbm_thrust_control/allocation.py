@@ -20,13 +20,19 @@ its chamber pressure (docs/CONTROL.md, "The cascade").
    these allow — a predictable saturation, reported, never hidden.
 4. Set points: pressure F_i/A + margin, speed v for every zone (the jacks share the
    advance; a zone controller in the machine mode feeds its PFCV for it).
+
+The arithmetic is the compiled kernel :mod:`tbm_thrust_control.kernels.allocation_kernel`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 
+import numpy as np
+
+from tbm_thrust_control.kernels import allocation_kernel as alk
 from tbm_thrust_control.spec import InputError, param, validate
 
 BAR = 1e5
@@ -51,6 +57,15 @@ class AllocationParams:
             raise InputError(f'allocation.p_min = {self.p_min:g} Pa must be below '
                              f'allocation.p_max = {self.p_max:g} Pa')
 
+    @functools.cached_property
+    def cfg(self) -> np.ndarray:
+        """The kernel's parameter array (kernels.allocation_kernel ALLOC_*), packed once."""
+        cfg = np.zeros(alk.ALLOC_N)
+        cfg[alk.ALLOC_R_Z], cfg[alk.ALLOC_AREA] = self.r_z, self.area
+        cfg[alk.ALLOC_P_MIN], cfg[alk.ALLOC_P_MAX] = self.p_min, self.p_max
+        cfg[alk.ALLOC_DP_MAX], cfg[alk.ALLOC_MARGIN] = self.dp_max, self.margin
+        return cfg
+
 
 @dataclasses.dataclass(frozen=True)
 class ZoneLoad:
@@ -72,41 +87,24 @@ class Allocation:
     saturated: tuple[bool, bool]
 
 
-def _pair_interval(fb_plus: float, fb_minus: float,
-                   p: AllocationParams) -> tuple[float, float]:
-    """Interval of d with F+ = fb_plus + d and F- = fb_minus - d inside every limit."""
-    A = p.area
-    f_lo = p.p_min * A
-    lo = max(f_lo - fb_plus, fb_minus - p.p_max * A,
-             (fb_minus - fb_plus - p.dp_max * A) / 2)
-    hi = min(p.p_max * A - fb_plus, fb_minus - f_lo,
-             (fb_minus - fb_plus + p.dp_max * A) / 2)
-    return lo, hi
-
-
 def allocate(m_pitch: float, m_yaw: float, speed: float, loads: Sequence[ZoneLoad],
              p: AllocationParams) -> Allocation:
-    """Zone set points for moment demands (N m) at advance speed ``speed`` (m/s)."""
-    b_mean = sum(ld.b for ld in loads) / len(loads)
-    fb = [ld.a * speed + b_mean for ld in loads]
-    f = list(fb)
-    saturated = []
-    moments = []
-    for plus, minus, m in ((0, 2, m_pitch), (1, 3, m_yaw)):
-        d = (m / p.r_z - (fb[plus] - fb[minus])) / 2
-        lo, hi = _pair_interval(fb[plus], fb[minus], p)
-        if lo > hi:  # no feasible split: keep the base forces, report saturation
-            d_c = 0.0
-            saturated.append(True)
-        else:
-            d_c = min(max(d, lo), hi)
-            saturated.append(d_c != d)
-        f[plus], f[minus] = fb[plus] + d_c, fb[minus] - d_c
-        moments.append((f[plus] - f[minus]) * p.r_z)
-    speeds = (speed,) * 4
-    pressures = tuple(fi / p.area + p.margin for fi in f)
-    return Allocation(forces=(f[0], f[1], f[2], f[3]),
-                      speeds=(speeds[0], speeds[1], speeds[2], speeds[3]),
-                      pressures=(pressures[0], pressures[1], pressures[2], pressures[3]),
-                      moments=(moments[0], moments[1]),
-                      saturated=(saturated[0], saturated[1]))
+    """Zone set points for moment demands (N m) at advance speed ``speed`` (m/s), four
+    zones (:func:`tbm_thrust_control.kernels.allocation_kernel.allocate`)."""
+    if len(loads) != alk.N_ZONES:
+        raise ValueError(f'the allocation needs {alk.N_ZONES} zone loads, got {len(loads)}')
+    out = np.empty(alk.OUT_N)
+    alk.allocate(p.cfg, np.array([ld.a for ld in loads], dtype=np.float64),
+                 np.array([ld.b for ld in loads], dtype=np.float64), m_pitch, m_yaw, speed, out)
+    return allocation_of(out, speed)
+
+
+def allocation_of(out: np.ndarray, speed: float) -> Allocation:
+    """The Allocation of a kernel's output array (OUT_* slots) at the speed set point."""
+    v = out.tolist()
+    f, pr, mo, sat = alk.OUT_FORCE, alk.OUT_PRESSURE, alk.OUT_MOMENT, alk.OUT_SATURATED
+    return Allocation(forces=(v[f], v[f + 1], v[f + 2], v[f + 3]),
+                      speeds=(speed, speed, speed, speed),
+                      pressures=(v[pr], v[pr + 1], v[pr + 2], v[pr + 3]),
+                      moments=(v[mo], v[mo + 1]),
+                      saturated=(v[sat] != 0.0, v[sat + 1] != 0.0))

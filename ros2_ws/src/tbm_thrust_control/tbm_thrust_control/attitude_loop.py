@@ -13,10 +13,13 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from tbm_thrust_control.allocation import AllocationParams, ZoneLoad, allocate
+import numpy as np
+
+from tbm_thrust_control.allocation import Allocation, AllocationParams, ZoneLoad, allocation_of
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.base import ControllerStatus, ZoneSensorsData, ZoneSetpointData
-from tbm_thrust_control.estimation import AlphaBetaObserver
+from tbm_thrust_control.estimation import alpha_beta_gains
+from tbm_thrust_control.kernels import allocation_kernel as alk
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 
@@ -41,37 +44,87 @@ class LoadEstimateParams:
         validate(self, 'allocation.')
 
 
+def _estimator_cfg(p: LoadEstimateParams, area: float, dt: float) -> np.ndarray:
+    """The estimator kernels' parameters (kernels.allocation_kernel EST_*)."""
+    cfg = np.zeros(alk.EST_N)
+    cfg[alk.EST_DT], cfg[alk.EST_K] = dt, dt / (p.tau + dt)
+    cfg[alk.EST_A], cfg[alk.EST_AREA] = p.a_nominal, area
+    cfg[alk.EST_ALPHA], cfg[alk.EST_BETA] = alpha_beta_gains(p.advance_observer_bandwidth, dt)
+    return cfg
+
+
 class LoadEstimator:
     """b_hat' = (P A - a v - b_hat)/tau while the machine advances (v > 0; the zone's relief
-    may be open: on the machine the zones run in pressure control)."""
+    may be open: on the machine the zones run in pressure control). The step is
+    :func:`tbm_thrust_control.kernels.allocation_kernel.load_update` on ``st[slot]``
+    (``st``: the estimator state of an AllocationEstimator, or its own)."""
 
-    def __init__(self, p: LoadEstimateParams, area: float, dt: float) -> None:
+    def __init__(self, p: LoadEstimateParams, area: float, dt: float,
+                 st: np.ndarray | None = None, slot: int = 0) -> None:
         self.p, self.area, self.k = p, area, dt / (p.tau + dt)
+        self.cfg = _estimator_cfg(p, area, dt)
+        self.st = np.zeros(1) if st is None else st
+        self.slot = slot
         self.b_hat = p.b_initial
+
+    @property
+    def b_hat(self) -> float:
+        """The load estimate b (N)."""
+        return float(self.st[self.slot])
+
+    @b_hat.setter
+    def b_hat(self, value: float) -> None:
+        self.st[self.slot] = value
 
     def update(self, pressure: float, speed: float) -> ZoneLoad:
         """The load model after this sample (a nominal, b estimated)."""
-        if speed > 0.0:
-            b_obs = pressure * self.area - self.p.a_nominal * speed
-            self.b_hat += self.k * (b_obs - self.b_hat)
+        alk.load_update(self.cfg, self.st, self.slot, pressure, speed)
         return ZoneLoad(a=self.p.a_nominal, b=self.b_hat)
 
 
 class AllocationEstimator:
     """The allocation's view of the four zones from their sensors: the advance from the mean
     measured stroke (the rotation's shares cancel for a symmetric ring) through an
-    alpha-beta observer, and each zone's load estimate."""
+    alpha-beta observer, and each zone's load estimate. State and parameters in the
+    kernels' arrays ``st`` and ``cfg`` (:func:`tbm_thrust_control.kernels.allocation_kernel.
+    estimate`); ``loads`` are views of the same state."""
 
     def __init__(self, p: LoadEstimateParams, area: float, dt: float, n_zones: int) -> None:
-        self.loads = [LoadEstimator(p, area, dt) for _ in range(n_zones)]
-        self.advance = AlphaBetaObserver(p.advance_observer_bandwidth, dt)
-        self.speed = 0.0
+        self.p = p
+        self.cfg = _estimator_cfg(p, area, dt)
+        self.st = np.zeros(alk.ES_B + n_zones)
+        self.loads = [LoadEstimator(p, area, dt, self.st, alk.ES_B + i) for i in range(n_zones)]
+        self._out = np.empty(alk.OUT_N)
+        self._pressures, self._strokes = np.empty(n_zones), np.empty(n_zones)
+
+    def _readings(self, zones: Sequence[ZoneSensorsData]) -> tuple[np.ndarray, np.ndarray]:
+        """The zones' (pressures, strokes) in the estimator's input arrays."""
+        pressures, strokes = self._pressures, self._strokes
+        if len(zones) != pressures.size:
+            raise ValueError(f'{pressures.size} zones\' readings needed, got {len(zones)}')
+        for i, z in enumerate(zones):
+            pressures[i], strokes[i] = z.pressure, z.stroke
+        return pressures, strokes
+
+    @property
+    def speed(self) -> float:
+        """The advance estimate of the last update (m/s)."""
+        return float(self.st[alk.ES_RATE])
 
     def update(self, zones: Sequence[ZoneSensorsData]) -> list[ZoneLoad]:
         """Load models of the zones after this sample."""
-        self.speed = float(self.advance.update(sum(z.stroke for z in zones) / len(zones)))
-        return [e.update(z.pressure, self.speed)
-                for e, z in zip(self.loads, zones, strict=True)]
+        alk.estimate(self.cfg, self.st, *self._readings(zones))
+        a = self.p.a_nominal
+        return [ZoneLoad(a=a, b=b) for b in self.st[alk.ES_B:].tolist()]
+
+    def allocate(self, m_pitch: float, m_yaw: float, speed: float,
+                 zones: Sequence[ZoneSensorsData], alloc_p: AllocationParams) -> Allocation:
+        """:meth:`update`, then :func:`allocate` of the moments (N m) at the advance speed
+        set point ``speed`` (m/s), in one kernel call (four zones)."""
+        out = self._out
+        alk.estimate_allocate(self.cfg, self.st, alloc_p.cfg, *self._readings(zones),
+                              m_pitch, m_yaw, speed, out)
+        return allocation_of(out, speed)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,8 +157,7 @@ def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
     if estimator is not None:
         if zones is None:
             raise ValueError('the zones mode needs the four zones\' sensor readings')
-        loads = estimator.update(zones)
-        alloc = allocate(moments[0], moments[1], speed, loads, alloc_p)
+        alloc = estimator.allocate(moments[0], moments[1], speed, zones, alloc_p)
         setpoints = [ZoneSetpointData(speed=v, pressure=p)
                      for v, p in zip(alloc.speeds, alloc.pressures, strict=True)]
         saturated = any(alloc.saturated)

@@ -12,16 +12,22 @@ and delta = 0.02 (pitch), 0.01 (yaw), in its units of mm/m (1 mm/m = 1e-3 rad): 
 eta = 2e-3 rad/s^2 and delta = 2e-5 / 1e-5 rad/s. x_d' and x_d'' are estimated
 of the set point by filtered derivatives (time constant tau_ref; a ramp's slope is exact
 after a few tau).
+
+The classes are thin wrappers of the compiled step kernels
+(:mod:`tbm_thrust_control.kernels.attitude_kernel`): their state lives in the arrays
+``cfg`` and ``st`` the kernels step.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
-from tbm_thrust_control.asmc import DirtyDerivative
+import numpy as np
+
 from tbm_thrust_control.estimation import AttitudeObserverParams
+from tbm_thrust_control.kernels import attitude_kernel as ak
 from tbm_thrust_control.spec import InputError, param, validate
 
 MM_PER_M = 1e-3  # rad per mm/m
@@ -104,18 +110,6 @@ def nominal_planes(plant: Mapping[str, float]) -> tuple[PlaneNominal, PlaneNomin
     return pitch, dataclasses.replace(pitch, f0=0.0)
 
 
-class _SetpointDerivatives:
-    """x_d' and x_d'' of a sampled set point by two filtered derivatives (time constant tau)."""
-
-    def __init__(self, tau: float, dt: float) -> None:
-        self.first = DirtyDerivative(tau, dt)
-        self.second = DirtyDerivative(tau, dt)
-
-    def update(self, x: float) -> tuple[float, float]:
-        rate = self.first.update(x)
-        return rate, self.second.update(rate)
-
-
 @dataclasses.dataclass(frozen=True)
 class AttitudeStatus:
     """ControllerState of the attitude controller: surfaces (s_pitch, s_yaw) and gains K(t)."""
@@ -125,20 +119,55 @@ class AttitudeStatus:
     saturated: bool = False
 
 
-class AttitudeSmc:
-    """Seed 001's sliding mode rectification controller for pitch and yaw (moments, N m)."""
+class _KernelLaw:
+    """The state both laws keep in their kernel's arrays (kernels.attitude_kernel): ``cfg``
+    (the parameters, packed at construction) and ``st`` (integrators, set-point filters)."""
+
+    name = ''
+    cfg: np.ndarray
+    st: np.ndarray
+
+    def _pack(self, law: float, tau: float, dt: float,
+              nominal: tuple[PlaneNominal, PlaneNominal]) -> None:
+        self.cfg = np.zeros(ak.CFG_N)
+        self.st = np.zeros(ak.ST_N)
+        self.cfg[ak.CFG_LAW] = law
+        self.cfg[ak.CFG_DT] = dt
+        self.cfg[ak.CFG_TAU] = tau
+        self.cfg[ak.CFG_KF] = 1.0 - math.exp(-dt / tau)  # asmc.DirtyDerivative's k
+        for i, n in enumerate(nominal):
+            self.cfg[ak.CFG_F0 + i] = n.f0
+
+    @property
+    def integral(self) -> np.ndarray:
+        """int e per plane (rad s): a view of the state (writable; a hand-over sets it)."""
+        return self.st[ak.ST_INTEGRAL:ak.ST_INTEGRAL + 2]
+
+    @integral.setter
+    def integral(self, value: Sequence[float]) -> None:
+        self.st[ak.ST_INTEGRAL:ak.ST_INTEGRAL + 2] = value
+
+
+class AttitudeSmc(_KernelLaw):
+    """Seed 001's sliding mode rectification controller for pitch and yaw (moments, N m);
+    the step is :func:`tbm_thrust_control.kernels.attitude_kernel.smc_step`."""
 
     name = 'smc'
 
     def __init__(self, params: AttitudeSmcParams, dt: float,
                  nominal: tuple[PlaneNominal, PlaneNominal]) -> None:
         self.params, self.dt, self.nominal = params, dt, nominal
-        self.d = tuple(_SetpointDerivatives(params.tau_ref, dt) for _ in range(2))
-        self.s = [0.0, 0.0]
-        self.K = [0.0, 0.0]
-        self.integral = [0.0, 0.0]
         self.delta = tuple(self._layer(d, n) for d, n in zip(
             (params.delta_pitch, params.delta_yaw), nominal, strict=True))
+        self._pack(ak.LAW_SMC, params.tau_ref, dt, nominal)
+        cfg = self.cfg
+        cfg[ak.CFG_C], cfg[ak.CFG_EPS], cfg[ak.CFG_ETA] = params.c, params.eps, params.eta
+        cfg[ak.CFG_CI] = params.c_i
+        cfg[ak.CFG_FROM_SP] = 1.0 if params.model_from_setpoint else 0.0
+        for i, n in enumerate(nominal):
+            cfg[ak.CFG_J + i], cfg[ak.CFG_C0 + i], cfg[ak.CFG_K0 + i] = n.J, n.c, n.k
+            cfg[ak.CFG_DC + i], cfg[ak.CFG_DK + i] = n.dc_max, n.dk_max
+            cfg[ak.CFG_W + i], cfg[ak.CFG_DELTA + i] = n.w_max, self.delta[i]
 
     def _layer(self, delta: float, n: PlaneNominal) -> float:
         """The boundary layer: as given, or widened so that the linear gain inside it,
@@ -148,61 +177,54 @@ class AttitudeSmc:
             return delta
         return max(delta, (n.J * self.params.eta + n.w_max) / (n.J * (b - self.params.eps)))
 
-    def _plane(self, i: int, x_d: float, x: float, x_rate: float, delta: float) -> float:
-        p, n = self.params, self.nominal[i]
-        xd_rate, xd_acc = self.d[i].update(x_d)
-        e = x_d - x
-        e_rate = xd_rate - x_rate
-        self.integral[i] += self.dt * e
-        s = e_rate + p.c * e + p.c_i * self.integral[i]
-        K = n.dc_max * abs(x_rate) + n.dk_max * abs(x) + n.w_max
-        sat = max(-1.0, min(1.0, s / delta))
-        self.s[i], self.K[i] = s, K
-        # the soil's damping and stiffness, cancelled at the measured state (seed 001) or
-        # fed forward from the set point: with a fix 1 s late and held 1 s, cancelling at the
-        # estimate leaves the loop's own stiffness J (b c + c_i) ~ 40x softer than k0
-        x_m, v_m = (x_d, xd_rate) if p.model_from_setpoint else (x, x_rate)
-        return (n.J * (xd_acc + p.c * e_rate + p.c_i * e + p.eps * s) + n.c * v_m + n.k * x_m
-                - n.f0 + (n.J * p.eta + K) * sat)
+    @property
+    def s(self) -> np.ndarray:
+        """Sliding surfaces of the last update (rad/s; a view of the state)."""
+        return self.st[ak.ST_S:ak.ST_S + 2]
+
+    @property
+    def K(self) -> np.ndarray:
+        """Time-varying gains K(t) of the last update (N m; a view of the state)."""
+        return self.st[ak.ST_K:ak.ST_K + 2]
 
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
                pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
         """Moment demands (M_pitch, M_yaw), N m, for [t, t + dt)."""
-        return (self._plane(0, pitch_d, pitch, pitch_rate, self.delta[0]),
-                self._plane(1, yaw_d, yaw, yaw_rate, self.delta[1]))
+        out: tuple[float, float] = ak.smc_step(self.cfg, self.st, pitch_d, yaw_d, pitch, yaw,
+                                               pitch_rate, yaw_rate)
+        return out
 
     def status(self) -> AttitudeStatus:
         """Sliding surfaces (rad/s) and the time-varying gains K(t) (N m)."""
-        return AttitudeStatus(sliding_surface=tuple(self.s), estimates=tuple(self.K))
+        s0, s1 = self.st[ak.ST_S:ak.ST_S + 2].tolist()
+        k0, k1 = self.st[ak.ST_K:ak.ST_K + 2].tolist()
+        return AttitudeStatus(sliding_surface=(s0, s1), estimates=(k0, k1))
 
 
-class AttitudePid:
-    """PID baseline per plane: M = kp e + ki int e + kd e' - f0 (gravity feed-forward)."""
+class AttitudePid(_KernelLaw):
+    """PID baseline per plane: M = kp e + ki int e + kd e' - f0 (gravity feed-forward); the
+    step is :func:`tbm_thrust_control.kernels.attitude_kernel.pid_step`."""
 
     name = 'pid'
 
     def __init__(self, params: AttitudePidParams, dt: float,
                  nominal: tuple[PlaneNominal, PlaneNominal]) -> None:
         self.params, self.dt, self.nominal = params, dt, nominal
-        self.d = tuple(_SetpointDerivatives(params.tau_ref, dt) for _ in range(2))
-        self.integral = [0.0, 0.0]
         b = params.bandwidth
         self.gains = tuple((params.kp, params.ki, params.kd) if b <= 0.0 else
                            (n.J * b * b / 3, n.J * b * b * b / 30, n.J * b) for n in nominal)
-
-    def _plane(self, i: int, x_d: float, x: float, x_rate: float) -> float:
-        kp, ki, kd = self.gains[i]
-        xd_rate, _ = self.d[i].update(x_d)
-        e = x_d - x
-        self.integral[i] += self.dt * e
-        return kp * e + ki * self.integral[i] + kd * (xd_rate - x_rate) - self.nominal[i].f0
+        self._pack(ak.LAW_PID, params.tau_ref, dt, nominal)
+        for i, (kp, ki, kd) in enumerate(self.gains):
+            self.cfg[ak.CFG_KP + i], self.cfg[ak.CFG_KI + i], self.cfg[ak.CFG_KD + i] = kp, ki, kd
 
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
                pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
         """Moment demands (M_pitch, M_yaw), N m."""
-        return (self._plane(0, pitch_d, pitch, pitch_rate),
-                self._plane(1, yaw_d, yaw, yaw_rate))
+        out: tuple[float, float] = ak.pid_step(self.cfg, self.st, pitch_d, yaw_d, pitch, yaw,
+                                               pitch_rate, yaw_rate)
+        return out
 
     def status(self) -> AttitudeStatus:
         """No sliding surface; the integrator states (rad s) as estimates."""
-        return AttitudeStatus(sliding_surface=(), estimates=tuple(self.integral))
+        i0, i1 = self.st[ak.ST_INTEGRAL:ak.ST_INTEGRAL + 2].tolist()
+        return AttitudeStatus(sliding_surface=(), estimates=(i0, i1))

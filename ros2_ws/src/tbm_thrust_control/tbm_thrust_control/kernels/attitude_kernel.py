@@ -1,0 +1,143 @@
+"""Step kernels of the attitude laws (tbm_thrust_control.attitude_smc): seed 001's sliding
+mode controller and the PID baseline, per plane (0 pitch, 1 yaw), moments in N m.
+
+Both laws estimate the set point's rate and acceleration by two filtered derivatives
+(DSC filter, time constant tau): z' = (x - z)/tau, output (x - z)/tau before the update
+z <- z + k (x - z), k = 1 - exp(-dt/tau), and z = x at the first sample.
+
+SMC (seed 001 eqs. 7 and 10, reconstructed; docs/CONTROL.md "Attitude"), per plane:
+
+    e = x_d - x,  e' = x_d' - x',  I <- I + dt e,  s = e' + c e + c_i I
+    K = dc_max |x'| + dk_max |x| + w_max,  sat = clip(s / delta, -1, 1)
+    M = J (x_d'' + c e' + c_i e + eps s) + c0 v_m + k0 x_m - f0 + (J eta + K) sat
+
+with (x_m, v_m) = (x, x') or, with ``model_from_setpoint``, (x_d, x_d').
+
+PID: I <- I + dt e,  M = kp e + ki I + kd (x_d' - x') - f0.
+
+Layout (``cfg`` and ``st`` float64 arrays; a per-plane quantity at SLOT + plane): the
+constants below. :func:`law_step` runs either law by ``cfg[CFG_LAW]`` (LAW_SMC, LAW_PID), so
+one compiled caller serves both.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+LAW_SMC = 0.0
+LAW_PID = 1.0
+
+# cfg, both laws
+CFG_LAW = 0
+CFG_DT = 1  # s
+CFG_TAU = 2  # s, set point derivative filter
+CFG_KF = 3  # 1 - exp(-dt/tau)
+CFG_F0 = 4  # N m, per plane (4, 5): known constant moment (gravity in pitch)
+# cfg, SMC
+CFG_C = 6  # 1/s
+CFG_EPS = 7  # 1/s
+CFG_ETA = 8  # rad/s^2
+CFG_CI = 9  # 1/s^2
+CFG_FROM_SP = 10  # 1.0: cancel the soil's model at the set point
+CFG_J = 11  # kg m^2, per plane (11, 12)
+CFG_C0 = 13  # N m s/rad, per plane
+CFG_K0 = 15  # N m/rad, per plane
+CFG_DC = 17  # N m s/rad, per plane (dc_max)
+CFG_DK = 19  # N m/rad, per plane (dk_max)
+CFG_W = 21  # N m, per plane (w_max)
+CFG_DELTA = 23  # rad/s, per plane (boundary layer)
+# cfg, PID (per plane)
+CFG_KP = 25  # N m/rad
+CFG_KI = 27  # N m/(rad s)
+CFG_KD = 29  # N m s/rad
+CFG_N = 31
+
+# st, per plane (SLOT + plane)
+ST_INTEGRAL = 0  # rad s, int e
+ST_S = 2  # rad/s, sliding surface (SMC)
+ST_K = 4  # N m, the time-varying gain K(t) (SMC)
+ST_Z1 = 6  # rad, first derivative filter's state
+ST_Z1_SET = 8  # 1.0 once the first filter has its first sample
+ST_Z2 = 10  # rad/s, second derivative filter's state
+ST_Z2_SET = 12
+ST_N = 14
+
+
+@njit(cache=True)
+def _derivative(cfg: np.ndarray, st: np.ndarray, z: int, z_set: int, x: float) -> float:
+    """One filtered derivative (asmc.DirtyDerivative): (x - z)/tau, then z <- z + k (x - z)."""
+    if st[z_set] == 0.0:
+        st[z] = x
+        st[z_set] = 1.0
+    d = (x - st[z]) / cfg[CFG_TAU]
+    st[z] += cfg[CFG_KF] * (x - st[z])
+    return d
+
+
+@njit(cache=True)
+def setpoint_derivatives(cfg: np.ndarray, st: np.ndarray, i: int,
+                         x_d: float) -> tuple[float, float]:
+    """(x_d', x_d'') of plane i after the sample x_d."""
+    rate = _derivative(cfg, st, ST_Z1 + i, ST_Z1_SET + i, x_d)
+    return rate, _derivative(cfg, st, ST_Z2 + i, ST_Z2_SET + i, rate)
+
+
+@njit(cache=True)
+def smc_plane(cfg: np.ndarray, st: np.ndarray, i: int, x_d: float, x: float,
+              x_rate: float) -> float:
+    """The SMC's moment (N m) of plane i (module docstring), state updated."""
+    xd_rate, xd_acc = setpoint_derivatives(cfg, st, i, x_d)
+    e = x_d - x
+    e_rate = xd_rate - x_rate
+    st[ST_INTEGRAL + i] += cfg[CFG_DT] * e
+    c, c_i, J = cfg[CFG_C], cfg[CFG_CI], cfg[CFG_J + i]
+    s = e_rate + c * e + c_i * st[ST_INTEGRAL + i]
+    K = cfg[CFG_DC + i] * abs(x_rate) + cfg[CFG_DK + i] * abs(x) + cfg[CFG_W + i]
+    v = s / cfg[CFG_DELTA + i]
+    v = v if v < 1.0 else 1.0  # min(1.0, v) as Python evaluates it
+    sat = v if v > -1.0 else -1.0  # max(-1.0, v)
+    st[ST_S + i] = s
+    st[ST_K + i] = K
+    if cfg[CFG_FROM_SP] != 0.0:
+        x_m, v_m = x_d, xd_rate
+    else:
+        x_m, v_m = x, x_rate
+    return (J * (xd_acc + c * e_rate + c_i * e + cfg[CFG_EPS] * s) + cfg[CFG_C0 + i] * v_m
+            + cfg[CFG_K0 + i] * x_m - cfg[CFG_F0 + i] + (J * cfg[CFG_ETA] + K) * sat)
+
+
+@njit(cache=True)
+def pid_plane(cfg: np.ndarray, st: np.ndarray, i: int, x_d: float, x: float,
+              x_rate: float) -> float:
+    """The PID's moment (N m) of plane i (module docstring), state updated."""
+    xd_rate, _ = setpoint_derivatives(cfg, st, i, x_d)
+    e = x_d - x
+    st[ST_INTEGRAL + i] += cfg[CFG_DT] * e
+    return (cfg[CFG_KP + i] * e + cfg[CFG_KI + i] * st[ST_INTEGRAL + i]
+            + cfg[CFG_KD + i] * (xd_rate - x_rate) - cfg[CFG_F0 + i])
+
+
+@njit(cache=True)
+def smc_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitch: float,
+             yaw: float, pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
+    """AttitudeSmc.update: (M_pitch, M_yaw), N m, for [t, t + dt)."""
+    m_pitch = smc_plane(cfg, st, 0, pitch_d, pitch, pitch_rate)
+    return m_pitch, smc_plane(cfg, st, 1, yaw_d, yaw, yaw_rate)
+
+
+@njit(cache=True)
+def pid_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitch: float,
+             yaw: float, pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
+    """AttitudePid.update: (M_pitch, M_yaw), N m."""
+    m_pitch = pid_plane(cfg, st, 0, pitch_d, pitch, pitch_rate)
+    return m_pitch, pid_plane(cfg, st, 1, yaw_d, yaw, yaw_rate)
+
+
+@njit(cache=True)
+def law_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitch: float,
+             yaw: float, pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
+    """The law ``cfg[CFG_LAW]`` names (LAW_SMC or LAW_PID): one step, moments in N m."""
+    if cfg[CFG_LAW] == LAW_PID:
+        return pid_step(cfg, st, pitch_d, yaw_d, pitch, yaw, pitch_rate, yaw_rate)
+    return smc_step(cfg, st, pitch_d, yaw_d, pitch, yaw, pitch_rate, yaw_rate)
