@@ -28,7 +28,11 @@ from tbm_thrust_control.attitude_smc import (
     nominal_planes,
 )
 from tbm_thrust_control.base import ZoneSensorsData
-from tbm_thrust_control.estimation import MeasuredAttitudeController
+from tbm_thrust_control.estimation import (
+    HANDOVER_TAU,
+    AlphaBetaObserver,
+    MeasuredAttitudeController,
+)
 from tbm_thrust_control.kernels import allocation_kernel as alk
 from tbm_thrust_control.kernels import attitude_kernel as ak
 
@@ -209,6 +213,55 @@ def test_hand_over_into_a_kernel_law_continues_the_applied_moments() -> None:
     assert law.st[ak.ST_Z1_SET] == 1.0
     assert law.st[ak.ST_Z1_SET + 1] == 1.0
     assert np.all(law.integral != 0.0)  # solved for, written into the kernel's state
+
+
+def _measured_inputs() -> np.ndarray:
+    rng = np.random.default_rng(8)
+    n = np.arange(N)
+    return np.stack([1e-3 + 1e-7 * n, -1e-3 + 0.0 * n,
+                     0.9e-3 + 1.2e-7 * n + rng.normal(0, 3e-6, N),
+                     -1.1e-3 + rng.normal(0, 3e-6, N)], axis=1)
+
+
+@njit(cache=True)
+def _measured_loop(mcfg: np.ndarray, mst: np.ndarray, cfg: np.ndarray, st: np.ndarray,
+                   inputs: np.ndarray) -> np.ndarray:
+    out = np.empty((inputs.shape[0], 2))
+    for n in range(inputs.shape[0]):
+        r = inputs[n]
+        out[n, 0], out[n, 1] = ak.measured_step(mcfg, mst, cfg, st, r[0], r[1], r[2], r[3])
+    return out
+
+
+@pytest.mark.parametrize('name', sorted(LAWS))
+@pytest.mark.parametrize('bandwidth', [0.0, 30.0])
+def test_measured_step_is_the_measured_controller(name: str, bandwidth: float) -> None:
+    """A compiled loop over measured_step gives MeasuredAttitudeController.update's bits
+    (hand-over offset included), and both are the former Python composition: the
+    AlphaBetaObserver class, the law's update, the decaying offset."""
+    inputs = _measured_inputs()
+    ctrl = MeasuredAttitudeController(LAWS[name](), bandwidth, DT)
+    fresh = MeasuredAttitudeController(LAWS[name](), bandwidth, DT)
+    ctrl.bias = fresh.bias = (3e4, -2e4)
+    want = np.array([ctrl.update(n * DT, *r) for n, r in enumerate(inputs.tolist())])
+    got = _measured_loop(fresh.cfg, fresh.st, fresh.law.cfg, fresh.law.st, inputs)
+    np.testing.assert_array_equal(_bits(got), _bits(want))
+    np.testing.assert_array_equal(_bits(fresh.st), _bits(ctrl.st))
+    law = LAWS[name]()
+    observers = [AlphaBetaObserver(bandwidth, DT) for _ in range(2)]
+    bias, decay = (3e4, -2e4), math.exp(-DT / HANDOVER_TAU)
+    old = []
+    for n, (pd, yd, pm, ym) in enumerate(inputs.tolist()):
+        rates = [o.update(x) for o, x in zip(observers, (pm, ym), strict=True)]
+        m = law.update(n * DT, pd, yd, float(observers[0].x), float(observers[1].x),
+                       float(rates[0]), float(rates[1]))
+        if bias != (0.0, 0.0):
+            m = (m[0] + bias[0], m[1] + bias[1])
+            bias = (bias[0] * decay, bias[1] * decay)
+        old.append(m)
+    np.testing.assert_array_equal(_bits(want), _bits(old))
+    assert [o.x for o in ctrl.observers] == [o.x for o in observers]
+    assert [o.rate for o in ctrl.observers] == [o.rate for o in observers]
 
 
 def _old_allocate(m_pitch: float, m_yaw: float, speed: float, loads: list[ZoneLoad],

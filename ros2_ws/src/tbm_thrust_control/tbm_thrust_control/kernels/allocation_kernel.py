@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels.attitude_kernel import alpha_beta
+
 N_ZONES = 4
 
 # allocation cfg (AllocationParams)
@@ -68,16 +70,8 @@ def load_update(cfg: np.ndarray, st: np.ndarray, j: int, pressure: float,
 @njit(cache=True)
 def advance_update(cfg: np.ndarray, st: np.ndarray, x: float) -> float:
     """The advance observer's rate (m/s) after the mean stroke x (m)."""
-    if st[ES_X_SET] == 0.0:
-        st[ES_X] = x
-        st[ES_RATE] = 0.0 * x
-        st[ES_X_SET] = 1.0
-        return st[ES_RATE]
-    dt = cfg[EST_DT]
-    r = x - (st[ES_X] + dt * st[ES_RATE])
-    st[ES_X] = st[ES_X] + dt * st[ES_RATE] + cfg[EST_ALPHA] * r
-    st[ES_RATE] = st[ES_RATE] + (cfg[EST_BETA] / dt) * r
-    return st[ES_RATE]
+    return alpha_beta(st, ES_X, ES_RATE, ES_X_SET, cfg[EST_ALPHA], cfg[EST_BETA], cfg[EST_DT],
+                      x)
 
 
 @njit(cache=True)

@@ -15,6 +15,12 @@ with (x_m, v_m) = (x, x') or, with ``model_from_setpoint``, (x_d, x_d').
 
 PID: I <- I + dt e,  M = kp e + ki I + kd (x_d' - x') - f0.
 
+The measured attitude (estimation.MeasuredAttitudeController): per plane an alpha-beta
+observer on the guidance system's angle x_m (estimation.AlphaBetaObserver): predict
+x- = x_hat + dt v_hat, r = x_m - x-, x_hat = x- + alpha r, v_hat = v_hat + (beta/dt) r (the
+first sample: x_hat = x_m, v_hat = 0); the law runs on (x_hat, v_hat), and a hand-over's
+output offset b is added and decays, b <- b exp(-dt/tau_h), while either plane's is non-zero.
+
 Layout (``cfg`` and ``st`` float64 arrays; a per-plane quantity at SLOT + plane): the
 constants below. :func:`law_step` runs either law by ``cfg[CFG_LAW]`` (LAW_SMC, LAW_PID), so
 one compiled caller serves both.
@@ -62,6 +68,19 @@ ST_Z1_SET = 8  # 1.0 once the first filter has its first sample
 ST_Z2 = 10  # rad/s, second derivative filter's state
 ST_Z2_SET = 12
 ST_N = 14
+
+# measured attitude cfg
+MC_DT = 0  # s
+MC_ALPHA = 1  # observer gains
+MC_BETA = 2
+MC_DECAY = 3  # exp(-dt/tau_h), the hand-over offset's decay per step
+MC_N = 4
+# measured attitude state, per plane (SLOT + plane)
+MS_X = 0  # rad, observer's angle
+MS_RATE = 2  # rad/s, observer's rate
+MS_X_SET = 4  # 1.0 once the observer has its first sample
+MS_BIAS = 6  # N m, a hand-over's remaining output offset
+MS_N = 8
 
 
 @njit(cache=True)
@@ -141,3 +160,45 @@ def law_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitc
     if cfg[CFG_LAW] == LAW_PID:
         return pid_step(cfg, st, pitch_d, yaw_d, pitch, yaw, pitch_rate, yaw_rate)
     return smc_step(cfg, st, pitch_d, yaw_d, pitch, yaw, pitch_rate, yaw_rate)
+
+
+@njit(cache=True)
+def alpha_beta(st: np.ndarray, xs: int, rs: int, ss: int, alpha: float, beta: float,
+               dt: float, x: float) -> float:
+    """estimation.AlphaBetaObserver.update on floats: position in ``st[xs]``, rate in
+    ``st[rs]`` (returned), ``st[ss]`` = 1.0 once started (module docstring)."""
+    if st[ss] == 0.0:
+        st[xs] = x
+        st[rs] = 0.0 * x
+        st[ss] = 1.0
+        return st[rs]
+    r = x - (st[xs] + dt * st[rs])
+    st[xs] = st[xs] + dt * st[rs] + alpha * r
+    st[rs] = st[rs] + (beta / dt) * r
+    return st[rs]
+
+
+@njit(cache=True)
+def observe(mcfg: np.ndarray, mst: np.ndarray, i: int, x: float) -> float:
+    """Plane i's rate estimate (rad/s) after the measured angle x (rad)."""
+    return alpha_beta(mst, MS_X + i, MS_RATE + i, MS_X_SET + i, mcfg[MC_ALPHA],
+                      mcfg[MC_BETA], mcfg[MC_DT], x)
+
+
+@njit(cache=True)
+def measured_step(mcfg: np.ndarray, mst: np.ndarray, cfg: np.ndarray, st: np.ndarray,
+                  pitch_d: float, yaw_d: float, pitch: float,
+                  yaw: float) -> tuple[float, float]:
+    """MeasuredAttitudeController.update: the observers on the measured pitch and yaw (rad),
+    the law (:func:`law_step` on ``cfg``, ``st``) on their estimates, plus the decaying
+    hand-over offset; moments (N m) for [t, t + dt)."""
+    rate_pitch = observe(mcfg, mst, 0, pitch)
+    rate_yaw = observe(mcfg, mst, 1, yaw)
+    m_pitch, m_yaw = law_step(cfg, st, pitch_d, yaw_d, mst[MS_X], mst[MS_X + 1], rate_pitch,
+                              rate_yaw)
+    b_pitch, b_yaw = mst[MS_BIAS], mst[MS_BIAS + 1]
+    if b_pitch != 0.0 or b_yaw != 0.0:  # what a hand-over left, decaying
+        m_pitch, m_yaw = m_pitch + b_pitch, m_yaw + b_yaw
+        mst[MS_BIAS] = b_pitch * mcfg[MC_DECAY]
+        mst[MS_BIAS + 1] = b_yaw * mcfg[MC_DECAY]
+    return m_pitch, m_yaw
