@@ -118,7 +118,6 @@ def test_compiled_loop_gives_the_classes_bits(name: str) -> None:
     got = _dispatch_loop(fresh.cfg.copy(), fresh.st.copy(), inputs)
     np.testing.assert_array_equal(_bits(got), _bits(outputs))
     assert _law_loop.nopython_signatures
-    assert ak.law_step.nopython_signatures
 
 
 class _OldDerivative:
@@ -385,3 +384,26 @@ def test_estimate_allocate_is_update_then_allocate() -> None:
         separate = allocate(m[0], m[1], 0.5e-3, two.update(zones), alloc_p)
         assert combined == separate
     np.testing.assert_array_equal(_bits(one.st), _bits(two.st))
+
+
+def test_kernels_compile_in_nopython_mode() -> None:
+    """Every kernel compiles on its own (called from Python, as the wrappers call them) in
+    nopython mode (numba's njit: no object-mode fallback), with float64 arrays and floats."""
+    ctrl = MeasuredAttitudeController(LAWS['smc'](), 0.0, DT)
+    ctrl.update(0.0, 1e-3, 0.0, 0.0, 0.0)
+    law = LAWS['pid']()
+    law.update(0.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ak.law_step(law.cfg, law.st, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ak.smc_step(ctrl.law.cfg, ctrl.law.st, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0)
+    est = AllocationEstimator(LoadEstimateParams(), AllocationParams().area, DT, 4)
+    zones = [ZoneSensorsData(pressure=50e5, stroke=0.1)] * 4
+    est.update(zones)
+    est.allocate(1e5, 0.0, 1e-3, zones, AllocationParams())
+    allocate(1e5, 0.0, 1e-3, [ZoneLoad(2e8, 1e5)] * 4, AllocationParams())
+    LoadEstimator(LoadEstimateParams(), 0.03, DT).update(50e5, 1e-3)
+    for kernel in (ak.measured_step, ak.law_step, ak.smc_step, ak.pid_step, alk.estimate,
+                   alk.estimate_allocate, alk.allocate, alk.load_update):
+        sigs = kernel.nopython_signatures
+        assert sigs, kernel
+        assert all(str(t) in {'float64', 'array(float64, 1d, C)', 'int64'}
+                   for sig in sigs for t in sig.args), (kernel, sigs)

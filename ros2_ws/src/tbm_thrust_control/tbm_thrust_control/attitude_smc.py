@@ -196,9 +196,9 @@ class AttitudeSmc(_KernelLaw):
 
     def status(self) -> AttitudeStatus:
         """Sliding surfaces (rad/s) and the time-varying gains K(t) (N m)."""
-        s0, s1 = self.st[ak.ST_S:ak.ST_S + 2].tolist()
-        k0, k1 = self.st[ak.ST_K:ak.ST_K + 2].tolist()
-        return AttitudeStatus(sliding_surface=(s0, s1), estimates=(k0, k1))
+        v = self.st.tolist()
+        return AttitudeStatus(sliding_surface=(v[ak.ST_S], v[ak.ST_S + 1]),
+                              estimates=(v[ak.ST_K], v[ak.ST_K + 1]))
 
 
 class AttitudePid(_KernelLaw):
@@ -226,5 +226,6 @@ class AttitudePid(_KernelLaw):
 
     def status(self) -> AttitudeStatus:
         """No sliding surface; the integrator states (rad s) as estimates."""
-        i0, i1 = self.st[ak.ST_INTEGRAL:ak.ST_INTEGRAL + 2].tolist()
-        return AttitudeStatus(sliding_surface=(), estimates=(i0, i1))
+        v = self.st.tolist()
+        return AttitudeStatus(sliding_surface=(),
+                              estimates=(v[ak.ST_INTEGRAL], v[ak.ST_INTEGRAL + 1]))

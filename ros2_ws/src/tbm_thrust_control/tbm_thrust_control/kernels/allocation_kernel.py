@@ -57,7 +57,7 @@ ES_X_SET = 2  # 1.0 once it has its first sample
 ES_B = 3  # N, load estimates b_hat of the zones (3.. 3 + n_zones)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def load_update(cfg: np.ndarray, st: np.ndarray, j: int, pressure: float,
                 speed: float) -> float:
     """Load estimate b_hat (N) in ``st[j]`` after a reading (module docstring)."""
@@ -67,14 +67,14 @@ def load_update(cfg: np.ndarray, st: np.ndarray, j: int, pressure: float,
     return st[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def advance_update(cfg: np.ndarray, st: np.ndarray, x: float) -> float:
     """The advance observer's rate (m/s) after the mean stroke x (m)."""
     return alpha_beta(st, ES_X, ES_RATE, ES_X_SET, cfg[EST_ALPHA], cfg[EST_BETA], cfg[EST_DT],
                       x)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def estimate(cfg: np.ndarray, st: np.ndarray, pressures: np.ndarray,
              strokes: np.ndarray) -> float:
     """AllocationEstimator.update: the advance (m/s, returned) from the mean stroke, then
@@ -88,12 +88,11 @@ def estimate(cfg: np.ndarray, st: np.ndarray, pressures: np.ndarray,
     return speed
 
 
-@njit(cache=True)
-def _pair(cfg: np.ndarray, fb: np.ndarray, out: np.ndarray, plus: int, minus: int,
-          pair: int, m: float) -> None:
+@njit(cache=True, inline='always')
+def _pair(cfg: np.ndarray, out: np.ndarray, plus: int, minus: int, pair: int, fb_plus: float,
+          fb_minus: float, m: float) -> None:
     """One opposite pair's split of the moment m (N m) into ``out`` (module docstring)."""
     r_z, A = cfg[ALLOC_R_Z], cfg[ALLOC_AREA]
-    fb_plus, fb_minus = fb[plus], fb[minus]
     d = (m / r_z - (fb_plus - fb_minus)) / 2
     f_lo = cfg[ALLOC_P_MIN] * A
     lo = f_lo - fb_plus  # max(...) and min(...) as Python evaluates them, left to right
@@ -122,26 +121,29 @@ def _pair(cfg: np.ndarray, fb: np.ndarray, out: np.ndarray, plus: int, minus: in
     out[OUT_MOMENT + pair] = (out[OUT_FORCE + plus] - out[OUT_FORCE + minus]) * r_z
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
+def split(cfg: np.ndarray, fb0: float, fb1: float, fb2: float, fb3: float, m_pitch: float,
+          m_yaw: float, out: np.ndarray) -> None:
+    """The allocation from the zones' base forces Fb_i (N): the pairs' splits of the
+    moments (N m) and the pressures, into ``out``."""
+    _pair(cfg, out, 0, 2, 0, fb0, fb2, m_pitch)
+    _pair(cfg, out, 1, 3, 1, fb1, fb3, m_yaw)
+    for i in range(N_ZONES):
+        out[OUT_PRESSURE + i] = out[OUT_FORCE + i] / cfg[ALLOC_AREA] + cfg[ALLOC_MARGIN]
+
+
+@njit(cache=True, inline='always')
 def allocate(cfg: np.ndarray, a: np.ndarray, b: np.ndarray, m_pitch: float, m_yaw: float,
              speed: float, out: np.ndarray) -> None:
     """allocation.allocate for loads F_i = a_i v + b_i (four zones): forces, pressures,
     achieved moments and saturation flags into ``out`` (OUT_*); the speed set point of
     every zone is ``speed``."""
-    total = 0.0
-    for i in range(N_ZONES):
-        total += b[i]
-    b_mean = total / N_ZONES
-    fb = np.empty(N_ZONES)
-    for i in range(N_ZONES):
-        fb[i] = a[i] * speed + b_mean
-    _pair(cfg, fb, out, 0, 2, 0, m_pitch)
-    _pair(cfg, fb, out, 1, 3, 1, m_yaw)
-    for i in range(N_ZONES):
-        out[OUT_PRESSURE + i] = out[OUT_FORCE + i] / cfg[ALLOC_AREA] + cfg[ALLOC_MARGIN]
+    b_mean = (0.0 + b[0] + b[1] + b[2] + b[3]) / N_ZONES  # Python's sum, then / len
+    split(cfg, a[0] * speed + b_mean, a[1] * speed + b_mean, a[2] * speed + b_mean,
+          a[3] * speed + b_mean, m_pitch, m_yaw, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def estimate_allocate(est_cfg: np.ndarray, est_st: np.ndarray, alloc_cfg: np.ndarray,
                       pressures: np.ndarray, strokes: np.ndarray, m_pitch: float,
                       m_yaw: float, speed: float, out: np.ndarray) -> None:
@@ -149,5 +151,8 @@ def estimate_allocate(est_cfg: np.ndarray, est_st: np.ndarray, alloc_cfg: np.nda
     readings, then the allocation of the moments at the advance speed set point ``speed``
     (m/s; every zone's a = a_nominal) into ``out``."""
     estimate(est_cfg, est_st, pressures, strokes)
-    a = np.full(N_ZONES, est_cfg[EST_A])
-    allocate(alloc_cfg, a, est_st[ES_B:ES_B + N_ZONES], m_pitch, m_yaw, speed, out)
+    b = est_st[ES_B:ES_B + N_ZONES]
+    a = est_cfg[EST_A]
+    b_mean = (0.0 + b[0] + b[1] + b[2] + b[3]) / N_ZONES
+    split(alloc_cfg, a * speed + b_mean, a * speed + b_mean, a * speed + b_mean,
+          a * speed + b_mean, m_pitch, m_yaw, out)

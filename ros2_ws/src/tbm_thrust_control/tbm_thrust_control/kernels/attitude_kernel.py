@@ -83,7 +83,7 @@ MS_BIAS = 6  # N m, a hand-over's remaining output offset
 MS_N = 8
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _derivative(cfg: np.ndarray, st: np.ndarray, z: int, z_set: int, x: float) -> float:
     """One filtered derivative (asmc.DirtyDerivative): (x - z)/tau, then z <- z + k (x - z)."""
     if st[z_set] == 0.0:
@@ -94,7 +94,7 @@ def _derivative(cfg: np.ndarray, st: np.ndarray, z: int, z_set: int, x: float) -
     return d
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def setpoint_derivatives(cfg: np.ndarray, st: np.ndarray, i: int,
                          x_d: float) -> tuple[float, float]:
     """(x_d', x_d'') of plane i after the sample x_d."""
@@ -102,7 +102,7 @@ def setpoint_derivatives(cfg: np.ndarray, st: np.ndarray, i: int,
     return rate, _derivative(cfg, st, ST_Z2 + i, ST_Z2_SET + i, rate)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def smc_plane(cfg: np.ndarray, st: np.ndarray, i: int, x_d: float, x: float,
               x_rate: float) -> float:
     """The SMC's moment (N m) of plane i (module docstring), state updated."""
@@ -126,7 +126,7 @@ def smc_plane(cfg: np.ndarray, st: np.ndarray, i: int, x_d: float, x: float,
             + cfg[CFG_K0 + i] * x_m - cfg[CFG_F0 + i] + (J * cfg[CFG_ETA] + K) * sat)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def pid_plane(cfg: np.ndarray, st: np.ndarray, i: int, x_d: float, x: float,
               x_rate: float) -> float:
     """The PID's moment (N m) of plane i (module docstring), state updated."""
@@ -137,7 +137,7 @@ def pid_plane(cfg: np.ndarray, st: np.ndarray, i: int, x_d: float, x: float,
             + cfg[CFG_KD + i] * (xd_rate - x_rate) - cfg[CFG_F0 + i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def smc_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitch: float,
              yaw: float, pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
     """AttitudeSmc.update: (M_pitch, M_yaw), N m, for [t, t + dt)."""
@@ -145,7 +145,7 @@ def smc_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitc
     return m_pitch, smc_plane(cfg, st, 1, yaw_d, yaw, yaw_rate)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def pid_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitch: float,
              yaw: float, pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
     """AttitudePid.update: (M_pitch, M_yaw), N m."""
@@ -153,7 +153,7 @@ def pid_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitc
     return m_pitch, pid_plane(cfg, st, 1, yaw_d, yaw, yaw_rate)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def law_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitch: float,
              yaw: float, pitch_rate: float, yaw_rate: float) -> tuple[float, float]:
     """The law ``cfg[CFG_LAW]`` names (LAW_SMC or LAW_PID): one step, moments in N m."""
@@ -162,7 +162,7 @@ def law_step(cfg: np.ndarray, st: np.ndarray, pitch_d: float, yaw_d: float, pitc
     return smc_step(cfg, st, pitch_d, yaw_d, pitch, yaw, pitch_rate, yaw_rate)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def alpha_beta(st: np.ndarray, xs: int, rs: int, ss: int, alpha: float, beta: float,
                dt: float, x: float) -> float:
     """estimation.AlphaBetaObserver.update on floats: position in ``st[xs]``, rate in
@@ -178,14 +178,14 @@ def alpha_beta(st: np.ndarray, xs: int, rs: int, ss: int, alpha: float, beta: fl
     return st[rs]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def observe(mcfg: np.ndarray, mst: np.ndarray, i: int, x: float) -> float:
     """Plane i's rate estimate (rad/s) after the measured angle x (rad)."""
     return alpha_beta(mst, MS_X + i, MS_RATE + i, MS_X_SET + i, mcfg[MC_ALPHA],
                       mcfg[MC_BETA], mcfg[MC_DT], x)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def measured_step(mcfg: np.ndarray, mst: np.ndarray, cfg: np.ndarray, st: np.ndarray,
                   pitch_d: float, yaw_d: float, pitch: float,
                   yaw: float) -> tuple[float, float]:
