@@ -19,6 +19,8 @@ from tbm_thrust_control.attitude_loop import (
     AllocationEstimator,
     LoadEstimateParams,
     LoadEstimator,
+    attitude_step,
+    load_kernels,
 )
 from tbm_thrust_control.attitude_smc import (
     AttitudePid,
@@ -407,3 +409,25 @@ def test_kernels_compile_in_nopython_mode() -> None:
         assert sigs, kernel
         assert all(str(t) in {'float64', 'array(float64, 1d, C)', 'int64'}
                    for sig in sigs for t in sig.args), (kernel, sigs)
+
+
+def test_load_kernels_compiles_what_the_classes_call() -> None:
+    """After load_kernels (a node's start), a whole step of the attitude side and a
+    hand-over compile nothing more: the signatures are the ones the classes use."""
+    load_kernels()
+    kernels = (ak.measured_step, ak.smc_step, ak.pid_step, ak.observe, alk.estimate_allocate,
+               alk.estimate, alk.allocate, alk.load_update)
+    before = [len(k.signatures) for k in kernels]
+    out = MeasuredAttitudeController(LAWS['smc'](), 0.0, DT)
+    est = AllocationEstimator(LoadEstimateParams(), AllocationParams().area, DT, 4)
+    zones = [ZoneSensorsData(pressure=50e5, stroke=0.1)] * 4
+    for n in range(3):
+        res = attitude_step(out, est, AllocationParams(), 1e-3, n * DT, 1e-3, 0.0, 0.0, 0.0,
+                            zones)
+    incoming = MeasuredAttitudeController(LAWS['pid'](), 0.0, DT)
+    incoming.initialize(3 * DT, 1e-3, 0.0, 0.0, 0.0, res.moments, previous=None)
+    incoming.update(4 * DT, 1e-3, 0.0, 0.0, 0.0)
+    allocate(1e5, 0.0, 1e-3, [ZoneLoad(2e8, 1e5)] * 4, AllocationParams())
+    LoadEstimator(LoadEstimateParams(), 0.03, DT).update(50e5, 1e-3)
+    est.update(zones)
+    assert [len(k.signatures) for k in kernels] == before

@@ -14,12 +14,14 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numba import types as nb_types
 
 from tbm_thrust_control.allocation import Allocation, AllocationParams, ZoneLoad, allocation_of
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.base import ControllerStatus, ZoneSensorsData, ZoneSetpointData
 from tbm_thrust_control.estimation import alpha_beta_gains
 from tbm_thrust_control.kernels import allocation_kernel as alk
+from tbm_thrust_control.kernels import attitude_kernel as ak
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 
@@ -166,6 +168,22 @@ def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
                               estimates=(*st.estimates, *moments), saturated=saturated)
     return AttitudeStepResult(moments=(float(moments[0]), float(moments[1])),
                               setpoints=setpoints, status=status)
+
+
+def load_kernels() -> None:
+    """Compile, or load from numba's cache, the kernels the attitude side's classes call,
+    for the argument types they pass (C-contiguous float64 arrays, floats, int slots), so
+    that neither the first step nor a hand-over waits for it (a node at its start: ~4 s
+    with an empty cache, ~0.2 s from the cache)."""
+    arr, f, i = nb_types.float64[::1], nb_types.float64, nb_types.int64
+    ak.measured_step.compile((arr, arr, arr, arr, f, f, f, f))
+    for law in (ak.smc_step, ak.pid_step):  # a hand-over's probes call the law directly
+        law.compile((arr, arr, f, f, f, f, f, f))
+    ak.observe.compile((arr, arr, i, f))
+    alk.estimate_allocate.compile((arr, arr, arr, arr, arr, f, f, f, arr))
+    alk.estimate.compile((arr, arr, arr, arr))
+    alk.allocate.compile((arr, arr, arr, f, f, f, arr))
+    alk.load_update.compile((arr, arr, i, f, f))
 
 
 def allocation_params(overrides: Mapping[str, float], attitude: AttitudeParams,

@@ -44,6 +44,7 @@ from tbm_thrust_control.attitude_loop import (
     AllocationEstimator,
     LoadEstimateParams,
     allocation_params,
+    load_kernels,
     scenario_defaults,
 )
 from tbm_thrust_control.attitude_params import AttitudeParams
@@ -133,6 +134,7 @@ class AttitudeControllerNode(Node):
         self.zones_mode = self.scenario.actuators == 'zones'
         self.estimator = (AllocationEstimator(self.est_p, self.alloc_p.area, self.h, N_ZONES)
                           if self.zones_mode else None)
+        load_kernels()  # compiled (or loaded) now, not in the first step or a hand-over
 
         qos = c.loop_qos()
         self.status_pub = self.create_publisher(
