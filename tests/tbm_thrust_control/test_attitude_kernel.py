@@ -431,3 +431,21 @@ def test_load_kernels_compiles_what_the_classes_call() -> None:
     LoadEstimator(LoadEstimateParams(), 0.03, DT).update(50e5, 1e-3)
     est.update(zones)
     assert [len(k.signatures) for k in kernels] == before
+
+
+def test_a_copied_controller_steps_on_its_own_state() -> None:
+    """deepcopy and pickle keep working (the state is arrays; the observers are views of
+    their own controller's copy)."""
+    import pickle
+
+    ctrl = MeasuredAttitudeController(LAWS['smc-zones'](), 30.0, DT)
+    for n in range(50):
+        ctrl.update(n * DT, 1e-3, 0.0, 0.9e-3, 1e-4)
+    twins = (copy.deepcopy(ctrl), pickle.loads(pickle.dumps(ctrl)))
+    want = ctrl.update(0.05, 1e-3, 0.0, 0.9e-3, 1e-4)
+    for twin in twins:
+        assert twin.observers[0].owner is twin
+        assert twin.st is not ctrl.st
+        assert twin.update(0.05, 1e-3, 0.0, 0.9e-3, 1e-4) == want
+        np.testing.assert_array_equal(twin.st, ctrl.st)
+        np.testing.assert_array_equal(twin.law.st, ctrl.law.st)

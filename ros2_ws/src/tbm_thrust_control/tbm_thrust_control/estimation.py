@@ -34,6 +34,7 @@ from tbm_thrust_control.base import (
     ZoneSensorsData,
     ZoneSetpointData,
 )
+from tbm_thrust_control.kernels import attitude_kernel as ak
 from tbm_thrust_control.machine_mode import ValveModel, ZoneNominal
 from tbm_thrust_control.spec import param
 
@@ -342,37 +343,35 @@ class MeasuredAttitudeController:
         """One plane's observer (x: None before its first sample, rate) in the state."""
 
         def __init__(self, owner: MeasuredAttitudeController, i: int) -> None:
-            from tbm_thrust_control.kernels import attitude_kernel as ak
-            self.owner, self.i, self._ak = owner, i, ak
+            self.owner, self.i = owner, i
 
         @property
         def x(self) -> Any:
             """Angle estimate (rad; None before the first sample)."""
-            st, ak = self.owner.st, self._ak
+            st = self.owner.st
             return float(st[ak.MS_X + self.i]) if st[ak.MS_X_SET + self.i] != 0.0 else None
 
         @x.setter
         def x(self, value: float | None) -> None:
-            st, ak = self.owner.st, self._ak
+            st = self.owner.st
             st[ak.MS_X_SET + self.i] = 0.0 if value is None else 1.0
             st[ak.MS_X + self.i] = 0.0 if value is None else value
 
         @property
         def rate(self) -> float:
             """Rate estimate (rad/s)."""
-            return float(self.owner.st[self._ak.MS_RATE + self.i])
+            return float(self.owner.st[ak.MS_RATE + self.i])
 
         @rate.setter
         def rate(self, value: float) -> None:
-            self.owner.st[self._ak.MS_RATE + self.i] = value
+            self.owner.st[ak.MS_RATE + self.i] = value
 
         def update(self, x: float) -> float:
             """The rate estimate after the sample x (AlphaBetaObserver.update)."""
-            rate: float = self._ak.observe(self.owner.cfg, self.owner.st, self.i, x)
+            rate: float = ak.observe(self.owner.cfg, self.owner.st, self.i, x)
             return rate
 
     def __init__(self, law: Any, bandwidth: float, dt: float) -> None:
-        from tbm_thrust_control.kernels import attitude_kernel as ak
         self.law = law
         self.name = law.name
         self.params = law.params
@@ -381,26 +380,25 @@ class MeasuredAttitudeController:
         self.cfg[ak.MC_ALPHA], self.cfg[ak.MC_BETA] = alpha_beta_gains(bandwidth, dt)
         self.cfg[ak.MC_DECAY] = math.exp(-dt / HANDOVER_TAU)
         self.st = np.zeros(ak.MS_N)
-        self._ak = ak
         self.observers = (self._Observer(self, 0), self._Observer(self, 1))
         self.bias = (0.0, 0.0)
 
     @property
     def bias(self) -> tuple[float, float]:
         """Output offset a hand-over left (N m), decaying over HANDOVER_TAU."""
-        b0, b1 = self.st[self._ak.MS_BIAS:self._ak.MS_BIAS + 2].tolist()
+        b0, b1 = self.st[ak.MS_BIAS:ak.MS_BIAS + 2].tolist()
         return b0, b1
 
     @bias.setter
     def bias(self, value: tuple[float, float]) -> None:
-        self.st[self._ak.MS_BIAS:self._ak.MS_BIAS + 2] = value
+        self.st[ak.MS_BIAS:ak.MS_BIAS + 2] = value
 
     def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float,
                yaw: float) -> tuple[float, float]:
         """Moment demands (pitch, yaw; N m) for [t, t + dt) from the measured attitude."""
         law = self.law
         if getattr(law, 'cfg', None) is not None:  # a kernel law: the step in one call
-            out: tuple[float, float] = self._ak.measured_step(
+            out: tuple[float, float] = ak.measured_step(
                 self.cfg, self.st, law.cfg, law.st, pitch_d, yaw_d, pitch, yaw)
             return out
         rates = [o.update(x) for o, x in zip(self.observers, (pitch, yaw), strict=True)]
@@ -408,7 +406,7 @@ class MeasuredAttitudeController:
         moments: tuple[float, float] = self.law.update(t, pitch_d, yaw_d, pitch_hat, yaw_hat,
                                                        float(rates[0]), float(rates[1]))
         if self.bias != (0.0, 0.0):  # what a hand-over left, decaying
-            decay = self.cfg[self._ak.MC_DECAY]
+            decay = self.cfg[ak.MC_DECAY]
             moments = (moments[0] + self.bias[0], moments[1] + self.bias[1])
             self.bias = (self.bias[0] * decay, self.bias[1] * decay)
         return moments

@@ -15,5 +15,9 @@ Conventions:
   slots (numba folds them), so the Python wrapper and the kernel read the same layout;
 - a state that "is not set yet" (None in the former Python) is a flag slot (0.0 / 1.0);
 - the arithmetic is written term by term as the equations in the docstrings, with no
-  fastmath, so a kernel called from Python and from a compiled loop give the same bits.
+  fastmath, so a kernel called from Python and from a compiled loop give the same bits;
+- kernels that other kernels call are ``inline='always'``: a call numba does not inline
+  costs the reference counts of its array arguments (atomic), several times a small
+  kernel's arithmetic (the attitude SMC step in a compiled loop: 185 ns called, 35 ns
+  inlined).
 """
