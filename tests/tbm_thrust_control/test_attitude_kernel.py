@@ -1,7 +1,8 @@
 """The attitude laws' and the allocation's compiled kernels are the classes' arithmetic: a
 compiled loop calling the kernels on a recorded input sequence gives the classes' outputs bit
 for bit (so a wrapper doing arithmetic of its own would fail here), and both match the
-former pure-Python laws term by term."""
+former pure-Python laws term by term. The loops are not cached (numba's cache would not
+see a change of the kernels they inline, which live in other files)."""
 
 from __future__ import annotations
 
@@ -85,7 +86,7 @@ def _record(law: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(inputs), np.array(outputs), np.array(status)
 
 
-@njit(cache=True)
+@njit
 def _law_loop(cfg: np.ndarray, st: np.ndarray, inputs: np.ndarray, smc: bool) -> np.ndarray:
     out = np.empty((inputs.shape[0], 2))
     for n in range(inputs.shape[0]):
@@ -98,7 +99,7 @@ def _law_loop(cfg: np.ndarray, st: np.ndarray, inputs: np.ndarray, smc: bool) ->
     return out
 
 
-@njit(cache=True)
+@njit
 def _dispatch_loop(cfg: np.ndarray, st: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     out = np.empty((inputs.shape[0], 2))
     for n in range(inputs.shape[0]):
@@ -224,7 +225,7 @@ def _measured_inputs() -> np.ndarray:
                      -1.1e-3 + rng.normal(0, 3e-6, N)], axis=1)
 
 
-@njit(cache=True)
+@njit
 def _measured_loop(mcfg: np.ndarray, mst: np.ndarray, cfg: np.ndarray, st: np.ndarray,
                    inputs: np.ndarray) -> np.ndarray:
     out = np.empty((inputs.shape[0], 2))
@@ -304,7 +305,7 @@ def _alloc_cases() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return mom, speed, np.stack([a, b], axis=2)
 
 
-@njit(cache=True)
+@njit
 def _alloc_loop(cfg: np.ndarray, mom: np.ndarray, speed: np.ndarray,
                 loads: np.ndarray) -> np.ndarray:
     out = np.empty((mom.shape[0], alk.OUT_N))
@@ -338,7 +339,7 @@ def test_allocation_kernel_is_the_allocation(margin: float) -> None:
     assert 0 < saturated < mom.shape[0]  # both branches ran
 
 
-@njit(cache=True)
+@njit
 def _estimate_loop(cfg: np.ndarray, st: np.ndarray, pressures: np.ndarray,
                    strokes: np.ndarray) -> np.ndarray:
     out = np.empty((pressures.shape[0], 1 + pressures.shape[1]))

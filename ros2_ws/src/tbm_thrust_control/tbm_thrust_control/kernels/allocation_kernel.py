@@ -12,6 +12,10 @@ Allocation, zones 0 top, 1 right, 2 bottom, 3 left (pairs (0, 2) pitch, (1, 3) y
 b <- b + k (P A - a v - b), k = dt/(tau + dt). Advance: an alpha-beta observer on the mean
 stroke (estimation.AlphaBetaObserver's arithmetic; the first sample starts at rest).
 
+The module calls no kernel of another file (it has its own alpha-beta step, the
+arithmetic of attitude_kernel.alpha_beta): numba's cache of a function is invalidated by
+changes of its own file only, so a kernel inlined from another file could stay stale.
+
 Layouts: the constants below (``ALLOC_*`` the allocation's cfg, ``EST_*`` the estimator's
 cfg, ``ES_*`` its state, ``OUT_*`` the allocation's output array).
 """
@@ -20,8 +24,6 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
-from tbm_thrust_control.kernels.attitude_kernel import alpha_beta
 
 N_ZONES = 4
 
@@ -70,8 +72,16 @@ def load_update(cfg: np.ndarray, st: np.ndarray, j: int, pressure: float,
 @njit(cache=True, inline='always')
 def advance_update(cfg: np.ndarray, st: np.ndarray, x: float) -> float:
     """The advance observer's rate (m/s) after the mean stroke x (m)."""
-    return alpha_beta(st, ES_X, ES_RATE, ES_X_SET, cfg[EST_ALPHA], cfg[EST_BETA], cfg[EST_DT],
-                      x)
+    if st[ES_X_SET] == 0.0:
+        st[ES_X] = x
+        st[ES_RATE] = 0.0 * x
+        st[ES_X_SET] = 1.0
+        return st[ES_RATE]
+    dt = cfg[EST_DT]
+    r = x - (st[ES_X] + dt * st[ES_RATE])
+    st[ES_X] = st[ES_X] + dt * st[ES_RATE] + cfg[EST_ALPHA] * r
+    st[ES_RATE] = st[ES_RATE] + (cfg[EST_BETA] / dt) * r
+    return st[ES_RATE]
 
 
 @njit(cache=True, inline='always')
