@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 
 from tbm_thrust_sim import api
@@ -28,3 +30,21 @@ def recorded_run(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str, str
         return cache[key]
 
     return get
+
+
+def _ieee_bits(x: Any) -> Any:
+    """x with every float as its IEEE bits (so -0.0 != 0.0 and NaN == NaN), recursively."""
+    if isinstance(x, float):
+        return ('f', np.float64(x).view(np.int64).item())
+    if isinstance(x, dict):
+        return {k: _ieee_bits(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_ieee_bits(v) for v in x]
+    return x
+
+
+@pytest.fixture
+def as_bits() -> Callable[[Any], Any]:
+    """A function giving a message dict / result with every float as its IEEE bits: compare
+    two runs bit for bit with ``==``."""
+    return _ieee_bits

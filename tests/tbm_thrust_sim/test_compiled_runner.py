@@ -5,6 +5,7 @@ figures and health report, and the controller objects left in the same state."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,18 +21,8 @@ from tbm_thrust_sim.scenarios import get as get_scenario
 from tbm_thrust_sim.sensors import sensor_params
 
 
-def _bits(x: Any) -> Any:
-    """A value with every float as its IEEE bits (so -0.0 != 0.0 and NaN == NaN)."""
-    if isinstance(x, float):
-        return ('f', np.float64(x).view(np.int64).item())
-    if isinstance(x, dict):
-        return {k: _bits(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_bits(v) for v in x]
-    return x
-
-
-def _run(compiled: int, scenario: str, controller: str, *, duration: float = 12.0,
+def _run(as_bits: Callable[[Any], Any], compiled: int, scenario: str, controller: str, *,
+         duration: float = 12.0,
          overrides: dict[str, float] | None = None, sensors: str = 'ideal',
          seed: int | None = None, health: HealthParams | None = None,
          strict: bool = False,
@@ -42,7 +33,7 @@ def _run(compiled: int, scenario: str, controller: str, *, duration: float = 12.
     out: list[Any] = []
 
     def sink(topic: str, msgtype: str, msg: dict, stamp: int) -> None:
-        out.append((topic, msgtype, _bits(msg), stamp))
+        out.append((topic, msgtype, as_bits(msg), stamp))
 
     monitor = HealthMonitor(zone_model(plant, run), [0], sink, params=health, strict=strict,
                             warn=None)
@@ -72,16 +63,17 @@ CASES = [
 @pytest.mark.parametrize(('scenario', 'controller', 'overrides', 'sensors', 'seed'), CASES)
 def test_compiled_loop_gives_the_python_loops_messages_bit_for_bit(
         scenario: str, controller: str, overrides: dict[str, float], sensors: str,
-        seed: int | None) -> None:
-    fast, fast_final, fast_ctrl = _run(1, scenario, controller, overrides=overrides,
+        seed: int | None,
+        as_bits: Callable[[Any], Any]) -> None:
+    fast, fast_final, fast_ctrl = _run(as_bits, 1, scenario, controller, overrides=overrides,
                                        sensors=sensors, seed=seed)
-    slow, slow_final, slow_ctrl = _run(0, scenario, controller, overrides=overrides,
+    slow, slow_final, slow_ctrl = _run(as_bits, 0, scenario, controller, overrides=overrides,
                                        sensors=sensors, seed=seed)
     assert compiled_runner.compilable(fast_ctrl)
     assert len(fast) == len(slow) == 5 * 1200
     for a, b in zip(fast, slow, strict=True):
         assert a == b
-    assert _bits(fast_final) == _bits(slow_final)
+    assert as_bits(fast_final) == as_bits(slow_final)
     # the objects are where the Python loop leaves them: the next update agrees
     assert isinstance(fast_ctrl, GuardedController)
     assert isinstance(slow_ctrl, GuardedController)
@@ -93,40 +85,42 @@ def test_compiled_loop_gives_the_python_loops_messages_bit_for_bit(
     assert fast_ctrl.status() == slow_ctrl.status()
 
 
-def test_health_reports_from_the_compiled_loop_equal_the_python_loops() -> None:
+def test_health_reports_from_the_compiled_loop_equal_the_python_loops(
+        as_bits: Callable[[Any], Any]) -> None:
     """A tolerance the integrator cannot meet: the compiled loop hands every such step to the
     monitor; its diagnostics, counts and first violations are the Python loop's."""
     tight = HealthParams(err_p=1e-3, err_rel=0.0)
-    fast, fast_final, _ = _run(1, 'speed-regulation', 'pid', duration=3.0, health=tight)
-    slow, slow_final, _ = _run(0, 'speed-regulation', 'pid', duration=3.0, health=tight)
+    fast, fast_final, _ = _run(as_bits, 1, 'speed-regulation', 'pid', duration=3.0, health=tight)
+    slow, slow_final, _ = _run(as_bits, 0, 'speed-regulation', 'pid', duration=3.0, health=tight)
     assert slow_final['violation_steps']['integrator-error'] > 10
     assert [m for m in fast if m[0] == '/diagnostics']  # reported on /diagnostics
     assert fast == slow
-    assert _bits(fast_final) == _bits(slow_final)
+    assert as_bits(fast_final) == as_bits(slow_final)
 
 
-def test_a_strict_run_stops_at_the_same_step_with_the_same_record() -> None:
+def test_a_strict_run_stops_at_the_same_step_with_the_same_record(
+        as_bits: Callable[[Any], Any]) -> None:
     tight = HealthParams(err_p=1e-3, err_rel=0.0)
-    fast, fast_final, _ = _run(1, 'speed-regulation', 'pid', duration=3.0, health=tight,
+    fast, fast_final, _ = _run(as_bits, 1, 'speed-regulation', 'pid', duration=3.0, health=tight,
                                strict=True)
-    slow, slow_final, _ = _run(0, 'speed-regulation', 'pid', duration=3.0, health=tight,
+    slow, slow_final, _ = _run(as_bits, 0, 'speed-regulation', 'pid', duration=3.0, health=tight,
                                strict=True)
     assert 'stopped' in slow_final
     assert fast == slow
-    assert _bits(fast_final) == _bits(slow_final)
+    assert as_bits(fast_final) == as_bits(slow_final)
 
 
-def test_an_invariant_violation_is_reported_alike() -> None:
+def test_an_invariant_violation_is_reported_alike(as_bits: Callable[[Any], Any]) -> None:
     """No margin on the valve ratings: the valves' overshoot violates them at the start."""
     strict_valves = HealthParams(valve_margin=0.0, speed_margin=0.0)
-    fast, fast_final, _ = _run(1, 'speed-regulation', 'pid', duration=3.0,
+    fast, fast_final, _ = _run(as_bits, 1, 'speed-regulation', 'pid', duration=3.0,
                                health=strict_valves)
-    slow, slow_final, _ = _run(0, 'speed-regulation', 'pid', duration=3.0,
+    slow, slow_final, _ = _run(as_bits, 0, 'speed-regulation', 'pid', duration=3.0,
                                health=strict_valves)
     kinds = set(slow_final['violation_steps'])
     assert kinds - {'integrator-error'}, kinds
     assert fast == slow
-    assert _bits(fast_final) == _bits(slow_final)
+    assert as_bits(fast_final) == as_bits(slow_final)
 
 
 def test_what_the_compiled_loop_does_not_know_runs_the_python_loop() -> None:
@@ -140,7 +134,8 @@ def test_what_the_compiled_loop_does_not_know_runs_the_python_loop() -> None:
                                   lambda *a: None)['pressure'])
 
 
-def test_a_recorded_run_writes_the_same_bag_bytes_either_way(tmp_path: Path) -> None:
+def test_a_recorded_run_writes_the_same_bag_bytes_either_way(tmp_path: Path,
+        as_bits: Callable[[Any], Any]) -> None:
     """`tbm-sim run` records the compiled loop's samples a block at a time
     (BagWriter.write_blocks): the MCAP file is the Python loop's, byte for byte."""
     bags = []

@@ -256,7 +256,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                 info['final_state'] = simulate_shield(scenario, zone_ctrls, att_ctrl, plant,
                                                       attitude, allocation, run, beat.sink,
                                                       prog, health=monitor, sensors=sensor_p,
-                                                      seed=seed)
+                                                      seed=seed, blocks=beat)
             else:
                 monitor = HealthMonitor(zone_model(plant, run), [int(run.zone_id)], beat.sink,
                                         params=health_p, strict=strict)

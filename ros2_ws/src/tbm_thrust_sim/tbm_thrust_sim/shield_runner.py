@@ -15,6 +15,8 @@ import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from tbm_thrust_control import registry
 from tbm_thrust_control.allocation import AllocationParams
 from tbm_thrust_control.attitude_loop import (  # noqa: F401 (re-exported: the old home)
@@ -26,13 +28,15 @@ from tbm_thrust_control.attitude_loop import (  # noqa: F401 (re-exported: the o
     attitude_step,
     scenario_defaults,
 )
-from tbm_thrust_control.base import ZoneController, ZoneSetpointData
+from tbm_thrust_control.base import GuardedController, ZoneController, ZoneSetpointData
+from tbm_thrust_sim import compiled_shield
 from tbm_thrust_sim import messages as m
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.effort import EffortMeter
 from tbm_thrust_sim.events import EventLog
 from tbm_thrust_sim.health import HealthMonitor, HealthParams
 from tbm_thrust_sim.params import ZoneParams
+from tbm_thrust_sim.record_blocks import BlockWriter
 from tbm_thrust_sim.runner import (
     Progress,
     RunParams,
@@ -77,7 +81,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                     = None, sensors: SensorParams | None = None,
                     seed: int | None = None,
                     health: HealthParams | HealthMonitor | None = None,
-                    t0: float = 0.0, reference: Any = None) -> dict[str, Any]:
+                    t0: float = 0.0, reference: Any = None,
+                    blocks: BlockWriter | None = None) -> dict[str, Any]:
     """Run the closed loop of the whole thrust system; returns end-of-run figures and the
     health monitor's summary.
 
@@ -89,6 +94,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     ``reference``, if given, replaces the scenario's attitude set points: each step
     ``reference.setpoint(n, t, state, publish)`` -> (pitch_d, yaw_d), then
     ``reference.feedback(saturated)`` (the steering outer loop, tbm_thrust_sim.drive).
+    ``blocks``: where the compiled loop (``run.compiled``; without observer, reference and
+    t0) writes its samples a block at a time (the same bytes as one message at a time).
     """
     h = run.control_period
     h_ns = round(h * 1e9)
@@ -100,13 +107,54 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     estimator = AllocationEstimator(est_p, alloc_p.area, h, N_ZONES)
     bank = SensorBank(sensors or SensorParams(), h, range(N_ZONES), True, seed)
     effort = EffortMeter(N_ZONES, h)
-    zones_mode = scenario.actuators == 'zones'
     x = model.initial_state(scenario.pitch[0], scenario.yaw[0])
     duration = run.duration or scenario.duration
     n_steps = round(duration / h)
     dec = run.decimation
-    saturations = 0
     events = EventLog(sink, list(range(N_ZONES)))
+    if (run.compiled and observer is None and reference is None and t0 == 0.0
+            and compiled_shield.compilable(zcs, att_ctrl)):
+        guarded = [c for c in zcs if isinstance(c, GuardedController)]
+        loop = compiled_shield.CompiledShieldRun(
+            scenario, guarded, att_ctrl, estimator, alloc_p.cfg, model, x, bank, effort,
+            monitor, events, h, dec)
+        names = [c.name for c in zcs]
+        surfaces = compiled_shield.attitude_surfaces(att_ctrl)
+
+        def publish(rows: np.ndarray) -> None:
+            compiled_shield.record_rows(blocks if blocks is not None else sink, rows, h_ns,
+                                        loop.law, names, att_ctrl.name, surfaces)
+
+        x, saturations = loop.run(n_steps, publish,
+                                  progress.update if progress is not None else None)
+    else:
+        x, saturations = _python_loop(scenario, zcs, att_ctrl, alloc_p, estimator, model, x,
+                                      bank, effort, monitor, events, sink, progress, observer,
+                                      reference, t0, n_steps, h, dec)
+    if progress is not None:
+        progress.done()
+    a = x.attitude
+    return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw,
+            'strokes': [float(s) for s in model.machine.strokes(x.machine)],
+            'allocation_saturated_steps': saturations,
+            'rejected_commands': [int(r) for r in x.rejected], 'valve_effort': effort.summary(),
+            **events.summary(),
+            **monitor.summary()}
+
+
+def _python_loop(scenario: ShieldScenario, zcs: Sequence[ZoneController], att_ctrl: Any,
+                 alloc_p: AllocationParams, estimator: AllocationEstimator,
+                 model: ShieldModel, x: ShieldState, bank: SensorBank, effort: EffortMeter,
+                 monitor: HealthMonitor, events: EventLog, sink: Sink,
+                 progress: Progress | None,
+                 observer: Callable[[float, ShieldState, list[ZoneOutputs]], None] | None,
+                 reference: Any, t0: float, n_steps: int, h: float,
+                 dec: int) -> tuple[ShieldState, int]:
+    """The loop of :func:`simulate_shield` in Python, one object call per step; returns
+    the final state and the allocation's saturated step count."""
+    h_ns = round(h * 1e9)
+    zones_mode = scenario.actuators == 'zones'
+    saturations = 0
     t0_ns = round(t0 * 1e9)
     for n in range(n_steps):
         t = t0 + n * h
@@ -156,15 +204,7 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
         x = x_next
         if x.last_events:
             events.record_step(t + h, x.last_events, model.machine, x.machine)
-    if progress is not None:
-        progress.done()
-    a = x.attitude
-    return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw,
-            'strokes': [float(s) for s in model.machine.strokes(x.machine)],
-            'allocation_saturated_steps': saturations,
-            'rejected_commands': [int(r) for r in x.rejected], 'valve_effort': effort.summary(),
-            **events.summary(),
-            **monitor.summary()}
+    return x, saturations
 
 
 def shield_model(scenario: ShieldScenario, plant: ZoneParams, attitude: AttitudeParams,
