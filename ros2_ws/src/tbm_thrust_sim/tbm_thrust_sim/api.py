@@ -272,7 +272,10 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     summary = monitor.summary()
     if status == 'complete' and summary['violations']:
         status = 'complete-with-violations'
-    info.update(status=status, t_reached=monitor.t_checked, heartbeat=runinfo.now_iso(),
+    # interrupted: no further than the bag (a compiled block may have run past its samples)
+    t_reached = (min(monitor.t_checked, beat.t_reached)
+                 if status == 'interrupted' and beat.t_reached > 0.0 else monitor.t_checked)
+    info.update(status=status, t_reached=t_reached, heartbeat=runinfo.now_iso(),
                 **summary)
     info['wall_time_s'] = round(time.monotonic() - wall0, 3)
     _write_json(run_json, info)

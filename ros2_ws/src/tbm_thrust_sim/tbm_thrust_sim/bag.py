@@ -171,6 +171,8 @@ class BagWriter:
                                   use_summary_offsets=True)
         self._writer.start(profile=Profile.ROS2, library=f'tbm_thrust_sim; {LIBRARY_IDENTIFIER}')
         self._closed = False
+        self.last_sample_ns: int | None = None
+        """Stamp of the last sample :meth:`write_blocks` wrote whole (every topic)."""
 
     def write(self, topic: str, msgtype: str, msg: Mapping[str, Any], stamp_ns: int, *,
               log_time_ns: int | None = None) -> None:
@@ -312,6 +314,8 @@ class BagWriter:
             whole, rest = divmod(written, len(encoded))
             for j, (channel_id, first, _) in enumerate(rows):
                 sequence[channel_id] = first - 1 + whole + (j < rest)
+            if whole:
+                self.last_sample_ns = stamp_list[whole - 1]
 
     def _type(self, msgtype: str) -> tuple[EncoderFunction, frozenset[str]]:
         """Encoder and field names of a type; registers its schema the first time."""

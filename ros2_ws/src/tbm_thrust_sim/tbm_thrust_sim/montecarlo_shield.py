@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from tbm_thrust_control.spec import InputError
-from tbm_thrust_sim import api, messages, montecarlo, runsetup, scenarios, sweep
+from tbm_thrust_sim import api, columns, messages, montecarlo, runsetup, scenarios, sweep
 from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.attitude_metrics import plane_metrics
 from tbm_thrust_sim.params import ZoneParams
@@ -124,6 +124,17 @@ class _Samples:
         elif topic == messages.ATTITUDE_SETPOINT_TOPIC:
             self.sp.append((stamp, msg['pitch'], msg['yaw']))
 
+    def write_blocks(self, stamps_ns: Any, blocks: Sequence[columns.Block], *,
+                     log_times_ns: Any = None) -> None:
+        """The same from a block of samples (the compiled loop's columns), no dicts."""
+        stamps = np.asarray(stamps_ns).tolist()
+        for b in blocks:
+            keep = (self.att if b.topic == messages.ATTITUDE else
+                    self.sp if b.topic == messages.ATTITUDE_SETPOINT_TOPIC else None)
+            if keep is not None:
+                keep.extend(zip(stamps, np.asarray(b.fields['pitch']).tolist(),
+                                np.asarray(b.fields['yaw']).tolist(), strict=True))
+
 
 def run_member(sw: ShieldSweep, k: int) -> dict[str, Any]:
     """Member k: its metrics (SI) and its error traces at :data:`TRACE_RATE`."""
@@ -135,7 +146,7 @@ def run_member(sw: ShieldSweep, k: int) -> dict[str, Any]:
     samples = _Samples()
     final = simulate_shield(scenario, zcs, att, setup.plant, attitude, allocation, setup.run,
                             samples, health=setup.health, sensors=setup.sensors,
-                            seed=setup.seed)
+                            seed=setup.seed, blocks=samples)
     a, s = np.array(samples.att, dtype=float), np.array(samples.sp, dtype=float)
     t = a[:, 0] * 1e-9
     err = {plane: s[:, i + 1] - a[:, i + 1] for i, plane in enumerate(PLANES)}

@@ -72,9 +72,12 @@ class Heartbeat:
         """Pass a block of samples on (BagWriter.write_blocks); beat when it is time."""
         if self.blocks is None:
             raise TypeError('this heartbeat wraps no block writer')
-        self.blocks(stamps_ns, blocks, log_times_ns=log_times_ns)
-        if len(stamps_ns):
-            self._reached(int(max(stamps_ns)))
+        try:
+            self.blocks(stamps_ns, blocks, log_times_ns=log_times_ns)
+        finally:  # what was written whole, also when an interrupt cut the block short
+            last = getattr(getattr(self.blocks, '__self__', None), 'last_sample_ns', None)
+            if last is not None:
+                self._reached(int(last))
 
     def _reached(self, stamp: int) -> None:
         self.t_reached = max(self.t_reached, stamp * 1e-9)
