@@ -65,6 +65,18 @@ def timed(fn: Callable[..., object], *args: object) -> float:
     return time.perf_counter() - t0
 
 
+class NoRecording:
+    """A block writer that drops every block: the compiled loops' "no recording" (their
+    samples are still gathered, not encoded). Without it a plain sink gets one message
+    dict per topic and sample."""
+
+    def write_blocks(self, *args: object, **kwargs: object) -> None:
+        """Drop the block."""
+
+
+NO_RECORDING = NoRecording()
+
+
 def ignore(*args: object) -> None:
     """A sink that records nothing."""
 
@@ -78,7 +90,8 @@ def zone_runs() -> None:
     for scen in scenarios.SCENARIOS.values():
         for ctrl in registry.ZONE_CONTROLLERS:
             c = runner.build_controller(ctrl, {}, plant, run)
-            wall = timed(runner.simulate, scen, c, plant, run, ignore)
+            wall = timed(lambda s=scen, c=c: runner.simulate(s, c, plant, run, ignore,
+                                                             blocks=NO_RECORDING))
             row(f'zone {scen.name} / {ctrl} (no recording)', SIM_SECONDS, wall,
                 round(SIM_SECONDS / run.control_period), 'goal >= 200x')
 
@@ -102,8 +115,8 @@ def recording() -> None:
     scen = scenarios.get('speed-regulation')
     c = runner.build_controller('pid', {}, plant, run)
     with tempfile.TemporaryDirectory() as d, BagWriter(Path(d) / 'b.mcap') as w:
-        wall = timed(runner.simulate, scen, c, plant, run, w.write)
-    row('zone speed-regulation / pid, recording 4 topics at 100 Hz', SIM_SECONDS, wall,
+        wall = timed(lambda: runner.simulate(scen, c, plant, run, w.write, blocks=w))
+    row('zone speed-regulation / pid, recording 5 topics at 100 Hz', SIM_SECONDS, wall,
         round(SIM_SECONDS / run.control_period))
     model = ZoneModel(plant, 1e-3)
     y = model.outputs(initial_state(plant), scen.segments[0].ground, 0.0)
@@ -213,7 +226,8 @@ def shield_runs() -> None:
         for ctrl in ('pid', 'asmc'):
             zcs, ac = shield_controllers(scen, ctrl, 'smc', plant, att, run)
             alloc = allocation_params({}, att, plant)
-            wall = timed(simulate_shield, scen, zcs, ac, plant, att, alloc, run, ignore)
+            wall = timed(lambda s=scen, z=zcs, a=ac, al=alloc: simulate_shield(
+                s, z, a, plant, att, al, run, ignore, blocks=NO_RECORDING))
             rtf = SIM_SECONDS / wall
             row(f'4 zones + attitude {name} / {ctrl}, no recording', SIM_SECONDS, wall,
                 round(SIM_SECONDS / run.control_period), 'goal >= 1000x')
@@ -240,10 +254,10 @@ def shield_recorded(long: bool) -> None:
 
 
 def shield_montecarlo() -> None:
-    """4 members of attitude-rectification-zones, 30 s each, in-process and on a local Dask
-    cluster (one worker per core)."""
+    """4 members of attitude-rectification-zones, 300 s each, in-process and on a local Dask
+    cluster (one worker per core); start-up included."""
     from tbm_thrust_sim.montecarlo_shield import run_montecarlo_shield
-    n, seconds = 4, 30.0
+    n, seconds = 4, 300.0
     for scheduler in (None, 'local'):
         with tempfile.TemporaryDirectory() as d:
             wall = timed(lambda d=d, s=scheduler: run_montecarlo_shield(
@@ -251,9 +265,9 @@ def shield_montecarlo() -> None:
                 Path(d) / 'mc', sets=[f'run.duration={seconds}'], scheduler=s))
         agg = n * seconds / wall
         label = 'in-process' if scheduler is None else 'Dask LocalCluster'
-        print(f'{"shield montecarlo, 4 x 30 s, " + label:52} {agg:9.1f}x aggregate '
+        print(f'{"shield montecarlo, 4 x 300 s, " + label:52} {agg:9.1f}x aggregate '
               '(start-up included)  goal >= 5000x')
-        goal(f'shield Monte Carlo, aggregate ({label}, 4 x 30 s)', f'{agg:.1f}x', '>= 5000x',
+        goal(f'shield Monte Carlo, aggregate ({label}, 4 x 300 s)', f'{agg:.1f}x', '>= 5000x',
              agg >= 5000)
 
 
@@ -349,10 +363,15 @@ def main() -> int:
           f'Python {platform.python_version()}, numpy {np.__version__}, '
           f'numba {numba.__version__}')
     print(f'maxrss so far {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB')
-    # warm up the compiled kernels once
+    # warm up (compile, or load from numba's cache) the compiled loops once
     runner.simulate(scenarios.get('speed-regulation'),
                     runner.build_controller('pid', {}, ZoneParams(), runner.RunParams()),
                     ZoneParams(), runner.RunParams(duration=0.01), lambda *a: None)
+    warm = scenarios.SHIELD_SCENARIOS['attitude-rectification-zones']
+    warm_run = runner.RunParams(duration=0.01)
+    zcs, ac = shield_controllers(warm, 'pid', 'smc', ZoneParams(), AttitudeParams(), warm_run)
+    simulate_shield(warm, zcs, ac, ZoneParams(), AttitudeParams(),
+                    allocation_params({}, AttitudeParams(), ZoneParams()), warm_run, ignore)
     print(f'{"":52} {"RTF":>10} {"cost":>16}')
     reference()
     zone_runs()

@@ -16,8 +16,15 @@ Conventions:
 - a state that "is not set yet" (None in the former Python) is a flag slot (0.0 / 1.0);
 - the arithmetic is written term by term as the equations in the docstrings, with no
   fastmath, so a kernel called from Python and from a compiled loop give the same bits;
-- kernels that other kernels call are ``inline='always'``: a call numba does not inline
-  costs the reference counts of its array arguments (atomic), several times a small
-  kernel's arithmetic (the attitude SMC step in a compiled loop: 185 ns called, 35 ns
-  inlined).
+- the attitude side's kernels that other kernels call are ``inline='always'``: a call
+  numba does not inline costs the reference counts of its array arguments (atomic), several
+  times a small kernel's arithmetic (the attitude SMC step in a compiled loop: 185 ns
+  called, 35 ns inlined). The zone kernels are not: inlining them all into the runners'
+  loops bought 4-10 % of the shield loop and doubled numba's first compilation (41 s vs
+  22 s, measured), so they stay separate calls;
+- numba's cache knows only the source file of the function it compiled: a cached loop in
+  tbm_thrust_sim (zone_loop, shield_loop) does not notice an edit of a kernel here. After
+  editing a kernel, clear the cache (``find ros2_ws -name '*.nbi' -delete``, or set
+  ``NUMBA_CACHE_DIR`` to a fresh directory); the compiled-vs-Python loop tests fail on a
+  stale loop (an installed package's files all change together, so users are not exposed).
 """
