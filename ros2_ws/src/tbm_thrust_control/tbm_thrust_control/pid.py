@@ -143,6 +143,8 @@ class PidController:
                                    [float(p.pressure_feedback)]])
         self.st = np.zeros(2 * pk.ST_SIZE)
         self.speed.st, self.pressure.st = self.st[:pk.ST_SIZE], self.st[pk.ST_SIZE:]
+        n = pk.CFG_SIZE  # the loops' gains are views too: one copy of every number
+        self.speed.cfg, self.pressure.cfg = self.cfg[:n], self.cfg[n:2 * n]
         parts = machine_mode_parts(p, plant, dt)
         self.feed: FlowFeed | None = parts[0] if parts else None
         self.chamber: ChamberPressureLoop | None = parts[1] if parts else None

@@ -22,9 +22,13 @@ from numba import njit
 from tbm_thrust_control.kernels import allocation_kernel as alk
 from tbm_thrust_control.kernels import attitude_kernel as atk
 from tbm_thrust_control.kernels import estimator_kernel as ek
+from tbm_thrust_control.kernels import refresh_cache
+from tbm_thrust_sim import health
 from tbm_thrust_sim import machine_kernel as mk
 from tbm_thrust_sim import zone_loop as zl
 from tbm_thrust_sim.health import _check
+
+refresh_cache(__file__, [alk, atk, ek, mk, zl, health])
 
 N = 4
 ZONE_COLS = zl.N_COLUMNS
@@ -147,7 +151,7 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
         _kinematics(S, contact, geo, e_ext, v_jack)
         for i in range(N):
             truth[2 * i] = Z[i, 4]
-            truth[2 * i + 1] = zl.pymin(zl.pymax(e_ext[i], 0.0), zp[i, 6])
+            truth[2 * i + 1] = zl.npclip(e_ext[i], 0.0, zp[i, 6])  # MachineModel.strokes
         truth[2 * N], truth[2 * N + 1] = S[2], S[4]
         zl._read(n, truth, h, ideal, period, delay, sigma, res, noise[n % noise.shape[0]],
                  history, sheld, sout, srate)
@@ -199,13 +203,13 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
             xd = S[1]
             for i in range(N):
                 o = i * ZONE_COLS
-                P1f = zl.pymax(Z[i, 2], 0.0)
                 r[o + zl.C_N] = n
                 r[o + zl.C_P], r[o + zl.C_V] = Z[i, 4], v_jack[i]
                 r[o + zl.C_S] = truth[2 * i + 1]
                 r[o + zl.C_Q1] = zl.pymax(Z[i, 0], 0.0)
-                r[o + zl.C_Q2] = zp[i, 5] * zl.pymax(Z[i, 4] - P1f, 0.0)
-                r[o + zl.C_P1] = P1f
+                # MachineModel.relief_flows (numpy's maximum), ShieldModel.outputs (max)
+                r[o + zl.C_Q2] = zp[i, 5] * zl.npmax(Z[i, 4] - zl.npmax(Z[i, 2], 0.0), 0.0)
+                r[o + zl.C_P1] = zl.pymax(Z[i, 2], 0.0)
                 r[o + zl.C_LOAD] = (gr[i, 0] * xd + gr[i, 1]
                                     + gr[i, 2] * np.sin(2 * np.pi * gr[i, 3] * t + gr[i, 4]))
                 r[o + zl.C_Q1D], r[o + zl.C_P1D] = Z[i, 1], Z[i, 3]

@@ -26,8 +26,12 @@ from tbm_thrust_control.kernels import asmc_kernel as ak
 from tbm_thrust_control.kernels import cascade_kernel as ck
 from tbm_thrust_control.kernels import estimator_kernel as ek
 from tbm_thrust_control.kernels import pid_kernel as pk
+from tbm_thrust_control.kernels import refresh_cache
+from tbm_thrust_sim import health
 from tbm_thrust_sim import machine_kernel as mk
 from tbm_thrust_sim.health import _check_bench
+
+refresh_cache(__file__, [ak, ck, ek, pk, mk, health])
 
 LAW_PID, LAW_ASMC, LAW_PID_MACHINE, LAW_ASMC_MACHINE = 0, 1, 2, 3
 
@@ -59,6 +63,19 @@ def pymax(a: float, b: float) -> float:
 def pymin(a: float, b: float) -> float:
     """min(a, b) as CPython evaluates it: a unless b < a."""
     return b if b < a else a
+
+
+@njit(cache=True)
+def npmax(a: float, b: float) -> float:
+    """np.maximum(a, b) of two floats: a if a > b or a is NaN, else b (so -0.0 vs 0.0 and
+    NaN come out as numpy's)."""
+    return a if (a > b or a != a) else b
+
+
+@njit(cache=True)
+def npclip(x: float, lo: float, hi: float) -> float:
+    """np.clip(x, lo, hi) of a float (x kept at a bound it equals; NaN stays NaN)."""
+    return lo if x < lo else (hi if x > hi else x)
 
 
 @njit(cache=True)

@@ -22,9 +22,30 @@ Conventions:
   called, 35 ns inlined). The zone kernels are not: inlining them all into the runners'
   loops bought 4-10 % of the shield loop and doubled numba's first compilation (41 s vs
   22 s, measured), so they stay separate calls;
-- numba's cache knows only the source file of the function it compiled: a cached loop in
-  tbm_thrust_sim (zone_loop, shield_loop) does not notice an edit of a kernel here. After
-  editing a kernel, clear the cache (``find ros2_ws -name '*.nbi' -delete``, or set
-  ``NUMBA_CACHE_DIR`` to a fresh directory); the compiled-vs-Python loop tests fail on a
-  stale loop (an installed package's files all change together, so users are not exposed).
+- numba's cache knows only the source file of the function it compiled (its mtime and
+  size): a cached function calling a kernel of another file would not notice an edit of
+  that file and run the old arithmetic. Every module whose kernels call another file's
+  calls :func:`refresh_cache` with those files at import: when one of them is newer than
+  the module, the module's file is touched, so numba recompiles it once.
 """
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from types import ModuleType
+
+
+def refresh_cache(module_file: str, dependencies: Iterable[ModuleType | str]) -> None:
+    """Touch ``module_file`` if a dependency's source (a module or a path) is newer: numba's
+    cache of the module's functions then goes stale on its own stamp and is rebuilt, instead
+    of inlining the dependency's old code. A read-only install is left alone (its files
+    change together)."""
+    try:
+        own = os.stat(module_file).st_mtime_ns
+        newest = max(os.stat(d if isinstance(d, str) else str(d.__file__)).st_mtime_ns
+                     for d in dependencies)
+        if newest > own:
+            os.utime(module_file, ns=(newest, newest))
+    except (OSError, ValueError, TypeError):
+        pass

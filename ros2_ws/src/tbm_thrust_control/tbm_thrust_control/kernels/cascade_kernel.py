@@ -16,7 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels import estimator_kernel, refresh_cache
 from tbm_thrust_control.kernels.estimator_kernel import clip01, valve_step
+
+refresh_cache(__file__, [estimator_kernel])
 
 # cfg slots
 A, CTP, K_SV, K_SP, K_R, E, V_DEAD, MARGIN, W_C, K_FF, DT = range(11)

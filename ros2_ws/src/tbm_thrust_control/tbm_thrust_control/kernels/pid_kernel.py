@@ -11,7 +11,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels import estimator_kernel, refresh_cache
 from tbm_thrust_control.kernels.estimator_kernel import clip01
+
+refresh_cache(__file__, [estimator_kernel])
 
 # cfg slots
 KP, KI, KD, TF, KAW, DT = range(6)
