@@ -219,8 +219,10 @@ def controller_costs() -> None:
 
 
 def shield_runs() -> None:
+    """The shield without recording over its first SHIELD_SECONDS (the loop's cost per
+    step is constant over the hour: the ratio stands for the 60-min run)."""
     plant, att = ZoneParams(), AttitudeParams()
-    run = runner.RunParams(duration=SIM_SECONDS)
+    run = runner.RunParams(duration=SHIELD_SECONDS)
     for name in ('attitude-rectification', 'attitude-rectification-zones'):
         scen = scenarios.SHIELD_SCENARIOS[name]
         for ctrl in ('pid', 'asmc'):
@@ -228,11 +230,12 @@ def shield_runs() -> None:
             alloc = allocation_params({}, att, plant)
             wall = timed(lambda s=scen, z=zcs, a=ac, al=alloc: simulate_shield(
                 s, z, a, plant, att, al, run, ignore, blocks=NO_RECORDING))
-            rtf = SIM_SECONDS / wall
-            row(f'4 zones + attitude {name} / {ctrl}, no recording', SIM_SECONDS, wall,
-                round(SIM_SECONDS / run.control_period), 'goal >= 1000x')
+            rtf = SHIELD_SECONDS / wall
+            row(f'4 zones + attitude {name} / {ctrl}, no recording', SHIELD_SECONDS, wall,
+                round(SHIELD_SECONDS / run.control_period), 'goal >= 1000x')
             if name.endswith('zones'):
-                goal(f'60-min zones run without recording, `{ctrl}` zones', f'{rtf:.1f}x',
+                goal(f'zones run without recording, `{ctrl}` zones ({SHIELD_SECONDS:.0f} s)',
+                     f'{rtf:.1f}x',
                      '>= 1000x', rtf >= 1000)
 
 
@@ -272,19 +275,24 @@ def shield_montecarlo() -> None:
 
 
 def compile_time() -> None:
-    """numba's first run (empty cache) against a cached run of the same short command."""
+    """numba's first runs (empty cache: the zone loop, then the shield loop) against cached
+    runs of the same short commands."""
     tbm = str(Path(sys.executable).with_name('tbm-sim'))
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as d:
         env = {**os.environ, 'NUMBA_CACHE_DIR': cache}
-        argv = [tbm, 'run', 'attitude-rectification-zones', '--set', 'run.duration=0.1',
-                '--overwrite', '--out', f'{d}/r']
-        first = whole_process(argv, env)
-        cached = whole_process(argv, env)
-    print(f'{"tbm-sim run (0.1 s), first run / numba cache warm":52} {first:9.1f} s / '
-          f'{cached:.1f} s  (compile ~{first - cached:.1f} s)')
-    goal('numba compilation, first run (cached afterwards)',
-         f'{first - cached:.1f} s (whole process {first:.1f} s, cached {cached:.1f} s)',
-         'stated', True)
+        walls = []
+        for scenario in ('speed-regulation', 'attitude-rectification-zones'):
+            argv = [tbm, 'run', scenario, '--set', 'run.duration=0.1', '--overwrite',
+                    '--out', f'{d}/r']
+            walls.append((scenario, whole_process(argv, env), whole_process(argv, env)))
+    for scenario, first, cached in walls:
+        print(f'{"tbm-sim run " + scenario + " (0.1 s), first / cached":52} {first:9.1f} s / '
+              f'{cached:.1f} s  (compile ~{first - cached:.1f} s)')
+    total = sum(first - cached for _, first, cached in walls)
+    goal('numba compilation, first runs (cached afterwards)',
+         f'{total:.1f} s (zone loop {walls[0][1] - walls[0][2]:.1f} s, then the shield loop '
+         f'{walls[1][1] - walls[1][2]:.1f} s; cached runs {walls[0][2]:.1f} / '
+         f'{walls[1][2]:.1f} s)', 'stated', True)
 
 
 def readme_commands(long: bool) -> None:

@@ -28,8 +28,6 @@ from tbm_thrust_sim import machine_kernel as mk
 from tbm_thrust_sim import zone_loop as zl
 from tbm_thrust_sim.health import _check
 
-refresh_cache(__file__, [alk, atk, ek, mk, zl, health])
-
 N = 4
 ZONE_COLS = zl.N_COLUMNS
 # the attitude block of a row (after the four zones' blocks)
@@ -260,3 +258,6 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
         if why:
             return n + 1, n_rows, why
     return n1, n_rows, 0
+
+
+refresh_cache(globals(), [alk, atk, ek, mk, zl, health, zl.ak, zl.ck, zl.pk])

@@ -31,8 +31,6 @@ from tbm_thrust_sim import health
 from tbm_thrust_sim import machine_kernel as mk
 from tbm_thrust_sim.health import _check_bench
 
-refresh_cache(__file__, [ak, ck, ek, pk, mk, health])
-
 LAW_PID, LAW_ASMC, LAW_PID_MACHINE, LAW_ASMC_MACHINE = 0, 1, 2, 3
 
 # columns of a published sample
@@ -295,3 +293,6 @@ def run_block(n0: int, n1: int, dec: int, h: float,
         if report:
             return n + 1, n_rows, True
     return n1, n_rows, False
+
+
+refresh_cache(globals(), [ak, ck, ek, pk, mk, health])

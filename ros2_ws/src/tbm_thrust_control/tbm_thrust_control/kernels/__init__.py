@@ -22,30 +22,46 @@ Conventions:
   called, 35 ns inlined). The zone kernels are not: inlining them all into the runners'
   loops bought 4-10 % of the shield loop and doubled numba's first compilation (41 s vs
   22 s, measured), so they stay separate calls;
-- numba's cache knows only the source file of the function it compiled (its mtime and
-  size): a cached function calling a kernel of another file would not notice an edit of
-  that file and run the old arithmetic. Every module whose kernels call another file's
-  calls :func:`refresh_cache` with those files at import: when one of them is newer than
-  the module, the module's file is touched, so numba recompiles it once.
+- numba's cache keys a compiled function on the contents of its own source file only: a
+  cached function calling a kernel of another file would not notice an edit of that file
+  and run the old arithmetic (reproduced: a cached runner loop kept the old PID law).
+  Every module whose kernels call another file's calls :func:`refresh_cache` at its end
+  with those files: when their contents changed since its cache was written, the module's
+  cache is flushed and numba recompiles it once.
 """
 
 from __future__ import annotations
 
-import os
-from collections.abc import Iterable
+import hashlib
+from collections.abc import Iterable, MutableMapping
+from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 
-def refresh_cache(module_file: str, dependencies: Iterable[ModuleType | str]) -> None:
-    """Touch ``module_file`` if a dependency's source (a module or a path) is newer: numba's
-    cache of the module's functions then goes stale on its own stamp and is rebuilt, instead
-    of inlining the dependency's old code. A read-only install is left alone (its files
-    change together)."""
+def refresh_cache(namespace: MutableMapping[str, Any],
+                  dependencies: Iterable[ModuleType]) -> None:
+    """Flush numba's cache of the module ``namespace`` (its ``globals()``, called at the end
+    of the module) when the sources of ``dependencies`` (every module whose kernels its
+    cached functions call, directly or not) differ from those its cache was built with: a
+    digest of them is kept beside the cache (``<module>.deps``). Nothing happens where the
+    cache cannot be read or written."""
+    name = str(namespace.get('__name__'))
+    own = [v for v in list(namespace.values()) if getattr(v, '__module__', None) == name
+           and hasattr(getattr(v, '_cache', None), '_cache_path')]
+    if not own:
+        return
+    digest = hashlib.sha256()
+    for module in sorted(dependencies, key=lambda m: m.__name__):
+        digest.update(module.__name__.encode())
+        digest.update(Path(str(module.__file__)).read_bytes())
     try:
-        own = os.stat(module_file).st_mtime_ns
-        newest = max(os.stat(d if isinstance(d, str) else str(d.__file__)).st_mtime_ns
-                     for d in dependencies)
-        if newest > own:
-            os.utime(module_file, ns=(newest, newest))
-    except (OSError, ValueError, TypeError):
+        mark = Path(own[0]._cache._cache_path) / f'{name}.deps'
+        if mark.is_file() and mark.read_text() == digest.hexdigest():
+            return
+        for dispatcher in own:
+            dispatcher._cache.flush()
+        mark.parent.mkdir(parents=True, exist_ok=True)
+        mark.write_text(digest.hexdigest())
+    except (OSError, AttributeError):
         pass

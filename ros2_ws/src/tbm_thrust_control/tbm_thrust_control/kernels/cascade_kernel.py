@@ -19,8 +19,6 @@ from numba import njit
 from tbm_thrust_control.kernels import estimator_kernel, refresh_cache
 from tbm_thrust_control.kernels.estimator_kernel import clip01, valve_step
 
-refresh_cache(__file__, [estimator_kernel])
-
 # cfg slots
 A, CTP, K_SV, K_SP, K_R, E, V_DEAD, MARGIN, W_C, K_FF, DT = range(11)
 PPRV_MAP = 11  # six entries
@@ -72,3 +70,6 @@ def chamber_commit(cfg: np.ndarray, st: np.ndarray, pressure_sp: float, pressure
     if not blocked and st[INTEGRAL_SET] != 0.0:
         st[INTEGRAL] += cfg[DT] * cfg[W_C] * e
     valve_step(cfg[PPRV_MAP:PPRV_MAP + 6], st, PPRV_Y, clip01(u))
+
+
+refresh_cache(globals(), [estimator_kernel])

@@ -14,8 +14,6 @@ from numba import njit
 from tbm_thrust_control.kernels import estimator_kernel, refresh_cache
 from tbm_thrust_control.kernels.estimator_kernel import clip01
 
-refresh_cache(__file__, [estimator_kernel])
-
 # cfg slots
 KP, KI, KD, TF, KAW, DT = range(6)
 CFG_SIZE = 6
@@ -46,3 +44,6 @@ def pid_loop_batch(cfg: np.ndarray, st: np.ndarray, r: np.ndarray, y: np.ndarray
     """:func:`pid_loop` of every member (st (n, ST_SIZE)) into out (n,)."""
     for i in range(st.shape[0]):
         out[i] = pid_loop(cfg, st[i], r[i], y[i])
+
+
+refresh_cache(globals(), [estimator_kernel])
