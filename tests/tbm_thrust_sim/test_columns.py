@@ -407,3 +407,32 @@ def test_float64_columns_for_bool_and_integer_fields(tmp_path: Path) -> None:
         assert [r.msg.saturated for r in reader.messages()] == [False, True, True, False,
                                                                  True, True]
     assert (tmp_path / 'a.mcap').read_bytes() == (tmp_path / 'b.mcap').read_bytes()
+
+
+def test_columns_read_back_what_the_messages_hold(tmp_path: Path) -> None:
+    """BagReader.columns: one pass, the flat topics as arrays equal to the decoded messages
+    (stamps as the analysis computes them); a topic with sequences or strings is None."""
+    rng = np.random.default_rng(11)
+    n = 300
+    stamps = np.sort(rng.integers(0, 10**12, n)).astype(np.int64)
+    att = {k: rng.normal(size=n) for k in ('pitch', 'yaw', 'pitch_rate', 'yaw_rate')}
+    with BagWriter(tmp_path / 'c.mcap') as w:
+        w.write_blocks(stamps, [
+            columns.Block(m.ATTITUDE, m.SHIELD_ATTITUDE, att),
+            columns.Block(m.ATTITUDE_CONTROLLER_STATE, m.CONTROLLER_STATE,
+                          {'zone_id': 255, 'controller': 'smc',
+                           'sliding_surface': rng.normal(size=(n, 2)),
+                           'estimates': rng.normal(size=(n, 4)), 'saturated': 0.0,
+                           'rejected_inputs': 0})])
+    with BagReader(tmp_path / 'c.mcap') as r:
+        cols = r.columns([m.ATTITUDE, m.ATTITUDE_CONTROLLER_STATE, '/nope'])
+        msgs = [x.msg for x in r.messages([m.ATTITUDE])]
+    assert cols[m.ATTITUDE_CONTROLLER_STATE] is None
+    assert cols['/nope'] is None
+    got = cols[m.ATTITUDE]
+    assert got is not None
+    for k, v in att.items():
+        assert np.array_equal(got[k], v)
+        assert got[k].tolist() == [getattr(msg, k) for msg in msgs]
+    assert got['stamp'].tolist() == [float(x.header.stamp.sec) + 1e-9 * float(
+        x.header.stamp.nanosec) for x in msgs]

@@ -15,6 +15,7 @@ its own (``runs`` in the result) and the result says so.
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -44,6 +45,41 @@ class ZoneRecord:
 
 def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+
+
+_COLUMNS_CACHE: dict[tuple[str, int, int], dict[str, dict[str, np.ndarray] | None]] = {}
+
+
+def _shield_columns(reader: bag.BagReader) -> dict[str, dict[str, np.ndarray] | None]:
+    """The attitude, its set point and the zone states of the bag as columns, read in one
+    pass and kept for the last bag read (the analysis and the reports read them several
+    times; reading is mcap parsing every record of every chunk)."""
+    st = os.stat(reader.path)
+    key = (str(reader.path), st.st_mtime_ns, st.st_size)
+    if key not in _COLUMNS_CACHE:
+        topics = [t for t in reader.topics() if t in ('/tbm/attitude', '/tbm/attitude/setpoint')
+                  or (_ZONE_TOPIC.search(t) and t.endswith('/state'))]
+        _COLUMNS_CACHE.clear()
+        _COLUMNS_CACHE[key] = reader.columns(topics)
+    return _COLUMNS_CACHE[key]
+
+
+def _rows(cols: dict[str, dict[str, np.ndarray] | None], topic: str, names: Sequence[str],
+          by_zone: bool = False) -> tuple[int, list[Row]] | None:
+    """(zone id, [(stamp, *names)]) of every message on ``topic`` from its columns
+    (BagReader.columns; the same numbers as message by message), or None where the topic
+    has none (then the caller decodes messages). ``by_zone``: the topic's messages must all
+    carry one zone_id (-1 otherwise)."""
+    c = cols.get(topic)
+    if c is None or not all(n in c for n in names):
+        return None
+    zid = -1
+    if by_zone:
+        ids = np.unique(c['zone_id'])
+        if ids.size != 1:
+            return None
+        zid = int(ids[0])
+    return zid, list(zip(c['stamp'].tolist(), *(c[n].tolist() for n in names), strict=True))
 
 
 def _require_finite(path: Path, topic: str, names: Sequence[str], rows: np.ndarray) -> None:
@@ -271,16 +307,26 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
         topics = reader.topics()
         if '/tbm/attitude' not in topics:
             raise bag.BagError(f'{path}: no /tbm/attitude messages (not a shield run)')
-        wanted = ['/tbm/attitude', '/tbm/attitude/setpoint',
-                  *[t for t in topics if _ZONE_TOPIC.search(t) and t.endswith('/state')]]
-        for rec in reader.messages(wanted):
-            msg = rec.msg
-            if rec.topic == '/tbm/attitude':
-                att.append((_stamp(msg), msg.pitch, msg.yaw, msg.pitch_rate, msg.yaw_rate))
-            elif rec.topic == '/tbm/attitude/setpoint':
-                sp.append((_stamp(msg), msg.pitch, msg.yaw))
-            else:
-                zp.setdefault(int(msg.zone_id), []).append((_stamp(msg), msg.pressure))
+        states = [t for t in topics if _ZONE_TOPIC.search(t) and t.endswith('/state')]
+        cols = _shield_columns(reader)
+        fast = [_rows(cols, '/tbm/attitude', ('pitch', 'yaw', 'pitch_rate', 'yaw_rate')),
+                _rows(cols, '/tbm/attitude/setpoint', ('pitch', 'yaw')),
+                *[_rows(cols, t, ('pressure',), by_zone=True) for t in states]]
+        if all(r is not None for r in fast):  # columns, decoded a topic at a time
+            att, sp = fast[0][1], fast[1][1]  # type: ignore[index]
+            for zid_rows in fast[2:]:
+                zid, rows = zid_rows  # type: ignore[misc]
+                zp.setdefault(zid, []).extend(rows)
+        else:
+            for rec in reader.messages(['/tbm/attitude', '/tbm/attitude/setpoint', *states]):
+                msg = rec.msg
+                if rec.topic == '/tbm/attitude':
+                    att.append((_stamp(msg), msg.pitch, msg.yaw, msg.pitch_rate,
+                                msg.yaw_rate))
+                elif rec.topic == '/tbm/attitude/setpoint':
+                    sp.append((_stamp(msg), msg.pitch, msg.yaw))
+                else:
+                    zp.setdefault(int(msg.zone_id), []).append((_stamp(msg), msg.pressure))
     if not att or not sp:
         raise bag.BagError(f'{path}: needs /tbm/attitude and /tbm/attitude/setpoint messages')
     att_runs, dropped = split_runs(att)
@@ -340,9 +386,16 @@ def analyze_shield(path: Path, *, allow_truncated: bool = False,
         truncated = reader.truncated
         wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t) and t.endswith('/state')]
         rows: dict[int, list[tuple[float, float, float]]] = {}
-        for rec in reader.messages(wanted):
-            rows.setdefault(int(rec.msg.zone_id), []).append(
-                (rec.msg.pressure, rec.msg.stroke, rec.msg.pprv_flow))
+        cols = _shield_columns(reader)
+        fast = [_rows(cols, t, ('pressure', 'stroke', 'pprv_flow'), by_zone=True)
+                for t in wanted]
+        if all(r is not None for r in fast):
+            for zid, zrows in fast:  # type: ignore[misc]
+                rows.setdefault(zid, []).extend((r[1], r[2], r[3]) for r in zrows)
+        else:
+            for rec in reader.messages(wanted):
+                rows.setdefault(int(rec.msg.zone_id), []).append(
+                    (rec.msg.pressure, rec.msg.stroke, rec.msg.pprv_flow))
         events = [rec.msg for rec in reader.messages(['/diagnostics'])] \
             if '/diagnostics' in reader.topics() else []
     for zid, r in sorted(rows.items()):

@@ -460,6 +460,43 @@ class BagReader:
         except Exception as exc:  # whatever mcap, zstd, lz4 or the CDR decoder raise
             raise _corrupt(self.path, 'data', exc) from exc
 
+    def columns(self, topics: Iterable[str]) -> dict[str, dict[str, np.ndarray] | None]:
+        """The messages on ``topics`` as columns, read in one pass over the file: per topic
+        ``stamp`` (header stamp, s, as sec + 1e-9 nanosec) and one array per primitive
+        field, decoded in one go with the byte layout :mod:`tbm_thrust_sim.columns` writes
+        (CDR little endian). None for a topic whose type is not flat (sequences, strings
+        besides the header's frame_id), whose messages differ in size or encoding, or
+        without messages: read those with :meth:`messages`."""
+        types = self.topics()
+        plans: dict[str, tuple[str, tuple[Any, ...]]] = {}
+        for topic in topics:
+            msgtype = types.get(topic)
+            try:
+                fields = columns.plan(msgtype) if msgtype else None
+            except (ValueError, KeyError):
+                fields = None
+            if msgtype and fields is not None and all(f.kind == 'prim' for f in fields):
+                plans[topic] = (msgtype, fields)
+        datas: dict[str, list[bytes]] = {t: [] for t in plans}
+        for _, channel, message in self.records(plans):
+            datas[channel.topic].append(message.data)
+        out: dict[str, dict[str, np.ndarray] | None] = {t: None for t in topics}
+        for topic, (msgtype, fields) in plans.items():
+            got = datas[topic]
+            if not got or got[0][:4] != columns.ENCAPSULATION:
+                continue
+            n = int.from_bytes(got[0][12:16], 'little')  # the header's frame_id length
+            lay = columns.layout(msgtype, bytes(got[0][16:16 + max(n - 1, 0)]).decode(),
+                                 (), ())
+            if any(len(d) != lay.size for d in got):
+                continue
+            rows = np.frombuffer(b''.join(got), dtype=lay.dtype)
+            cols = {'stamp': rows['_sec'].astype(float) + 1e-9 * rows['_nanosec'].astype(float)}
+            for f in fields:
+                cols[f.name] = rows[f.name].copy()
+            out[topic] = cols
+        return out
+
     def channels(self) -> dict[int, tuple[Channel, Schema | None]]:
         """Channel id -> (channel, its schema) for every channel in the bag."""
         schemas, channels = self._schemas_and_channels()
