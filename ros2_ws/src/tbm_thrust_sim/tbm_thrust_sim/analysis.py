@@ -47,21 +47,28 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
-_COLUMNS_CACHE: dict[tuple[str, int, int], dict[str, dict[str, np.ndarray] | None]] = {}
+_COLUMNS_CACHE: dict[tuple[str, int, int, tuple[str, ...]],
+                     dict[str, dict[str, np.ndarray] | None]] = {}
 
 
-def _shield_columns(reader: bag.BagReader) -> dict[str, dict[str, np.ndarray] | None]:
-    """The attitude, its set point and the zone states of the bag as columns, read in one
-    pass and kept for the last bag read (the analysis and the reports read them several
-    times; reading is mcap parsing every record of every chunk)."""
+def _bag_columns(reader: bag.BagReader, topics: Sequence[str]
+                 ) -> dict[str, dict[str, np.ndarray] | None]:
+    """``topics`` of the bag as columns (BagReader.columns, one pass), kept for the last
+    bag and topics read: the analysis and the reports read the same ones several times,
+    and reading is mcap parsing every record of every chunk."""
     st = os.stat(reader.path)
-    key = (str(reader.path), st.st_mtime_ns, st.st_size)
+    key = (str(reader.path), st.st_mtime_ns, st.st_size, tuple(topics))
     if key not in _COLUMNS_CACHE:
-        topics = [t for t in reader.topics() if t in ('/tbm/attitude', '/tbm/attitude/setpoint')
-                  or (_ZONE_TOPIC.search(t) and t.endswith('/state'))]
         _COLUMNS_CACHE.clear()
         _COLUMNS_CACHE[key] = reader.columns(topics)
     return _COLUMNS_CACHE[key]
+
+
+def _shield_columns(reader: bag.BagReader) -> dict[str, dict[str, np.ndarray] | None]:
+    """The attitude, its set point and the zone states of a shield bag as columns."""
+    return _bag_columns(reader, [
+        t for t in reader.topics() if t in ('/tbm/attitude', '/tbm/attitude/setpoint')
+        or (_ZONE_TOPIC.search(t) and t.endswith('/state'))])
 
 
 def _rows(cols: dict[str, dict[str, np.ndarray] | None], topic: str, names: Sequence[str],
@@ -148,16 +155,27 @@ def load_zone_runs(path: Path, *, allow_truncated: bool = False) -> ZoneRuns:
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         truncated = reader.truncated
         wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t)]
-        for rec in reader.messages(wanted):
-            match = _ZONE_TOPIC.search(rec.topic)
-            assert match is not None
-            zid = int(match.group(1))
-            msg = rec.msg
-            if match.group(2) == 'state':
-                states.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure,
-                                                   msg.pprv_pressure))
-            else:
-                sps.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
+        cols = _bag_columns(reader, wanted)
+        fast = {t: _rows(cols, t, ('speed', 'pressure', 'pprv_pressure') if t.endswith(
+            '/state') else ('speed', 'pressure')) for t in wanted}
+        if all(r is not None for r in fast.values()):  # columns, decoded a topic at a time
+            for t, got in fast.items():
+                match = _ZONE_TOPIC.search(t)
+                assert match is not None
+                assert got is not None
+                into = states if match.group(2) == 'state' else sps
+                into.setdefault(int(match.group(1)), []).extend(got[1])
+        else:
+            for rec in reader.messages(wanted):
+                match = _ZONE_TOPIC.search(rec.topic)
+                assert match is not None
+                zid = int(match.group(1))
+                msg = rec.msg
+                if match.group(2) == 'state':
+                    states.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure,
+                                                       msg.pprv_pressure))
+                else:
+                    sps.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
     runs: list[dict[int, ZoneRecord]] = []
     dropped = 0
     for zid, rows in sorted(states.items()):

@@ -9,7 +9,9 @@ A dP - a dv = dF, so pressure ripple trades against speed ripple (gain sweep, tr
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -83,12 +85,59 @@ SENSOR_SEED = 7
 """Noise seed of the report's runs with the realistic sensors."""
 
 
-def _run(out: Path, scenario: str, controller: str, sets: Sequence[str] = (),
-         sensors: str = 'ideal') -> Path:
-    result = api.run_scenario(scenario, controller, out, sets=sets, overwrite=True,
-                              progress=False, sensors=sensors, seed=SENSOR_SEED)
+Job = tuple[Path, str, str, tuple[str, ...], str]
+"""(run directory, scenario, controller, --set items, sensor preset) of one report run."""
+
+_DONE: dict[Path, Path | str] = {}
+"""The runs made ahead by :func:`_prerun`: run directory -> bag, or the InputError's text."""
+
+
+def _simulate(job: Job) -> Path | str:
+    out, scenario, controller, sets, sensors = job
+    try:
+        result = api.run_scenario(scenario, controller, out, sets=sets, overwrite=True,
+                                  progress=False, sensors=sensors, seed=SENSOR_SEED)
+    except InputError as exc:  # e.g. the ASMC's Q1 check refuses a sweep's gains
+        return str(exc)
     api.require_complete(result)
     return result.bag
+
+
+def _prerun(jobs: Sequence[Job], workers: int) -> None:
+    """Make every run of the report ahead, ``workers`` at a time (processes; the runs are
+    independent and seeded, so their bags are those of one at a time)."""
+    with ProcessPoolExecutor(max_workers=workers, initializer=api.worker_init,
+                             initargs=(os.getpid(),)) as pool:
+        for job, done in zip(jobs, pool.map(_simulate, jobs), strict=True):
+            _DONE[job[0]] = done
+
+
+def _run(out: Path, scenario: str, controller: str, sets: Sequence[str] = (),
+         sensors: str = 'ideal') -> Path:
+    done = _DONE.pop(out, None)
+    if done is None:
+        done = _simulate((out, scenario, controller, tuple(sets), sensors))
+    if isinstance(done, str):
+        raise InputError(done)
+    return done
+
+
+def _sweep_sets(ctrl: str, f: float) -> list[str]:
+    defaults = registry.get(ctrl).defaults
+    return [f'controller.{g}={getattr(defaults, g) * f}'
+            for g in SWEEP_GAINS[ctrl]] + [f'run.duration={SWEEP_SECONDS}']
+
+
+def _jobs(out: Path) -> list[Job]:
+    """Every run of :func:`build`, in its order."""
+    jobs: list[Job] = [(out / 'runs' / f'{scen}-{ctrl}', scen, ctrl, (), 'ideal')
+                       for scen in SCENARIOS for ctrl in CONTROLLERS]
+    jobs += [(out / 'sweep' / f'{ctrl}-x{f:g}', 'load-disturbance', ctrl,
+              tuple(_sweep_sets(ctrl, f)), 'ideal')
+             for ctrl in CONTROLLERS for f in SWEEP_FACTORS]
+    jobs += [(out / 'runs-realistic' / f'{scen}-{ctrl}', scen, ctrl, (), 'realistic')
+             for scen in SCENARIOS for ctrl in CONTROLLERS]
+    return jobs
 
 
 def _series(bag: Path, label: str) -> ZoneSeries:
@@ -101,10 +150,8 @@ def sweep(out: Path, log: Callable[[str], None]) -> list[TradeoffPoint]:
     """Main speed-loop gain of each controller x SWEEP_FACTORS on load-disturbance."""
     points = []
     for ctrl in CONTROLLERS:
-        entry_defaults = registry.get(ctrl).defaults
         for f in SWEEP_FACTORS:
-            sets = [f'controller.{g}={getattr(entry_defaults, g) * f}'
-                    for g in SWEEP_GAINS[ctrl]] + [f'run.duration={SWEEP_SECONDS}']
+            sets = _sweep_sets(ctrl, f)
             try:
                 bag = _run(out / 'sweep' / f'{ctrl}-x{f:g}', 'load-disturbance', ctrl, sets)
             except InputError as exc:  # e.g. the ASMC's Q1 check refuses the gains
@@ -128,9 +175,13 @@ def _fmt(value: float | None, scale: float, unit: str) -> str:
     return '–' if value is None else f'{value * scale:.{DIGITS[unit]}f}'
 
 
-def build(out: Path, log: Callable[[str], None] = print) -> Path:
-    """Run everything, write ``out/report.md`` and the figures; return the report path."""
+def build(out: Path, log: Callable[[str], None] = print, workers: int = 2) -> Path:
+    """Run everything (``workers`` runs at a time), write ``out/report.md`` and the figures;
+    return the report path."""
     out.mkdir(parents=True, exist_ok=True)
+    jobs = _jobs(out)
+    log(f'{len(jobs)} runs, {workers} at a time')
+    _prerun(jobs, workers)
     bags: dict[tuple[str, str], Path] = {}
     metrics: dict[tuple[str, str], dict[str, Any]] = {}
     for scen in SCENARIOS:
