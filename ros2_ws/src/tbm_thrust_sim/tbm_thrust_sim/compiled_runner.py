@@ -14,11 +14,9 @@ import numpy as np
 
 from tbm_thrust_control.asmc import AsmcController
 from tbm_thrust_control.base import (
-    ControllerStatus,
     GuardedController,
     ZoneCommandData,
     ZoneEstimate,
-    ZoneSensorsData,
     ZoneSetpointData,
 )
 from tbm_thrust_control.estimation import EstimatingController
@@ -29,7 +27,7 @@ from tbm_thrust_sim.health import HealthMonitor
 from tbm_thrust_sim.record_blocks import BlockWriter, Sink, record_zone_block
 from tbm_thrust_sim.scenarios import Scenario
 from tbm_thrust_sim.sensors import SensorBank
-from tbm_thrust_sim.zone import _BODY, ZoneModel, ZoneOutputs, ZoneState
+from tbm_thrust_sim.zone import _BODY, ZoneModel, ZoneState
 
 BLOCK = SensorBank.BLOCK
 """Steps per compiled block: one block of the sensors' pre-drawn noise."""
@@ -165,27 +163,6 @@ class CompiledZoneRun:
         self.monitor.after_step(t, before, self.state(), cmd.pfcv_input, cmd.pprv_input,
                                 seg.ground, estimate=n % self.dec == 0)
         self.hp[zl.H_MAX] = self.monitor.max_error
-
-    def samples(self, r: np.ndarray) -> tuple[int, ZoneOutputs, ZoneSensorsData,
-                                              ZoneSetpointData, ZoneCommandData,
-                                              ControllerStatus]:
-        """One row as the objects :func:`tbm_thrust_sim.runner.publish_zone` takes."""
-        y = ZoneOutputs(**dict(zip(_OUTPUTS, r[zl.C_P:zl.C_REJ].tolist(), strict=True)),
-                        rejected_commands=int(r[zl.C_REJ]))
-        status = self.status_of(r)
-        return (int(r[zl.C_N]), y,
-                ZoneSensorsData(pressure=float(r[zl.C_SENS_P]), stroke=float(r[zl.C_SENS_S])),
-                ZoneSetpointData(speed=float(r[zl.C_SP_V]), pressure=float(r[zl.C_SP_P])),
-                ZoneCommandData(pfcv_input=float(r[zl.C_U1]), pprv_input=float(r[zl.C_U2])),
-                status)
-
-    def status_of(self, r: np.ndarray) -> ControllerStatus:
-        """The ControllerStatus a row holds (the law's layout)."""
-        n_surf, n_est = _STATUS_SHAPE[self.law]
-        return ControllerStatus(
-            sliding_surface=tuple(float(v) for v in r[zl.C_SURF:zl.C_SURF + n_surf]),
-            estimates=tuple(float(v) for v in r[zl.C_EST:zl.C_EST + n_est]),
-            saturated=bool(r[zl.C_SAT]), rejected=int(r[zl.C_GUARD_REJ]))
 
 
 def guard_array(c: GuardedController) -> np.ndarray:
