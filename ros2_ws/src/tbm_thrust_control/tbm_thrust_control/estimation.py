@@ -165,9 +165,13 @@ class LoadLineObserver(_Slots):
     _p_prev = property(lambda self: 0.0 if self._st is None else self._get(ek.P_PREV),
                        lambda self, v: self._set(ek.P_PREV, v), doc='last pressure, Pa')
 
-    def _v(self, pressure: Any) -> Any:
-        v = (pressure * self.area - self.F_hat) / self.a
-        return np.maximum(v, 0.0) if isinstance(v, np.ndarray) else (0.0 if v < 0.0 else v)
+    def _v(self, pressure: float) -> float:
+        """The load line's speed at ``pressure`` (kernels.estimator_kernel.ll_speed), one
+        member (a hand-over)."""
+        self._allocate(pressure)
+        assert self._st is not None
+        assert self._st.ndim == 1
+        return ek.ll_speed(self.cfg, self._st, float(pressure))
 
     def update(self, stroke: Any, pressure: Any) -> Any:
         """The speed estimate after the readings."""
