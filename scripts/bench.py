@@ -32,14 +32,20 @@ import numpy as np
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.base import ZoneSensorsData, ZoneSetpointData
-from tbm_thrust_sim import montecarlo, runner, scenarios
-from tbm_thrust_sim.attitude import AttitudeParams
-from tbm_thrust_sim.bag import BagReader, BagWriter
-from tbm_thrust_sim.messages import ZONE_STATE, zone_state
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.reference import simulate_reference
-from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
-from tbm_thrust_sim.zone import ZoneModel, initial_state
+from tbm_thrust_control.messages import ZONE_STATE, zone_state
+from tbm_thrust_control.params import ZoneParams
+from tbm_thrust_sim.bags.bag import BagReader, BagWriter
+from tbm_thrust_sim.plant.attitude import AttitudeParams
+from tbm_thrust_sim.plant.reference import simulate_reference
+from tbm_thrust_sim.plant.zone import ZoneModel, initial_state
+from tbm_thrust_sim.running import zone_runner as runner
+from tbm_thrust_sim.running.shield_runner import (
+    allocation_params,
+    shield_controllers,
+    simulate_shield,
+)
+from tbm_thrust_sim.scenarios import catalog as scenarios
+from tbm_thrust_sim.sweeps import montecarlo
 
 SIM_SECONDS = 20.0
 SHIELD_SECONDS = 120.0
@@ -136,7 +142,7 @@ def recording_columns() -> None:
     from types import SimpleNamespace
 
     from tbm_thrust_control.base import ControllerStatus, ZoneCommandData
-    from tbm_thrust_sim.record_blocks import record_zone_block
+    from tbm_thrust_sim.running.record_blocks import record_zone_block
     n = 6000
     rng = np.random.default_rng(0)
     stamps = np.arange(n, dtype=np.int64) * 10_000_000
@@ -259,7 +265,7 @@ def shield_recorded(long: bool) -> None:
 def shield_montecarlo() -> None:
     """4 members of attitude-rectification-zones, 300 s each, in-process and on a local Dask
     cluster (one worker per core); start-up included."""
-    from tbm_thrust_sim.montecarlo_shield import run_montecarlo_shield
+    from tbm_thrust_sim.sweeps.montecarlo_shield import run_montecarlo_shield
     n, seconds = 4, 300.0
     for scheduler in (None, 'local'):
         with tempfile.TemporaryDirectory() as d:

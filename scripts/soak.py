@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Long soak of `combined` operation: `.venv/bin/python scripts/soak.py --hours 24`.
 
-Prints and writes (docs/soak/<hours>h.json) the health figures of tbm_thrust_sim.soak. The
-test suite runs the same checks on a short horizon (tests/tbm_thrust_sim/test_soak.py).
+Prints and writes (docs/soak/<hours>h.json) the health figures of tbm_thrust_sim.sweeps.soak. The
+test suite runs the same checks on a short horizon (tests/tbm_thrust_sim/sweeps/test_soak.py).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from tbm_thrust_sim.soak import run_soak
+from tbm_thrust_sim.sweeps.soak import run_soak
 
 
 def main() -> int:

@@ -14,7 +14,7 @@ unstable gain sets next to its path). Paper-like: `pid-paper` measures the chamb
 (pressure_feedback = 1), like the paper's pressure sensor; squared relative misfit to
 seed 000 §4.1's PID description (initial overshoot 0.13 mm/s and 10 bar, settling ~15 s;
 speed-step overshoot 0.08 mm/s and 5 bar, settling ~15 s).
-The result goes to docs/tuning/<mode>.json; copy the gains into tbm_thrust_control/pid.py.
+The result goes to docs/tuning/<mode>.json; copy the gains into tbm_thrust_control/laws/pid.py.
 """
 
 from __future__ import annotations
@@ -29,12 +29,13 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
+from tbm_thrust_control.laws.pid import PAPER_LIKE, PidParams
 from tbm_thrust_control.metrics import trapezoid
-from tbm_thrust_control.pid import PAPER_LIKE, PidParams
-from tbm_thrust_sim import runner, scenarios
-from tbm_thrust_sim.analysis import analyze_zone
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.trace import Trace
+from tbm_thrust_control.params import ZoneParams
+from tbm_thrust_sim.analysis.bag_analysis import analyze_zone
+from tbm_thrust_sim.analysis.trace import Trace
+from tbm_thrust_sim.running import zone_runner as runner
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 NAMES = ('speed_kp', 'speed_ki', 'pressure_kp', 'pressure_ki')
 ROOT = Path(__file__).resolve().parent.parent

@@ -13,8 +13,9 @@ from typing import Any
 import pytest
 
 from tbm_thrust_control import registry
-from tbm_thrust_sim import analysis, report_paper000
+from tbm_thrust_sim.analysis import bag_analysis as analysis
 from tbm_thrust_sim.api import run_scenario
+from tbm_thrust_sim.reports import paper000 as report_paper000
 
 MM_S, BAR = 1e-3, 1e5
 

@@ -21,7 +21,7 @@ from rosutil import params
 from tbm_thrust_msgs.msg import ZoneState
 
 from tbm_thrust_control.spec import InputError
-from tbm_thrust_sim import bag
+from tbm_thrust_sim.bags import bag
 from tbm_thrust_sim.nodes.plant_node import PlantNode
 from tbm_thrust_sim.nodes.recorder_node import RecorderNode
 from tbm_thrust_sim.nodes.replay_node import ReplayNode

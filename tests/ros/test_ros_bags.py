@@ -21,16 +21,21 @@ from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneS
 
 from tbm_thrust_control.nodes.attitude_controller_node import AttitudeControllerNode
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
-from tbm_thrust_sim import bag, scenarios
-from tbm_thrust_sim.attitude import AttitudeParams
+from tbm_thrust_control.params import ZoneParams
+from tbm_thrust_sim.bags import bag
 from tbm_thrust_sim.nodes.plant_node import PlantNode
 from tbm_thrust_sim.nodes.recorder_node import RecorderNode
 from tbm_thrust_sim.nodes.replay_node import ReplayNode
 from tbm_thrust_sim.nodes.scenario_node import ScenarioNode
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.runner import RunParams, build_controller, simulate
-from tbm_thrust_sim.sensors import PRESETS
-from tbm_thrust_sim.shield_runner import allocation_params, shield_controllers, simulate_shield
+from tbm_thrust_sim.plant.attitude import AttitudeParams
+from tbm_thrust_sim.plant.sensors import PRESETS
+from tbm_thrust_sim.running.shield_runner import (
+    allocation_params,
+    shield_controllers,
+    simulate_shield,
+)
+from tbm_thrust_sim.running.zone_runner import RunParams, build_controller, simulate
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 H = 1e-3
 

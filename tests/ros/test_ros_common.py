@@ -9,20 +9,20 @@ import struct
 
 import pytest
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control import registry
+from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError
-from tbm_thrust_sim import messages as m
-from tbm_thrust_sim import scenarios
-from tbm_thrust_sim.attitude import AttitudeParams
 from tbm_thrust_sim.nodes import common as c
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.runner import RunParams
-from tbm_thrust_sim.shield_runner import (
+from tbm_thrust_sim.plant.attitude import AttitudeParams
+from tbm_thrust_sim.running.shield_runner import (
     AllocationEstimator,
     allocation_params,
     shield_controllers,
     simulate_shield,
 )
+from tbm_thrust_sim.running.zone_runner import RunParams
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 
 def test_topics_are_relative_to_the_namespace() -> None:

@@ -113,7 +113,7 @@ def test_machine_launch_runs_to_the_end(composed: str, tmp_path: Path) -> None:
         get_package_share_directory('tbm_thrust_sim')
     except PackageNotFoundError:
         pytest.skip('needs tbm_thrust_sim installed by colcon (its launch files)')
-    from tbm_thrust_sim import bag
+    from tbm_thrust_sim.bags import bag
 
     out = tmp_path / 'x'
     with rosutil._domain_id() as did:

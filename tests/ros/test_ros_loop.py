@@ -22,11 +22,11 @@ from tbm_thrust_msgs.msg import (
 )
 
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
-from tbm_thrust_sim import scenarios
+from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_sim.nodes.plant_node import PlantNode
 from tbm_thrust_sim.nodes.scenario_node import ScenarioNode
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.runner import RunParams, build_controller, simulate
+from tbm_thrust_sim.running.zone_runner import RunParams, build_controller, simulate
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 MM_S, BAR = 1e-3, 1e5
 

@@ -10,7 +10,7 @@ from rosutil import params, stamp
 # isort: split
 from tbm_thrust_msgs.msg import AttitudeSetpoint, ControllerState, ShieldGuidance
 
-from tbm_thrust_control import steering
+from tbm_thrust_control.laws import steering
 from tbm_thrust_control.nodes.steering_node import SteeringNode
 
 

@@ -19,15 +19,15 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from tbm_thrust_control.attitude_smc import (
+from tbm_thrust_control.estimators.nominal import ZoneNominal
+from tbm_thrust_control.laws.attitude_smc import (
     AttitudePid,
     AttitudePidParams,
     AttitudeSmc,
     AttitudeSmcParams,
     nominal_planes,
 )
-from tbm_thrust_control.machine_mode import ZoneNominal
-from tbm_thrust_control.pid import PidParams
+from tbm_thrust_control.laws.pid import PidParams
 
 H = 1e-3
 LPM = 1e-3 / 60.0

@@ -21,9 +21,10 @@ from tbm_thrust_control import profiles, registry
 from tbm_thrust_control.attitude_loop import N_ZONES as CONTROL_N_ZONES
 from tbm_thrust_control.nodes import common as c
 from tbm_thrust_control.spec import info
-from tbm_thrust_sim import scenarios, sensors
-from tbm_thrust_sim.runner import RunParams
-from tbm_thrust_sim.shield import N_ZONES
+from tbm_thrust_sim.plant import sensors
+from tbm_thrust_sim.plant.shield import N_ZONES
+from tbm_thrust_sim.running.zone_runner import RunParams
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 PKG = Path(registry.__file__).parent
 SRC = PKG.parent
@@ -83,7 +84,7 @@ def test_ros_free_modules_import_with_the_simulator_refused() -> None:
 
 def test_the_block_refuses_the_simulator() -> None:
     """The import hook of the tests above does what it says."""
-    res = subprocess.run([sys.executable, '-c', BLOCK + 'import tbm_thrust_sim.messages\n'],
+    res = subprocess.run([sys.executable, '-c', BLOCK + 'import tbm_thrust_control.messages\n'],
                          capture_output=True, text=True, check=False)
     assert res.returncode != 0
     assert 'imported from tbm_thrust_control' in res.stderr

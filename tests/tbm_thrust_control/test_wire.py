@@ -12,7 +12,7 @@ import pytest
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 from tbm_thrust_control import wire
-from tbm_thrust_sim import msgdefs
+from tbm_thrust_sim.bags import msgdefs
 
 TYPES = sorted(wire.FIELDS)
 

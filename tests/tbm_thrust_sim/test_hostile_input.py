@@ -13,13 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control.metrics import segment_metrics
 from tbm_thrust_control.spec import InputError
-from tbm_thrust_sim import api, bag, report_paper000, report_paper001, runinfo
-from tbm_thrust_sim import messages as m
+from tbm_thrust_sim import api
+from tbm_thrust_sim.bags import bag, runinfo
 from tbm_thrust_sim.cli import main
-from tbm_thrust_sim.montecarlo import parse_vary
-from tbm_thrust_sim.zone import ZoneOutputs
+from tbm_thrust_sim.plant.zone import ZoneOutputs
+from tbm_thrust_sim.reports import paper000 as report_paper000
+from tbm_thrust_sim.reports import paper001 as report_paper001
+from tbm_thrust_sim.sweeps.montecarlo import parse_vary
 
 _VENV_TBM_SIM = Path(sys.executable).with_name('tbm-sim')
 TBM_SIM = str(_VENV_TBM_SIM) if _VENV_TBM_SIM.exists() else (shutil.which('tbm-sim') or 'tbm-sim')

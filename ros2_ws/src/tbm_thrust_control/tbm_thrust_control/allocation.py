@@ -1,7 +1,7 @@
 """Thrust allocation: pitch/yaw moment demands + advance speed -> four zones' set points.
 
 Zones 0 top, 1 right, 2 bottom, 3 left; forces act at radius r_z; REP-103 moments
-M_pitch = (F0 - F2) r_z, M_yaw = (F1 - F3) r_z (tbm_thrust_sim.machine).
+M_pitch = (F0 - F2) r_z, M_yaw = (F1 - F3) r_z (tbm_thrust_sim.plant.machine).
 
 The four jacks push one rigid shield, so the allocation sets what each zone can own:
 its chamber pressure (docs/CONTROL.md, "The cascade").
@@ -60,11 +60,8 @@ class AllocationParams:
     @functools.cached_property
     def cfg(self) -> np.ndarray:
         """The kernel's parameter array (kernels.allocation_kernel ALLOC_*), packed once."""
-        cfg = np.zeros(alk.ALLOC_N)
-        cfg[alk.ALLOC_R_Z], cfg[alk.ALLOC_AREA] = self.r_z, self.area
-        cfg[alk.ALLOC_P_MIN], cfg[alk.ALLOC_P_MAX] = self.p_min, self.p_max
-        cfg[alk.ALLOC_DP_MAX], cfg[alk.ALLOC_MARGIN] = self.dp_max, self.margin
-        return cfg
+        return alk.ALLOC.pack(r_z=self.r_z, area=self.area, p_min=self.p_min,
+                              p_max=self.p_max, dp_max=self.dp_max, margin=self.margin)
 
 
 @dataclasses.dataclass(frozen=True)

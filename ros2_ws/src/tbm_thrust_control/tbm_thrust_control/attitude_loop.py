@@ -1,5 +1,6 @@
 """The attitude controller's side of one step of the machine's loop, shared by the embedded
-runner (``tbm_thrust_sim.shield_runner.simulate_shield``) and the ROS attitude controller node:
+runner (``tbm_thrust_sim.running.shield_runner.simulate_shield``) and the ROS attitude controller
+node:
 the moments from the controller, the allocation's view of the zones (advance observer and
 per-zone load estimates from the zones' sensors) and the allocation to zone set points
 (docs/CONTROL.md, "The machine's cascade").
@@ -19,14 +20,14 @@ from numba import types as nb_types
 from tbm_thrust_control.allocation import Allocation, AllocationParams, ZoneLoad, allocation_of
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.base import ControllerStatus, ZoneSensorsData, ZoneSetpointData
-from tbm_thrust_control.estimation import alpha_beta_gains
+from tbm_thrust_control.estimators.zone_estimation import alpha_beta_gains
 from tbm_thrust_control.kernels import allocation_kernel as alk
 from tbm_thrust_control.kernels import attitude_kernel as ak
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 
 N_ZONES = 4
-"""Thrust zones of the machine: 0 top, 1 right, 2 bottom, 3 left (tbm_thrust_sim.shield)."""
+"""Thrust zones of the machine: 0 top, 1 right, 2 bottom, 3 left (tbm_thrust_sim.plant.shield)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,11 +49,9 @@ class LoadEstimateParams:
 
 def _estimator_cfg(p: LoadEstimateParams, area: float, dt: float) -> np.ndarray:
     """The estimator kernels' parameters (kernels.allocation_kernel EST_*)."""
-    cfg = np.zeros(alk.EST_N)
-    cfg[alk.EST_DT], cfg[alk.EST_K] = dt, dt / (p.tau + dt)
-    cfg[alk.EST_A], cfg[alk.EST_AREA] = p.a_nominal, area
-    cfg[alk.EST_ALPHA], cfg[alk.EST_BETA] = alpha_beta_gains(p.advance_observer_bandwidth, dt)
-    return cfg
+    alpha, beta = alpha_beta_gains(p.advance_observer_bandwidth, dt)
+    return alk.EST.pack(dt=dt, k=dt / (p.tau + dt), a=p.a_nominal, area=area, alpha=alpha,
+                        beta=beta)
 
 
 class LoadEstimator:
@@ -144,7 +143,7 @@ def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
                   yaw_d: float, pitch: float, yaw: float,
                   zones: Sequence[ZoneSensorsData] | None) -> AttitudeStepResult:
     """The attitude-controller part of one step of
-    :func:`tbm_thrust_sim.shield_runner.simulate_shield`, in its order: moments from the
+    :func:`tbm_thrust_sim.running.shield_runner.simulate_shield`, in its order: moments from the
     controller given the guidance system's pitch and yaw (rad); in the zones mode
     (``estimator`` given) the load estimates from the four zones' sensor readings and the
     allocation to zone set points. The ControllerState estimates are the controller's

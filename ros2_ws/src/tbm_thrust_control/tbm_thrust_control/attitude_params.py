@@ -1,8 +1,8 @@
 """The shield's rigid-body and ground parameters (seed 001 §4): the plant's
-(tbm_thrust_sim.attitude integrates them) and the attitude controllers' nominal model.
+(tbm_thrust_sim.plant.attitude integrates them) and the attitude controllers' nominal model.
 
 Lives in the controller package so that the controllers and their nodes depend on it
-without depending on the simulator; the equations are in tbm_thrust_sim.attitude
+without depending on the simulator; the equations are in tbm_thrust_sim.plant.attitude
 (docs/MODEL.md, "The machine").
 """
 

@@ -34,7 +34,8 @@ class ZoneSensorsData:
 @dataclasses.dataclass(frozen=True)
 class ZoneEstimate:
     """A zone controller's picture of its zone (SI), built by its estimator
-    (tbm_thrust_control.estimation) from the sensors and its own commands: the measured
+    (tbm_thrust_control.estimators.zone_estimation) from the sensors and its own commands: the
+    measured
     pressure and stroke, the speed estimated from the stroke, the valve states (PFCV flow q1
     and its rate, PPRV setting P1 and its rate, relief flow q2) from its nominal valve
     models. With the plant's truth in these fields (tests) the laws are seed 000's."""

@@ -2,7 +2,7 @@
 runner and the ROS nodes. A dict has the message's field names; the header is a nested dict.
 The bag module encodes these dicts to CDR; the nodes fill message classes from them.
 
-Lives in the controller package (the simulator imports it; ``tbm_thrust_sim.messages``
+Lives in the controller package (the simulator imports it; ``tbm_thrust_control.messages``
 re-exports it), so that the controller nodes depend on ``tbm_thrust_msgs`` and this package
 only.
 """
@@ -43,7 +43,7 @@ def zone_topic(zone_id: int, leaf: str, namespace: str = '/tbm') -> str:
 
 
 def zone_state(stamp_ns: int, zone_id: int, y: Any) -> dict[str, Any]:
-    """ZoneState from the plant outputs (SI; a ``tbm_thrust_sim.zone.ZoneOutputs``)."""
+    """ZoneState from the plant outputs (SI; a ``tbm_thrust_sim.plant.zone.ZoneOutputs``)."""
     return {'header': header(stamp_ns), 'zone_id': zone_id,
             'pressure': float(y.pressure), 'speed': float(y.speed), 'stroke': float(y.stroke),
             'pfcv_flow': float(y.pfcv_flow), 'pprv_flow': float(y.pprv_flow),

@@ -2,7 +2,8 @@
 controller-side defaults, by name (``-p scenario:=combined``, ``-p sensors:=realistic``).
 
 The scenarios themselves (grounds, ramps, segments) and the sensor models belong to the
-simulator (``tbm_thrust_sim.scenarios``, ``tbm_thrust_sim.sensors``), which takes these
+simulator (``tbm_thrust_sim.scenarios.catalog``, ``tbm_thrust_sim.plant.sensors``), which takes
+these
 defaults from here; a test checks that every shield scenario and sensor preset of the
 simulator has its profile here with the same values, so the controller package needs no
 simulator to start a node.

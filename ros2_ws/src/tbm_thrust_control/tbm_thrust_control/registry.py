@@ -12,22 +12,19 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from tbm_thrust_control.asmc import AsmcController, AsmcParams, Nominal
-from tbm_thrust_control.attitude_smc import (
+from tbm_thrust_control.base import GuardedController, ZoneController
+from tbm_thrust_control.estimators.attitude_observer import MeasuredAttitudeController
+from tbm_thrust_control.estimators.nominal import ZoneNominal
+from tbm_thrust_control.estimators.zone_estimation import EstimatingController, zone_estimator
+from tbm_thrust_control.laws.asmc import AsmcController, AsmcParams, Nominal
+from tbm_thrust_control.laws.attitude_smc import (
     AttitudePid,
     AttitudePidParams,
     AttitudeSmc,
     AttitudeSmcParams,
     nominal_planes,
 )
-from tbm_thrust_control.base import GuardedController, ZoneController
-from tbm_thrust_control.estimation import (
-    EstimatingController,
-    MeasuredAttitudeController,
-    zone_estimator,
-)
-from tbm_thrust_control.machine_mode import ZoneNominal
-from tbm_thrust_control.pid import PAPER_LIKE, PidController, PidParams
+from tbm_thrust_control.laws.pid import PAPER_LIKE, PidController, PidParams
 from tbm_thrust_control.spec import InputError, describe, with_overrides
 
 Factory = Callable[[Any, float, Mapping[str, float]], Any]
@@ -80,7 +77,7 @@ def make(name: str, overrides: Mapping[str, float], dt: float,
          plant: Mapping[str, float]) -> ZoneController:
     """Build controller ``name`` with validated parameter overrides: its law on the estimate
     of its zone, from the sensor readings and the nominal model ``plant``
-    (tbm_thrust_control.estimation), behind the input guard."""
+    (tbm_thrust_control.estimators.zone_estimation), behind the input guard."""
     entry = get(name)
     params = with_overrides(entry.defaults, overrides, 'controller.')
     law = entry.factory(params, dt, plant)

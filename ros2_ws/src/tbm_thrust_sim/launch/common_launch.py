@@ -14,7 +14,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchContext, LaunchDescription
-from tbm_thrust_sim.launch_plan import ARGUMENTS, plan
+from tbm_thrust_sim.nodes.launch_plan import ARGUMENTS, plan
 
 
 def nodes(context: LaunchContext, machine: bool) -> list[Any]:

@@ -18,12 +18,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from tbm_thrust_control import registry
+from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError, describe
-from tbm_thrust_sim import analysis, api, bag, interrupts, runinfo, scenarios
-from tbm_thrust_sim.health import HealthParams
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.runner import RunParams
-from tbm_thrust_sim.sensors import SensorParams
+from tbm_thrust_sim import api
+from tbm_thrust_sim.analysis import bag_analysis as analysis
+from tbm_thrust_sim.bags import bag, interrupts, runinfo
+from tbm_thrust_sim.plant.health import HealthParams
+from tbm_thrust_sim.plant.sensors import SensorParams
+from tbm_thrust_sim.running.zone_runner import RunParams
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -49,7 +52,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
         *scenarios.SCENARIOS.values(), *scenarios.SHIELD_SCENARIOS.values()]
     for s in listing:
         print(f'{s.name:30} {s.duration:6.0f} s  {s.description}  [{s.source}]')
-    from tbm_thrust_sim import drive
+    from tbm_thrust_sim.scenarios import drive
     for d in drive.DRIVES.values():
         print(f'{d.name:30} {d.duration:6.0f} s  {d.description}  [{d.source}; alignment '
               f'{d.alignment}]')
@@ -70,8 +73,8 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         for key, default, unit, doc in describe(RunParams, 'run.'):
             print(f'    {key:28} {default:<12g} {unit:28} {doc}')
         from tbm_thrust_control.allocation import AllocationParams
-        from tbm_thrust_sim.attitude import AttitudeParams
-        from tbm_thrust_sim.shield_runner import LoadEstimateParams
+        from tbm_thrust_sim.plant.attitude import AttitudeParams
+        from tbm_thrust_sim.running.shield_runner import LoadEstimateParams
         groups = (('shield body and soil (shield scenarios; --set attitude.<name>=...)',
                    AttitudeParams, 'attitude.'),
                   ('allocation (--set allocation.<name>=...)', AllocationParams, 'allocation.'),
@@ -94,15 +97,15 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         if args.params:
             for key, default, unit, doc in describe(entry.defaults, 'attitude_controller.'):
                 print(f'    {key:28} {default:<12g} {unit:28} {doc}')
-    from tbm_thrust_control import steering
+    from tbm_thrust_control.laws import steering
     for name, sentry in sorted(steering.STEERING.items()):
         print(f'steering {name:9} {sentry.summary}')
         if args.params:
             for key, default, unit, doc in steering.parameters(name):
                 print(f'    {key:28} {default:<12g} {unit:28} {doc}')
     if args.params:
-        from tbm_thrust_sim.drive import DriveParams
-        from tbm_thrust_sim.guidance import GuidanceParams
+        from tbm_thrust_sim.scenarios.drive import DriveParams
+        from tbm_thrust_sim.scenarios.guidance import GuidanceParams
         drive_groups: tuple[tuple[str, type, str], ...] = (
             ('drives (--set drive.<name>=...)', DriveParams, 'drive.'),
             ('guidance system and tolerance bands (--set guidance.<name>=...)',
@@ -125,7 +128,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if result.get('note'):
         print(f'tbm-sim: warning: {result["bag"]}: {result["note"]}', file=sys.stderr)
     if '/tbm/guidance' in bag.bag_topics(path, allow_truncated=args.allow_truncated):
-        from tbm_thrust_sim import steering_metrics
+        from tbm_thrust_sim.analysis import steering_metrics
         warn, alarm, segment = steering_metrics.bands_of(path.parent)
         result['guidance'] = steering_metrics.summarize(
             path, warn, alarm, segment, allow_truncated=args.allow_truncated)
@@ -147,7 +150,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     else:
         print(analysis.format_shield(result) if shield else analysis.format_table(result))
         if 'guidance' in result:
-            from tbm_thrust_sim import steering_metrics
+            from tbm_thrust_sim.analysis import steering_metrics
             print(steering_metrics.format_summary(result['guidance']))
     return 0
 
@@ -163,7 +166,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from tbm_thrust_sim import montecarlo, montecarlo_shield, scenarios
+    from tbm_thrust_sim.scenarios import catalog as scenarios
+    from tbm_thrust_sim.sweeps import montecarlo, montecarlo_shield
     out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
     if args.scenario in scenarios.SHIELD_SCENARIOS:
         path = montecarlo_shield.run_montecarlo_shield(
@@ -200,13 +204,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
                          'rings)')
     api.prepare_report_dir(Path(args.out), args.overwrite)
     if args.paper == 'steering':
-        from tbm_thrust_sim import report_steering
+        from tbm_thrust_sim.reports import steering as report_steering
         path = report_steering.build(Path(args.out), log=log)
     elif args.paper == 'paper-000':
-        from tbm_thrust_sim import report_paper000
+        from tbm_thrust_sim.reports import paper000 as report_paper000
         path = report_paper000.build(Path(args.out), log=log)
     else:
-        from tbm_thrust_sim import report_paper001
+        from tbm_thrust_sim.reports import paper001 as report_paper001
         path = report_paper001.build(Path(args.out), duration=args.duration, log=log)
     print(f'report: {path}')
     return 0

@@ -25,32 +25,37 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels.layout import Slots
+
 N_ZONES = 4
 
 # allocation cfg (AllocationParams)
-ALLOC_R_Z = 0  # m
-ALLOC_AREA = 1  # m^2
-ALLOC_P_MIN = 2  # Pa
-ALLOC_P_MAX = 3  # Pa
-ALLOC_DP_MAX = 4  # Pa
-ALLOC_MARGIN = 5  # Pa
-ALLOC_N = 6
+ALLOC = Slots('ALLOC_')
+ALLOC_R_Z = ALLOC('r_z')  # m
+ALLOC_AREA = ALLOC('area')  # m^2
+ALLOC_P_MIN = ALLOC('p_min')  # Pa
+ALLOC_P_MAX = ALLOC('p_max')  # Pa
+ALLOC_DP_MAX = ALLOC('dp_max')  # Pa
+ALLOC_MARGIN = ALLOC('margin')  # Pa
+ALLOC_N = ALLOC.size
 
 # allocation output
-OUT_FORCE = 0  # N, zones 0..3
-OUT_PRESSURE = 4  # Pa, zones 0..3
-OUT_MOMENT = 8  # N m, achieved (pitch, yaw)
-OUT_SATURATED = 10  # 1.0 where a limit bound (pitch, yaw)
-OUT_N = 12
+OUT = Slots('OUT_')
+OUT_FORCE = OUT('force', 4)  # N, zones 0..3
+OUT_PRESSURE = OUT('pressure', 4)  # Pa, zones 0..3
+OUT_MOMENT = OUT('moment', 2)  # N m, achieved (pitch, yaw)
+OUT_SATURATED = OUT('saturated', 2)  # 1.0 where a limit bound (pitch, yaw)
+OUT_N = OUT.size
 
 # estimator cfg (LoadEstimateParams, the geometry and the period)
-EST_DT = 0  # s
-EST_K = 1  # dt/(tau + dt)
-EST_A = 2  # N/(m/s), a_nominal
-EST_AREA = 3  # m^2
-EST_ALPHA = 4  # advance observer gains
-EST_BETA = 5
-EST_N = 6
+EST = Slots('EST_')
+EST_DT = EST('dt')  # s
+EST_K = EST('k')  # dt/(tau + dt)
+EST_A = EST('a')  # N/(m/s), a_nominal
+EST_AREA = EST('area')  # m^2
+EST_ALPHA = EST('alpha')  # advance observer gains
+EST_BETA = EST('beta')
+EST_N = EST.size
 
 # estimator state
 ES_X = 0  # m, advance observer's position

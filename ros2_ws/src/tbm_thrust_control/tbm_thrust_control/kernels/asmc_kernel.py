@@ -1,11 +1,11 @@
 """Compiled step of the speed-pressure ASMC (seed 000 §3, eqs. 16-57; conventions: kernels/).
 
-:mod:`tbm_thrust_control.asmc` documents the laws, the scaled coordinates (mm/s, MPa, L/min,
+:mod:`tbm_thrust_control.laws.asmc` documents the laws, the scaled coordinates (mm/s, MPa, L/min,
 s) and the deviations from the paper; this module holds only their arithmetic, term by term in
 the order the former Python wrote it, so every caller (the AsmcController wrapper, a compiled
 loop) gives the same bits.
 
-``cfg`` (float64[CFG_SIZE], packed by :func:`tbm_thrust_control.asmc.pack_config`): dt (s),
+``cfg`` (float64[CFG_SIZE], packed by :func:`tbm_thrust_control.laws.asmc.pack_config`): dt (s),
 the AsmcParams gains, the prefilter bandwidths actually used (rad/s), the DSC filter's
 tau_f (s) and its discrete gain k = 1 - exp(-dt/tau_f), the nominal plant values in scaled
 units (As, A_flow, Ctp, E, A, V_dead) and the nominal valve parameters tau_1..8 (eqs. 37, 52).
@@ -25,71 +25,82 @@ import math
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels.layout import Slots
+
 MM_S = 1e-3  # m/s per mm/s
 MPA = 1e6  # Pa per MPa
 LPM = 1e-3 / 60.0  # m^3/s per L/min
 U_MIN, U_MAX = 0.0, 1.0
 
 # --- cfg slots ---------------------------------------------------------------------------
-C_DT = 0
-C_H1 = 1
-C_LAMBDA_F = 2
-C_H2 = 3
-C_KAPPA = 4
-C_H3 = 5
-C_RHO = 6
-C_C_S = 7
-C_T1 = 8
-C_T2 = 9
-C_PHI1 = 10
-C_C_S2 = 11
-C_T3 = 12
-C_T4 = 13
-C_PHI2 = 14
-C_TAU_F = 15
-C_RELIEF_MARGIN = 16
-C_ESTIMATE_BOX = 17
-C_INCLUDE_Q2 = 18
-C_OMEGA_V = 19
+CFG = Slots('C_')
+C_DT = CFG('dt')
+C_H1 = CFG('h1')
+C_LAMBDA_F = CFG('lambda_f')
+C_H2 = CFG('h2')
+C_KAPPA = CFG('kappa')
+C_H3 = CFG('h3')
+C_RHO = CFG('rho')
+C_C_S = CFG('c_s')
+C_T1 = CFG('t1')
+C_T2 = CFG('t2')
+C_PHI1 = CFG('phi1')
+C_C_S2 = CFG('c_s2')
+C_T3 = CFG('t3')
+C_T4 = CFG('t4')
+C_PHI2 = CFG('phi2')
+C_TAU_F = CFG('tau_f')
+C_RELIEF_MARGIN = CFG('relief_margin')
+C_ESTIMATE_BOX = CFG('estimate_box')
+C_INCLUDE_Q2 = CFG('include_q2')
+C_OMEGA_V = CFG('omega_v')
 """Speed prefilter bandwidth (rad/s): omega_ref."""
-C_OMEGA_P = 20
+C_OMEGA_P = CFG('omega_p')
 """Pressure prefilter bandwidth (rad/s): omega_ref_p, or max(omega_ref_p, 3 x the chamber
 loop's bandwidth) in machine mode."""
-C_DSC_K = 21
+C_DSC_K = CFG('dsc_k')
 """1 - exp(-dt/tau_f): the DSC filter's discrete gain."""
-C_AS = 22
-C_A_FLOW = 23
-C_CTP = 24
-C_E = 25
-C_A = 26
-C_V_DEAD = 27
-C_LAMBDA = 28
+C_AS = CFG('as')
+C_A_FLOW = CFG('a_flow')
+C_CTP = CFG('ctp')
+C_E = CFG('e')
+C_A = CFG('a')
+C_V_DEAD = CFG('v_dead')
+C_LAMBDA = CFG('lambda', 8)
 """lambda_1..8 at C_LAMBDA + 0..7."""
-C_TAU_NOM = 36
+C_TAU_NOM = CFG('tau_nom', 8)
 """Nominal tau_1..8 at C_TAU_NOM + 0..7: (1/a1, 0, b1/a1, c_v/a1, b2/a2, c_p/a2, 0, 1/a2)."""
-CFG_SIZE = 44
+CFG_SIZE = CFG.size
 
 # --- st slots ----------------------------------------------------------------------------
-S_REF_V = 0
+ST = Slots('S_')
+S_REF_V = ST('ref_v', 4)
 """Speed prefilter: r, r', r'', started at S_REF_V + 0..3."""
-S_REF_P = 4
+S_REF_P = ST('ref_p', 4)
 """Pressure prefilter: r, r', r'', started at S_REF_P + 0..3."""
-PF_R, PF_RD, PF_RDD, PF_STARTED = 0, 1, 2, 3
-S_D_ALPHA1 = 8
+S_D_ALPHA1 = ST('d_alpha1', 2)
 """DSC filter of alpha1: z, set at S_D_ALPHA1 + 0..1 (likewise alpha2, alpha3)."""
-S_D_ALPHA2 = 10
-S_D_ALPHA3 = 12
-DD_Z, DD_SET = 0, 1
-S_TAU_HAT = 14
+S_D_ALPHA2 = ST('d_alpha2', 2)
+S_D_ALPHA3 = ST('d_alpha3', 2)
+S_TAU_HAT = ST('tau_hat', 8)
 """tau_hat_1..8 at S_TAU_HAT + 0..7."""
-S_D_HAT = 22
-S_D_HAT_SET = 23
-S_S1 = 24
-S_S2 = 25
-S_ERRORS = 26
+S_D_HAT = ST('d_hat')
+S_D_HAT_SET = ST('d_hat_set')
+S_S1 = ST('s1')
+S_S2 = ST('s2')
+S_ERRORS = ST('errors', 6)
 """(e1, e2, e3, e4, e5, e5') at S_ERRORS + 0..5."""
-S_SATURATED = 32
-ST_SIZE = 33
+S_SATURATED = ST('saturated')
+ST_SIZE = ST.size
+# inside a prefilter block (S_REF_V, S_REF_P) and a DSC filter block (S_D_ALPHA1..3)
+PF = Slots('PF_')
+PF_R = PF('r')
+PF_RD = PF('rd')
+PF_RDD = PF('rdd')
+PF_STARTED = PF('started')
+DD = Slots('DD_')
+DD_Z = DD('z')
+DD_SET = DD('set')
 
 
 @njit(cache=True)

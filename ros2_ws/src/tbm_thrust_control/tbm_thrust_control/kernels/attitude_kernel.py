@@ -1,4 +1,4 @@
-"""Step kernels of the attitude laws (tbm_thrust_control.attitude_smc): seed 001's sliding
+"""Step kernels of the attitude laws (tbm_thrust_control.laws.attitude_smc): seed 001's sliding
 mode controller and the PID baseline, per plane (0 pitch, 1 yaw), moments in N m.
 
 Both laws estimate the set point's rate and acceleration by two filtered derivatives
@@ -15,7 +15,7 @@ with (x_m, v_m) = (x, x') or, with ``model_from_setpoint``, (x_d, x_d').
 
 PID: I <- I + dt e,  M = kp e + ki I + kd (x_d' - x') - f0.
 
-The measured attitude (estimation.MeasuredAttitudeController): per plane an alpha-beta
+The measured attitude (attitude_observer.MeasuredAttitudeController): per plane an alpha-beta
 observer on the guidance system's angle x_m (estimation.AlphaBetaObserver): predict
 x- = x_hat + dt v_hat, r = x_m - x-, x_hat = x- + alpha r, v_hat = v_hat + (beta/dt) r (the
 first sample: x_hat = x_m, v_hat = 0); the law runs on (x_hat, v_hat), and a hand-over's
@@ -31,56 +31,62 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels.layout import Slots
+
 LAW_SMC = 0.0
 LAW_PID = 1.0
 
 # cfg, both laws
-CFG_LAW = 0
-CFG_DT = 1  # s
-CFG_TAU = 2  # s, set point derivative filter
-CFG_KF = 3  # 1 - exp(-dt/tau)
-CFG_F0 = 4  # N m, per plane (4, 5): known constant moment (gravity in pitch)
+CFG = Slots('CFG_')
+CFG_LAW = CFG('law')
+CFG_DT = CFG('dt')  # s
+CFG_TAU = CFG('tau')  # s, set point derivative filter
+CFG_KF = CFG('kf')  # 1 - exp(-dt/tau)
+CFG_F0 = CFG('f0', 2)  # N m, per plane (4, 5): known constant moment (gravity in pitch)
 # cfg, SMC
-CFG_C = 6  # 1/s
-CFG_EPS = 7  # 1/s
-CFG_ETA = 8  # rad/s^2
-CFG_CI = 9  # 1/s^2
-CFG_FROM_SP = 10  # 1.0: cancel the soil's model at the set point
-CFG_J = 11  # kg m^2, per plane (11, 12)
-CFG_C0 = 13  # N m s/rad, per plane
-CFG_K0 = 15  # N m/rad, per plane
-CFG_DC = 17  # N m s/rad, per plane (dc_max)
-CFG_DK = 19  # N m/rad, per plane (dk_max)
-CFG_W = 21  # N m, per plane (w_max)
-CFG_DELTA = 23  # rad/s, per plane (boundary layer)
+CFG_C = CFG('c')  # 1/s
+CFG_EPS = CFG('eps')  # 1/s
+CFG_ETA = CFG('eta')  # rad/s^2
+CFG_CI = CFG('ci')  # 1/s^2
+CFG_FROM_SP = CFG('from_sp')  # 1.0: cancel the soil's model at the set point
+CFG_J = CFG('j', 2)  # kg m^2, per plane (11, 12)
+CFG_C0 = CFG('c0', 2)  # N m s/rad, per plane
+CFG_K0 = CFG('k0', 2)  # N m/rad, per plane
+CFG_DC = CFG('dc', 2)  # N m s/rad, per plane (dc_max)
+CFG_DK = CFG('dk', 2)  # N m/rad, per plane (dk_max)
+CFG_W = CFG('w', 2)  # N m, per plane (w_max)
+CFG_DELTA = CFG('delta', 2)  # rad/s, per plane (boundary layer)
 # cfg, PID (per plane)
-CFG_KP = 25  # N m/rad
-CFG_KI = 27  # N m/(rad s)
-CFG_KD = 29  # N m s/rad
-CFG_N = 31
+CFG_KP = CFG('kp', 2)  # N m/rad
+CFG_KI = CFG('ki', 2)  # N m/(rad s)
+CFG_KD = CFG('kd', 2)  # N m s/rad
+CFG_N = CFG.size
 
 # st, per plane (SLOT + plane)
-ST_INTEGRAL = 0  # rad s, int e
-ST_S = 2  # rad/s, sliding surface (SMC)
-ST_K = 4  # N m, the time-varying gain K(t) (SMC)
-ST_Z1 = 6  # rad, first derivative filter's state
-ST_Z1_SET = 8  # 1.0 once the first filter has its first sample
-ST_Z2 = 10  # rad/s, second derivative filter's state
-ST_Z2_SET = 12
-ST_N = 14
+ST = Slots('ST_')
+ST_INTEGRAL = ST('integral', 2)  # rad s, int e
+ST_S = ST('s', 2)  # rad/s, sliding surface (SMC)
+ST_K = ST('k', 2)  # N m, the time-varying gain K(t) (SMC)
+ST_Z1 = ST('z1', 2)  # rad, first derivative filter's state
+ST_Z1_SET = ST('z1_set', 2)  # 1.0 once the first filter has its first sample
+ST_Z2 = ST('z2', 2)  # rad/s, second derivative filter's state
+ST_Z2_SET = ST('z2_set', 2)
+ST_N = ST.size
 
 # measured attitude cfg
-MC_DT = 0  # s
-MC_ALPHA = 1  # observer gains
-MC_BETA = 2
-MC_DECAY = 3  # exp(-dt/tau_h), the hand-over offset's decay per step
-MC_N = 4
+MC = Slots('MC_')
+MC_DT = MC('dt')  # s
+MC_ALPHA = MC('alpha')  # observer gains
+MC_BETA = MC('beta')
+MC_DECAY = MC('decay')  # exp(-dt/tau_h), the hand-over offset's decay per step
+MC_N = MC.size
 # measured attitude state, per plane (SLOT + plane)
-MS_X = 0  # rad, observer's angle
-MS_RATE = 2  # rad/s, observer's rate
-MS_X_SET = 4  # 1.0 once the observer has its first sample
-MS_BIAS = 6  # N m, a hand-over's remaining output offset
-MS_N = 8
+MS = Slots('MS_')
+MS_X = MS('x', 2)  # rad, observer's angle
+MS_RATE = MS('rate', 2)  # rad/s, observer's rate
+MS_X_SET = MS('x_set', 2)  # 1.0 once the observer has its first sample
+MS_BIAS = MS('bias', 2)  # N m, a hand-over's remaining output offset
+MS_N = MS.size
 
 
 @njit(cache=True, inline='always')

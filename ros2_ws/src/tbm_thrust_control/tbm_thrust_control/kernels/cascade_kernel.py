@@ -1,4 +1,4 @@
-"""Compiled steps of a zone's part in the machine's cascade (tbm_thrust_control.machine_mode).
+"""Compiled steps of a zone's part in the machine's cascade (tbm_thrust_control.laws.machine_mode).
 
     PFCV feed    u1 = min(max((A v_sp+ + Ctp P+ + q_m) / K_sv, 0), 1)
     relief open  P - P1_hat > 0.25 q_m / K_r           (the controller's PPRV model)
@@ -18,14 +18,32 @@ from numba import njit
 
 from tbm_thrust_control.kernels import estimator_kernel, refresh_cache
 from tbm_thrust_control.kernels.estimator_kernel import clip01, valve_step
+from tbm_thrust_control.kernels.layout import Slots
 
 # cfg slots
-A, CTP, K_SV, K_SP, K_R, E, V_DEAD, MARGIN, W_C, K_FF, DT = range(11)
-PPRV_MAP = 11  # six entries
-CFG_SIZE = 17
+CFG = Slots('')
+A = CFG('a')
+CTP = CFG('ctp')
+K_SV = CFG('k_sv')
+K_SP = CFG('k_sp')
+K_R = CFG('k_r')
+E = CFG('e')
+V_DEAD = CFG('v_dead')
+MARGIN = CFG('margin')
+W_C = CFG('w_c')
+K_FF = CFG('k_ff')
+DT = CFG('dt')
+PPRV_MAP = CFG('pprv_map', 6)  # six entries
+CFG_SIZE = CFG.size
 # st slots
-INTEGRAL, INTEGRAL_SET, SATURATED, RELIEF_OPEN, PPRV_Y, PPRV_YD = range(6)
-ST_SIZE = 6
+ST = Slots('')
+INTEGRAL = ST('integral')
+INTEGRAL_SET = ST('integral_set')
+SATURATED = ST('saturated')
+RELIEF_OPEN = ST('relief_open')
+PPRV_Y = ST('pprv_y')
+PPRV_YD = ST('pprv_yd')
+ST_SIZE = ST.size
 
 
 @njit(cache=True)

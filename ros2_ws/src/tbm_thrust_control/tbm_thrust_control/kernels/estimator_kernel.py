@@ -1,4 +1,4 @@
-"""Compiled steps of a zone controller's estimator (tbm_thrust_control.estimation).
+"""Compiled steps of a zone controller's estimator (tbm_thrust_control.estimators.zone_estimation).
 
 One member's estimator is a state ``st`` (float64[ST_SIZE]) and a configuration ``cfg``
 (float64[CFG_SIZE]); the observers and valve models of the estimator read fixed slots of
@@ -19,22 +19,52 @@ import math
 import numpy as np
 from numba import njit
 
+from tbm_thrust_control.kernels.layout import Slots
+
 # cfg slots
-DT, K_P, ALPHA, BETA, LOAD_LINE, AREA, LOAD_A, K_R = range(8)
-PFCV_MAP = 8  # six entries
-PPRV_MAP = 14  # six entries
-K_SV, K_SP = 20, 21
-CFG_SIZE = 22
+CFG = Slots('')
+DT = CFG('dt')
+K_P = CFG('k_p')
+ALPHA = CFG('alpha')
+BETA = CFG('beta')
+LOAD_LINE = CFG('load_line')
+AREA = CFG('area')
+LOAD_A = CFG('load_a')
+K_R = CFG('k_r')
+PFCV_MAP = CFG('pfcv_map', 6)  # six entries
+PPRV_MAP = CFG('pprv_map', 6)  # six entries
+K_SV = CFG('k_sv')
+K_SP = CFG('k_sp')
+CFG_SIZE = CFG.size
 
 # st slots
-PF, PF_SET, X, X_SET, RATE, F_HAT, P_PREV = range(7)
-Q1, Q1D, P1, P1D = 7, 8, 9, 10  # PFCV model (y, y'), PPRV model (y, y')
-LAST_U1, LAST_U2 = 11, 12
-ST_SIZE = 13
+ST = Slots('')
+PF = ST('pf')
+PF_SET = ST('pf_set')
+X = ST('x')
+X_SET = ST('x_set')
+RATE = ST('rate')
+F_HAT = ST('f_hat')
+P_PREV = ST('p_prev')
+Q1 = ST('q1')
+Q1D = ST('q1d')
+P1 = ST('p1')
+P1D = ST('p1d')  # PFCV model (y, y'), PPRV model (y, y')
+LAST_U1 = ST('last_u1')
+LAST_U2 = ST('last_u2')
+ST_SIZE = ST.size
 
 # the estimate's fields, in ZoneEstimate order
-E_P, E_V, E_S, E_Q1, E_Q2, E_P1, E_Q1D, E_P1D = range(8)
-EST_SIZE = 8
+EST = Slots('E_')
+E_P = EST('p')
+E_V = EST('v')
+E_S = EST('s')
+E_Q1 = EST('q1')
+E_Q2 = EST('q2')
+E_P1 = EST('p1')
+E_Q1D = EST('q1d')
+E_P1D = EST('p1d')
+EST_SIZE = EST.size
 
 
 @njit(cache=True)

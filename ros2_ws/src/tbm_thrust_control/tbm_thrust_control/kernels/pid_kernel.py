@@ -1,4 +1,4 @@
-"""Compiled step of a discrete PID loop (tbm_thrust_control.pid).
+"""Compiled step of a discrete PID loop (tbm_thrust_control.laws.pid).
 
     u = kp e + I + D,   I[k+1] = I[k] + dt (ki e + kaw (u_sat - u)),
     D = a D - (1 - a) kd (y - y_prev) / dt,  a = tf / (tf + dt)   (derivative on -y),
@@ -13,13 +13,25 @@ from numba import njit
 
 from tbm_thrust_control.kernels import estimator_kernel, refresh_cache
 from tbm_thrust_control.kernels.estimator_kernel import clip01
+from tbm_thrust_control.kernels.layout import Slots
 
 # cfg slots
-KP, KI, KD, TF, KAW, DT = range(6)
-CFG_SIZE = 6
+CFG = Slots('')
+KP = CFG('kp')
+KI = CFG('ki')
+KD = CFG('kd')
+TF = CFG('tf')
+KAW = CFG('kaw')
+DT = CFG('dt')
+CFG_SIZE = CFG.size
 # st slots
-INTEGRAL, DERIVATIVE, Y_PREV, Y_PREV_SET, SATURATED = range(5)
-ST_SIZE = 5
+ST = Slots('')
+INTEGRAL = ST('integral')
+DERIVATIVE = ST('derivative')
+Y_PREV = ST('y_prev')
+Y_PREV_SET = ST('y_prev_set')
+SATURATED = ST('saturated')
+ST_SIZE = ST.size
 
 
 @njit(cache=True)

@@ -2,7 +2,7 @@
 
 For each ``guidance`` reading (tbm_thrust_msgs/ShieldGuidance, the guidance system's position
 against the DTA) it steps the steering controller chosen by ``steering``
-(:data:`tbm_thrust_control.steering.STEERING`) and publishes ``attitude/setpoint``
+(:data:`tbm_thrust_control.laws.steering.STEERING`) and publishes ``attitude/setpoint``
 (AttitudeSetpoint, stamped like the reading) for the attitude controller, the inner loop.
 ``attitude/controller_state`` tells it when the allocation saturates (its ``saturated``
 flag): the correction is then frozen. Until the first reading it publishes nothing; the
@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from tbm_thrust_msgs.msg import AttitudeSetpoint, ControllerState, ShieldGuidance
 
 from tbm_thrust_control import messages as m
-from tbm_thrust_control import steering
+from tbm_thrust_control.laws import steering
 from tbm_thrust_control.nodes import common as c
 from tbm_thrust_control.nodes.executor import run
 

@@ -1,6 +1,6 @@
 """``ros2 run tbm_thrust_sim plant``: the four thrust zones and the shield attitude.
 
-A thin adapter over :class:`tbm_thrust_sim.shield.ShieldModel`. Every control period h it
+A thin adapter over :class:`tbm_thrust_sim.plant.shield.ShieldModel`. Every control period h it
 publishes, stamped with simulation time t = n h: ``clock`` (the machine's own, /tbm/clock;
 also the global ``/clock`` with ``global_clock``; lockstep: every step; realtime: at
 ``publish_rate``), for the four zones ``zone_<i>/state`` (the truth) and ``zone_<i>/sensors``
@@ -33,7 +33,6 @@ segments' grounds at t, for every zone (zone scenarios) or per zone (shield scen
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
@@ -52,24 +51,22 @@ from tbm_thrust_msgs.msg import (
     ZoneState,
 )
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control import wire
 from tbm_thrust_control.nodes.executor import spin
-from tbm_thrust_control.spec import InputError, info, with_overrides
-from tbm_thrust_sim import messages as m
-from tbm_thrust_sim import scenarios
-from tbm_thrust_sim.attitude import AttitudeParams, AttitudeState
-from tbm_thrust_sim.events import EventLog
-from tbm_thrust_sim.health import HealthMonitor
+from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.nodes import common as c
-from tbm_thrust_sim.nodes import timing
-from tbm_thrust_sim.params import ZoneParams
-from tbm_thrust_sim.runner import RunParams
-from tbm_thrust_sim.sensors import PRESETS, SensorBank
-from tbm_thrust_sim.sensors import preset as sensor_preset
-from tbm_thrust_sim.shield import N_ZONES, ShieldModel, ShieldState, ZoneBank
+from tbm_thrust_sim.nodes import plant_params, timing
+from tbm_thrust_sim.nodes.plant_graph import LoopGraphWatch
+from tbm_thrust_sim.plant.attitude import AttitudeState
+from tbm_thrust_sim.plant.events import EventLog
+from tbm_thrust_sim.plant.health import HealthMonitor
+from tbm_thrust_sim.plant.sensors import SensorBank
+from tbm_thrust_sim.plant.shield import N_ZONES, ShieldModel, ShieldState, ZoneBank
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 
-class PlantNode(Node):
+class PlantNode(LoopGraphWatch, Node):
     """The plant; ``n`` is the current step, ``finished`` true after ``duration``."""
 
     def __init__(self, *, node_name: str = 'plant', namespace: str = c.NAMESPACE,
@@ -77,66 +74,13 @@ class PlantNode(Node):
                  cli_args: list[str] | None = None) -> None:
         super().__init__(node_name, namespace=namespace, context=context,
                          parameter_overrides=parameter_overrides, cli_args=cli_args)
-        names = ', '.join(sorted([*scenarios.SCENARIOS, *scenarios.SHIELD_SCENARIOS]))
-        self.scenario = scenarios.get_any(self.declare_parameter(
-            'scenario', 'speed-regulation',
-            c.descriptor(doc='scenario whose ground (and initial attitude) the plant uses',
-                         read_only=True, additional_constraints=f'one of: {names}')).value)
-        self.mode = c.check_mode(self.declare_parameter(
-            'mode', 'lockstep', c.descriptor(doc='lockstep | realtime', read_only=True,
-                                             additional_constraints='lockstep or realtime')
-        ).value)
-        h = c.declare_control_period(self, 'plant and controller step h')
-        rate_info = dataclasses.replace(
-            info(RunParams, 'publish_rate'),
-            doc='/clock rate in realtime mode (lockstep: every control period)')
-        rate = self.declare_parameter('publish_rate', RunParams.publish_rate,
-                                      c.descriptor(rate_info)).value
-        dur_info = dataclasses.replace(info(RunParams, 'duration'),
-                                       doc='simulated time; 0 = the scenario duration')
-        duration = self.declare_parameter('duration', 0.0,
-                                          c.descriptor(dur_info, read_only=True)).value
-        c.check_divides(h, rate, 'publish_rate')
-        self.exit_when_done = bool(self.declare_parameter(
-            'exit_when_done', False, c.descriptor(
-                doc='end the node once the scenario is done (launch files: the launch then '
-                    'shuts down and the recorder closes its bag)', read_only=True)).value)
-        self.global_clock = bool(self.declare_parameter(
-            'global_clock', False, c.descriptor(
-                doc="also publish /clock (for nodes with use_sim_time); the lockstep's clock "
-                    "is the namespace's own 'clock' topic", read_only=True)).value)
-        run = RunParams(control_period=h, publish_rate=rate, duration=duration)
-        self.zones = c.zone_list(self.declare_parameter(
-            'zones', list(range(N_ZONES)),
-            c.descriptor(doc='zones whose controllers the lockstep waits for', read_only=True,
-                         additional_constraints='non-empty subset of 0, 1, 2, 3')).value)
-        self.timeout = self.declare_parameter(
-            'timeout', 1.0, c.descriptor(c.ParamInfo(
-                's', 1e-3, 3600.0, 'lockstep: wall time to wait for the controllers before '
-                'holding the last command'))).value
-        self.startup_delay = self.declare_parameter(
-            'startup_delay', 1.0, c.descriptor(c.ParamInfo(
-                's', 0.0, 3600.0, 'wall time between the controllers being matched and '
-                'step 0 (lets discovery settle in every direction)'), read_only=True)).value
-        plant_spec = c.spec_params(ZoneParams(), 'plant')
-        att_spec = c.spec_params(AttitudeParams(), 'attitude')
-        self.plant = with_overrides(ZoneParams(), c.overrides_of(
-            plant_spec, c.declare_spec(self, plant_spec, read_only=True)), 'plant.')
-        self.attitude_params = with_overrides(AttitudeParams(), c.overrides_of(
-            att_spec, c.declare_spec(self, att_spec, read_only=True)), 'attitude.')
-        preset_name = self.declare_parameter(
-            'sensors', 'ideal', c.descriptor(
-                doc='sensor preset the sensors.* parameters start from', read_only=True,
-                additional_constraints='one of: ' + ', '.join(sorted(PRESETS)))).value
-        sensors0 = sensor_preset(preset_name).sensors
-        sensor_spec = c.spec_params(sensors0, 'sensors')
-        self.sensor_params = with_overrides(sensors0, c.overrides_of(
-            sensor_spec, c.declare_spec(self, sensor_spec, read_only=True)), 'sensors.')
-        seed = self.declare_parameter('seed', 0, c.descriptor(
-            doc='seed of the sensor noise', read_only=True,
-            additional_constraints='0 .. 2^63 - 1')).value
-        if not 0 <= seed < 2**63:
-            raise InputError(f'seed = {seed}; allowed: 0 .. 2^63 - 1')
+        cfg = plant_params.declare(self)
+        self.scenario, self.mode, self.zones = cfg.scenario, cfg.mode, cfg.zones
+        self.exit_when_done, self.global_clock = cfg.exit_when_done, cfg.global_clock
+        self.timeout, self.startup_delay = cfg.timeout, cfg.startup_delay
+        self.plant, self.attitude_params = cfg.plant, cfg.attitude_params
+        self.sensor_params = cfg.sensor_params
+        run, rate, seed = cfg.run, cfg.rate, cfg.seed
 
         self.shield = isinstance(self.scenario, scenarios.ShieldScenario)
         self.ideal = self.shield and self.scenario.actuators == 'ideal-moment'
@@ -453,93 +397,6 @@ class PlantNode(Node):
         self._t0 = now if self.lockstep else now - self.h_ns // 2
         self.get_logger().info('starting at t = 0')
         self._publish_step()
-
-    def _suspects(self, missing: list[str]) -> list[str]:
-        """The missing answers of a step, each named by the node most likely silent: a
-        command is missing when its controller is gone or when the controller lacks its set
-        point (scenario node, or the attitude controller in the zones mode)."""
-        out = []
-        scenario_gone = self.clock_pub.get_subscription_count() == 0
-        zones_mode = self.shield and not self.ideal
-        for key in missing:
-            if key == 'moments':
-                out.append("the attitude controller's moments "
-                           f'({self.moment_sub.topic_name})' if self.moment_sub else key)
-                continue
-            i = int(key.split('_')[1])
-            sp = self.resolve_topic_name(c.zone_topic(i, 'setpoint'))
-            if self.command_subs[i].get_publisher_count() == 0:
-                out.append(f'zone {i} controller (nobody publishes '
-                           f'{self.command_subs[i].topic_name})')
-            elif zones_mode and self.count_publishers(sp) == 0:
-                out.append(f'the attitude controller (zone {i} has no set point: nobody '
-                           f'publishes {sp})')
-            elif scenario_gone:
-                out.append(f'the scenario node (zone {i} has no set point: nobody subscribes '
-                           f'to {self.clock_pub.topic_name})')
-            elif self.count_publishers(sp) == 0:
-                out.append(f'the scenario node (zone {i} has no set point: nobody publishes '
-                           f'{sp})')
-            else:
-                out.append(f'zone {i} controller ({self.command_subs[i].topic_name})')
-        return out
-
-    def _roles(self) -> list[tuple[str, int, str]]:
-        """(topic, publishers allowed, who) of every role on this machine's loop topics."""
-        own = [self.clock_pub, *self.state_pubs, *self.sensor_pubs, self.attitude_pub,
-               self.measured_pub]
-        if self.global_clock_pub is not None:
-            own.append(self.global_clock_pub)
-        roles = [(p.topic_name, 1, 'another plant (or a replay) publishes on this machine')
-                 for p in own]
-        for i in self.zones:
-            roles.append((self.command_subs[i].topic_name, 1,
-                          f'more than one node commands zone {i}'))
-            roles.append((self.resolve_topic_name(c.zone_topic(i, 'setpoint')), 1,
-                          f'two set-point sources for zone {i}'))
-        if self.shield:
-            roles.append((self.resolve_topic_name(c.relative(m.ATTITUDE_SETPOINT_TOPIC)), 1,
-                          'two scenario nodes'))
-            roles.append((self.resolve_topic_name(c.relative(m.ATTITUDE_CONTROLLER_STATE)), 1,
-                          'two attitude controllers'))
-        return roles
-
-    def _check_graph(self, now: int) -> None:
-        """Lockstep refuses to run ambiguous: a second publisher in a role pauses it (or
-        keeps it from starting) until it is gone; realtime warns."""
-        problems = []
-        for topic, allowed, who in self._roles():
-            if self.count_publishers(topic) <= allowed:
-                continue
-            nodes = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                           for i in self.get_publishers_info_by_topic(topic))
-            problems.append(f'{len(nodes)} publishers on {topic} ({", ".join(nodes)}): {who}')
-        text = '; '.join(problems)
-        if text == self.ambiguous:
-            if text and self._throttle('ambiguous', now):
-                self._report_ambiguous(text)
-            return
-        was, self.ambiguous = self.ambiguous, text
-        self._diag_due = True
-        if text:
-            self._throttle.reset('ambiguous')
-            self._throttle('ambiguous', now)
-            self._report_ambiguous(text)
-        elif was:
-            self.get_logger().info('one publisher per role again' + (
-                f'; re-sending step t = {self.n * self.h:g} s' if self.lockstep
-                and self.started else ''))
-            if self.lockstep and self.started:
-                self._publish_step()
-
-    def _report_ambiguous(self, text: str) -> None:
-        if not self.lockstep:
-            self.get_logger().warn(text)
-        elif self.started:
-            self.get_logger().error(f'lockstep paused at t = {self.n * self.h:g} s: {text}; '
-                                    'stop the extra node(s) to resume')
-        else:
-            self.get_logger().error(f'refusing to start: {text}; stop the extra node(s)')
 
     def _publish_diagnostics(self) -> None:
         """/diagnostics: per zone the commands rejected or clamped, and the lockstep's

@@ -1,7 +1,7 @@
 """``ros2 run tbm_thrust_sim recorder --ros-args -p output:=run.mcap``: record to an MCAP bag.
 
 Raw (serialized CDR) subscriptions, written unchanged into a bag of docs/INTERFACE.md through
-:class:`tbm_thrust_sim.bag.BagWriter` (schemas from the .msg files, ``offered_qos_profiles``
+:class:`tbm_thrust_sim.bags.bag.BagWriter` (schemas from the .msg files, ``offered_qos_profiles``
 channel metadata with the QoS each publisher offers, Statistics in the summary), so
 ``ros2 bag info``/``play`` and Foxglove open it, as they open the embedded runner's bags.
 
@@ -34,12 +34,12 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosidl_runtime_py.utilities import get_message
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control.nodes.executor import run
 from tbm_thrust_control.spec import InputError, ParamInfo
-from tbm_thrust_sim import bag
-from tbm_thrust_sim import messages as m
+from tbm_thrust_sim.bags import bag
 from tbm_thrust_sim.nodes import common as c
-from tbm_thrust_sim.shield import N_ZONES
+from tbm_thrust_sim.plant.shield import N_ZONES
 
 DEFAULT_TOPICS = [c.zone_topic(i, leaf) for i in range(N_ZONES)
                   for leaf in ('state', 'sensors', 'setpoint', 'command', 'controller_state')] + [

@@ -36,7 +36,7 @@ from rosgraph_msgs.msg import Clock
 from rosidl_runtime_py.utilities import get_message
 
 from tbm_thrust_control.spec import InputError, ParamInfo
-from tbm_thrust_sim import bag
+from tbm_thrust_sim.bags import bag
 from tbm_thrust_sim.nodes import common as c
 
 

@@ -2,7 +2,7 @@
 
 For every message of the machine's clock (``clock`` in the node namespace, /tbm/clock: each
 machine has its own) at time t it publishes, stamped t, the set points the embedded
-runner uses at t (:mod:`tbm_thrust_sim.scenarios`):
+runner uses at t (:mod:`tbm_thrust_sim.scenarios.catalog`):
 
 * zone scenarios (seed 000 Tables 2-4): ``zone_<i>/setpoint`` for each zone in ``zones``;
 * shield scenarios: ``attitude/setpoint``, and in the ``ideal-moment`` actuator mode also the
@@ -24,13 +24,13 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from tbm_thrust_msgs.msg import AttitudeSetpoint, ZoneSetpoint
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control import wire
 from tbm_thrust_control.base import ZoneSetpointData
 from tbm_thrust_control.nodes.executor import run
-from tbm_thrust_sim import messages as m
-from tbm_thrust_sim import scenarios
 from tbm_thrust_sim.nodes import common as c
-from tbm_thrust_sim.shield import N_ZONES
+from tbm_thrust_sim.plant.shield import N_ZONES
+from tbm_thrust_sim.scenarios import catalog as scenarios
 
 
 class ScenarioNode(Node):

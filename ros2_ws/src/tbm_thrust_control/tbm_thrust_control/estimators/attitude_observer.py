@@ -1,0 +1,167 @@
+"""The attitude controllers' view of the shield: the measured pitch and yaw through an
+alpha-beta observer each (the rates), and the hand-over offset of a bumpless switch.
+
+The observer is the zone estimator's (:func:`.zone_estimation.alpha_beta_gains`); its state and
+the hand-over offset live in the arrays of
+:func:`tbm_thrust_control.kernels.attitude_kernel.measured_step`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from tbm_thrust_control.estimators.zone_estimation import alpha_beta_gains
+from tbm_thrust_control.kernels import attitude_kernel as ak
+from tbm_thrust_control.spec import param
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeObserverParams:
+    """The attitude controllers' rate estimation (``--set attitude_controller.…``)."""
+
+    observer_bandwidth: float = param(
+        0.0, 'rad/s', 0.0, 1e5,
+        'observer on the measured pitch/yaw for the rates (0: deadbeat, backward difference)')
+
+
+HANDOVER_TAU = 1.0
+"""Time constant (s) over which an attitude hand-over's remaining output offset decays: the
+classic bias-decay bumpless transfer for a law without integral action; 1 s is slow against
+the attitude loops' 0.2-16 rad/s and fast against the set points' hour-long ramps."""
+
+
+class MeasuredAttitudeController:
+    """An attitude controller fed the guidance system's pitch and yaw only: the observer
+    gives angles and rates to the law (AttitudeSmc, AttitudePid).
+
+    The observers' state and the hand-over offset live in the arrays ``cfg`` and ``st`` of
+    :func:`tbm_thrust_control.kernels.attitude_kernel.measured_step` (MC_*, MS_*), which runs
+    a whole step with the law's kernel (a law with ``cfg`` and ``st``: AttitudeSmc,
+    AttitudePid); ``observers`` are views of that state."""
+
+    class _Observer:
+        """One plane's observer (x: None before its first sample, rate) in the state."""
+
+        def __init__(self, owner: MeasuredAttitudeController, i: int) -> None:
+            self.owner, self.i = owner, i
+
+        @property
+        def x(self) -> Any:
+            """Angle estimate (rad; None before the first sample)."""
+            st = self.owner.st
+            return float(st[ak.MS_X + self.i]) if st[ak.MS_X_SET + self.i] != 0.0 else None
+
+        @x.setter
+        def x(self, value: float | None) -> None:
+            st = self.owner.st
+            st[ak.MS_X_SET + self.i] = 0.0 if value is None else 1.0
+            st[ak.MS_X + self.i] = 0.0 if value is None else value
+
+        @property
+        def rate(self) -> float:
+            """Rate estimate (rad/s)."""
+            return float(self.owner.st[ak.MS_RATE + self.i])
+
+        @rate.setter
+        def rate(self, value: float) -> None:
+            self.owner.st[ak.MS_RATE + self.i] = value
+
+        def update(self, x: float) -> float:
+            """The rate estimate after the sample x (AlphaBetaObserver.update)."""
+            rate: float = ak.observe(self.owner.cfg, self.owner.st, self.i, x)
+            return rate
+
+    def __init__(self, law: Any, bandwidth: float, dt: float) -> None:
+        self.law = law
+        self.name = law.name
+        self.params = law.params
+        self.cfg = np.zeros(ak.MC_N)
+        self.cfg[ak.MC_DT] = dt
+        self.cfg[ak.MC_ALPHA], self.cfg[ak.MC_BETA] = alpha_beta_gains(bandwidth, dt)
+        self.cfg[ak.MC_DECAY] = math.exp(-dt / HANDOVER_TAU)
+        self.st = np.zeros(ak.MS_N)
+        self.observers = (self._Observer(self, 0), self._Observer(self, 1))
+        self.bias = (0.0, 0.0)
+
+    @property
+    def bias(self) -> tuple[float, float]:
+        """Output offset a hand-over left (N m), decaying over HANDOVER_TAU."""
+        b0, b1 = self.st[ak.MS_BIAS:ak.MS_BIAS + 2].tolist()
+        return b0, b1
+
+    @bias.setter
+    def bias(self, value: tuple[float, float]) -> None:
+        self.st[ak.MS_BIAS:ak.MS_BIAS + 2] = value
+
+    def update(self, t: float, pitch_d: float, yaw_d: float, pitch: float,
+               yaw: float) -> tuple[float, float]:
+        """Moment demands (pitch, yaw; N m) for [t, t + dt) from the measured attitude."""
+        law = self.law
+        if getattr(law, 'cfg', None) is not None:  # a kernel law: the step in one call
+            out: tuple[float, float] = ak.measured_step(
+                self.cfg, self.st, law.cfg, law.st, pitch_d, yaw_d, pitch, yaw)
+            return out
+        rates = [o.update(x) for o, x in zip(self.observers, (pitch, yaw), strict=True)]
+        pitch_hat, yaw_hat = (float(o.x) for o in self.observers)
+        moments: tuple[float, float] = self.law.update(t, pitch_d, yaw_d, pitch_hat, yaw_hat,
+                                                       float(rates[0]), float(rates[1]))
+        if self.bias != (0.0, 0.0):  # what a hand-over left, decaying
+            decay = self.cfg[ak.MC_DECAY]
+            moments = (moments[0] + self.bias[0], moments[1] + self.bias[1])
+            self.bias = (self.bias[0] * decay, self.bias[1] * decay)
+        return moments
+
+    def status(self) -> Any:
+        """The law's status."""
+        return self.law.status()
+
+    def initialize(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
+                   moments: tuple[float, float], previous: object | None = None) -> None:
+        """Bumpless hand-over at a step boundary: ``moments`` were applied over [t, t + dt)
+        (the outgoing controller's, from the set point and the readings at t). The observers
+        take over ``previous``'s (or start at the readings); one update on a copy seeds the
+        law's set-point filters; then each plane's integrator (``integral``, which both laws
+        have) is solved for so that the law's output at t is the applied moment (the
+        output is affine in it, piecewise for the SMC's boundary layer: a secant step and
+        one refinement), leaving the law in the state after that update."""
+        if isinstance(previous, MeasuredAttitudeController):
+            for mine, theirs in zip(self.observers, previous.observers, strict=True):
+                mine.x, mine.rate = theirs.x, theirs.rate
+            x_hat = [float(o.x if o.x is not None else x)
+                     for o, x in zip(self.observers, (pitch, yaw), strict=True)]
+            rates = [float(o.rate) for o in self.observers]
+        else:
+            rates = [float(o.update(x)) for o, x in zip(self.observers, (pitch, yaw),
+                                                         strict=True)]
+            x_hat = [float(o.x) for o in self.observers]
+        law = self.law
+        if not hasattr(law, 'integral'):
+            out = law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1], rates[0], rates[1])
+            self.bias = (moments[0] - out[0], moments[1] - out[1])
+            return
+        fresh = copy.deepcopy(law.__dict__)
+
+        def output(integral: list[float]) -> tuple[float, float]:
+            law.__dict__.update(copy.deepcopy(fresh))
+            law.integral = list(integral)
+            out: tuple[float, float] = law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1],
+                                                  rates[0], rates[1])
+            return out
+
+        guess = [0.0, 0.0]
+        for _ in range(2):
+            m0 = output(guess)
+            probe = [g + 1e-6 * max(abs(g), 1e-3) for g in guess]
+            m1 = output(probe)
+            guess = [g if p == g or a == b else g + (target - a) * (p - g) / (b - a)
+                     for g, p, a, b, target in zip(guess, probe, m0, m1, moments, strict=True)]
+        out = output(guess)
+        # a plane whose output the integral cannot move (no integral action, c_i = 0) or
+        # could not match keeps the difference as a bias decaying over HANDOVER_TAU
+        self.bias = tuple(0.0 if abs(m - o) <= 1e-9 * max(abs(m), 1.0) else m - o
+                          for m, o in zip(moments, out, strict=True))  # type: ignore[assignment]

@@ -1,0 +1,10 @@
+"""MCAP bags and run records: the files a run leaves.
+
+Bag writing and reading in the ``ros2`` profile (:mod:`.writer`, :mod:`.reader`, both
+re-exported by :mod:`.bag`), CDR (:mod:`.cdr`), message definitions from the ``.msg`` files
+(:mod:`.msgdefs`), columnar encoding of fixed-layout messages (:mod:`.columns`), ``run.json``
+(:mod:`.runinfo`) and the deferral of Ctrl-C while a record is written (:mod:`.interrupts`).
+
+Imports: mcap, numpy and the controller package's message builders only; nothing else of
+``tbm_thrust_sim``.
+"""

@@ -1,0 +1,294 @@
+"""The whole machine's closed loop compiled: the shield with its four zones, the sensors and
+guidance, the attitude controller, the allocation, the four zone controllers, the valve effort
+and the health checks, stepped by numba from one block of steps to the next.
+
+:func:`run_block` is the body of :func:`tbm_thrust_sim.running.shield_runner.simulate_shield`'s
+loop,
+step for step and in its order (readings at t -> attitude controller -> allocation (zones
+mode) or the scenario's set points (ideal-moment) -> zone controllers -> the plant step ->
+the health check), on the arrays of the Python objects (shield_compiled packs and unpacks
+them). Published samples come back as rows (:data:`ROW` columns: four zone blocks in
+zone_kernel's column layout, then the attitude block A_*). It stops after a step that the
+health monitor must report or that raised a plant event (the event log records it in
+Python), as the Python loop does at that step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tbm_thrust_control.kernels import allocation_kernel as alk
+from tbm_thrust_control.kernels import attitude_kernel as atk
+from tbm_thrust_control.kernels import estimator_kernel as ek
+from tbm_thrust_control.kernels import refresh_cache
+from tbm_thrust_control.kernels.layout import Slots
+from tbm_thrust_sim.plant import health
+from tbm_thrust_sim.plant import machine_kernel as mk
+from tbm_thrust_sim.plant.health import _check
+from tbm_thrust_sim.running import zone_kernel as zl
+
+N = 4
+ZONE_COLS = zl.N_COLUMNS
+# the attitude block of a row (after the four zones' blocks)
+A0 = N * ZONE_COLS
+ATTITUDE = Slots('A_', A0)
+A_N = ATTITUDE('n')
+A_PITCH = ATTITUDE('pitch')
+A_YAW = ATTITUDE('yaw')
+A_PITCH_RATE = ATTITUDE('pitch_rate')
+A_YAW_RATE = ATTITUDE('yaw_rate')
+A_M_PITCH = ATTITUDE('m_pitch')
+A_M_YAW = ATTITUDE('m_yaw')
+A_M_PITCH_RATE = ATTITUDE('m_pitch_rate')
+A_M_YAW_RATE = ATTITUDE('m_yaw_rate')
+A_SP_PITCH = ATTITUDE('sp_pitch')
+A_SP_YAW = ATTITUDE('sp_yaw')
+A_SURF = ATTITUDE('surf')
+A_SURF2 = ATTITUDE('surf2')
+A_EST = ATTITUDE('est')
+A_EST2 = ATTITUDE('est2')
+A_MOMENT = ATTITUDE('moment')
+A_MOMENT2 = ATTITUDE('moment2')
+A_SAT = ATTITUDE('sat')
+ROW = ATTITUDE.stop
+
+# scenario slots: advance speed and pressure set points, pitch (start, end), yaw (start,
+# end), ramp time, zones mode (1) or ideal-moment (0)
+SCENARIO = Slots('SC_')
+SC_SPEED = SCENARIO('speed')
+SC_PRESSURE = SCENARIO('pressure')
+SC_PITCH0 = SCENARIO('pitch0')
+SC_PITCH1 = SCENARIO('pitch1')
+SC_YAW0 = SCENARIO('yaw0')
+SC_YAW1 = SCENARIO('yaw1')
+SC_RAMP = SCENARIO('ramp')
+SC_ZONES = SCENARIO('zones')
+# counters: allocation saturated steps
+COUNTERS = Slots('K_')
+K_SATURATIONS = COUNTERS('saturations')
+# plant held values: per zone u1, u2, rejected; events; the last step's events
+HELD = Slots('H_')
+H_U1 = HELD('u1', N)
+H_U2 = HELD('u2', N)
+H_REJ = HELD('rej', N)
+H_EVENTS = HELD('events')
+H_LAST = HELD('last')
+HELD_SIZE = HELD.size
+
+
+@njit(cache=True)
+def _setpoint(sc: np.ndarray, t: float) -> tuple[float, float]:
+    """ShieldScenario.attitude_setpoint: linear ramps, then held (rad)."""
+    f = zl.pymin(zl.pymax(t / sc[SC_RAMP], 0.0), 1.0)
+    return (sc[SC_PITCH0] + f * (sc[SC_PITCH1] - sc[SC_PITCH0]),
+            sc[SC_YAW0] + f * (sc[SC_YAW1] - sc[SC_YAW0]))
+
+
+@njit(cache=True)
+def _kinematics(S: np.ndarray, contact: np.ndarray, geo: np.ndarray, e: np.ndarray,
+                v: np.ndarray) -> None:
+    """MachineModel.extension and jack_speeds: e_i = s0_i + x + z_i theta - y_i psi,
+    v_i = contact_i (x' + z_i theta' - y_i psi')."""
+    for i in range(geo.shape[0]):
+        e[i] = geo[i, 2] + S[0] + geo[i, 1] * S[2] - geo[i, 0] * S[4]
+        v[i] = contact[i] * (S[1] + geo[i, 1] * S[3] - geo[i, 0] * S[5])
+
+
+@njit(cache=True)
+def _machine_step(Z: np.ndarray, S: np.ndarray, contact: np.ndarray, held: np.ndarray,
+                  u1: np.ndarray, u2: np.ndarray, t: float, hs: float, n_sub: int,
+                  zp: np.ndarray, maps: np.ndarray, gr: np.ndarray, geo: np.ndarray,
+                  body: np.ndarray, m_ideal: np.ndarray, ua: np.ndarray,
+                  ub: np.ndarray) -> int:
+    """MachineModel.step: per zone the commands clipped, a non-finite pair rejected (the
+    held ones kept, counted); the kernel's step. Returns the events."""
+    for i in range(N):
+        if math.isfinite(u1[i]) and math.isfinite(u2[i]):
+            held[H_U1 + i] = zl.pymin(zl.pymax(u1[i], 0.0), 1.0)
+            held[H_U2 + i] = zl.pymin(zl.pymax(u2[i], 0.0), 1.0)
+        else:
+            held[H_REJ + i] += 1.0
+        ua[i], ub[i] = held[H_U1 + i], held[H_U2 + i]
+    ev = mk.advance(Z, S, contact, ua, ub, t, hs, n_sub, zp, maps, gr, geo, body, m_ideal)
+    held[H_EVENTS] = float(int(held[H_EVENTS]) | ev)
+    held[H_LAST] = float(ev)
+    return ev
+
+
+@njit(cache=True)
+def attitude_status(acfg: np.ndarray, ast: np.ndarray, row: np.ndarray) -> None:
+    """The attitude law's status (AttitudeSmc: sliding surfaces and gains K(t);
+    AttitudePid: the integrators) into the row's A_SURF, A_EST columns."""
+    if acfg[atk.CFG_LAW] == atk.LAW_SMC:
+        row[A_SURF], row[A_SURF2] = ast[atk.ST_S], ast[atk.ST_S + 1]
+        row[A_EST], row[A_EST2] = ast[atk.ST_K], ast[atk.ST_K + 1]
+    else:
+        row[A_EST], row[A_EST2] = ast[atk.ST_INTEGRAL], ast[atk.ST_INTEGRAL + 1]
+
+
+@njit(cache=True)
+def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
+              Z: np.ndarray, S: np.ndarray, contact: np.ndarray, held: np.ndarray,
+              hs: float, n_sub: int, zp: np.ndarray, maps: np.ndarray, maps_half: np.ndarray,
+              geo: np.ndarray, body: np.ndarray, m_ideal: np.ndarray,
+              seg_t: np.ndarray, seg_gr: np.ndarray,
+              ideal: bool, period: np.ndarray, delay: np.ndarray, sigma: np.ndarray,
+              res: np.ndarray, noise: np.ndarray, history: np.ndarray, sheld: np.ndarray,
+              sout: np.ndarray, srate: np.ndarray,
+              mcfg: np.ndarray, mst: np.ndarray, acfg: np.ndarray, ast: np.ndarray,
+              est_cfg: np.ndarray, est_st: np.ndarray,
+              alloc_cfg: np.ndarray, aout: np.ndarray,
+              guard: np.ndarray, ecfg: np.ndarray, est: np.ndarray, eout: np.ndarray,
+              law: int, lcfg: np.ndarray, lst: np.ndarray, ccfg: np.ndarray,
+              cst: np.ndarray, eff: np.ndarray, lim: np.ndarray, hp: np.ndarray,
+              counters: np.ndarray, rows: np.ndarray,
+              before: np.ndarray) -> tuple[int, int, int]:
+    """Steps n0 .. n1 - 1 (module docstring); per zone i the arrays' row i (guard, ecfg,
+    est, eout, lcfg, lst, ccfg, cst; eff has 2 N channels). Returns (the step after the
+    last one done, rows written, why it stopped: 0 the end of the block, 1 the health
+    monitor must report the last step, 2 it raised plant events (3 both)); ``before``
+    holds the state before that step: Z (N*5), S (6), contact (N), held."""
+    n_rows = 0
+    e_ext = np.empty(N)
+    v_jack = np.empty(N)
+    truth = np.empty(2 * N + 2)
+    sp = np.empty((N, 2))
+    cmd = np.empty(2)
+    u1 = np.empty(N)
+    us = np.empty(2 * N)
+    u2 = np.empty(N)
+    ua = np.empty(N)
+    ub = np.empty(N)
+    pr = np.empty(N)
+    sk = np.empty(N)
+    fZ = np.empty((N, 5))
+    fS = np.empty(6)
+    fc = np.empty(N)
+    fheld = np.empty(HELD_SIZE)
+    nseg = seg_t.shape[0]
+    zones_mode = sc[SC_ZONES] != 0.0
+    for n in range(n0, n1):
+        t = n * h
+        seg = 0
+        while seg + 1 < nseg and t >= seg_t[seg + 1] - 1e-9:
+            seg += 1
+        gr = seg_gr[seg]
+        # the zones' outputs at t (ShieldModel.outputs) and the readings
+        _kinematics(S, contact, geo, e_ext, v_jack)
+        for i in range(N):
+            truth[2 * i] = Z[i, 4]
+            truth[2 * i + 1] = zl.npclip(e_ext[i], 0.0, zp[i, 6])  # MachineModel.strokes
+        truth[2 * N], truth[2 * N + 1] = S[2], S[4]
+        zl._read(n, truth, h, ideal, period, delay, sigma, res, noise[n % noise.shape[0]],
+                 history, sheld, sout, srate)
+        # the attitude controller on the guidance reading, then the allocation
+        pitch_d, yaw_d = _setpoint(sc, t)
+        m_pitch, m_yaw = atk.measured_step(mcfg, mst, acfg, ast, pitch_d, yaw_d,
+                                           sout[2 * N], sout[2 * N + 1])
+        saturated = False
+        if zones_mode:
+            for i in range(N):
+                pr[i], sk[i] = sout[2 * i], sout[2 * i + 1]
+            alk.estimate_allocate(est_cfg, est_st, alloc_cfg, pr, sk, m_pitch, m_yaw,
+                                  sc[SC_SPEED], aout)
+            for i in range(N):
+                sp[i, 0], sp[i, 1] = sc[SC_SPEED], aout[alk.OUT_PRESSURE + i]
+            saturated = (aout[alk.OUT_SATURATED] != 0.0
+                         or aout[alk.OUT_SATURATED + 1] != 0.0)
+        else:
+            for i in range(N):
+                sp[i, 0], sp[i, 1] = sc[SC_SPEED], sc[SC_PRESSURE]
+        if saturated:
+            counters[K_SATURATIONS] += 1.0
+        # the four zone controllers (GuardedController over EstimatingController)
+        for i in range(N):
+            g = guard[i]
+            if math.isfinite(sp[i, 0]) and math.isfinite(sp[i, 1]):
+                g[zl.G_SP_V], g[zl.G_SP_P], g[zl.G_SP_SET] = sp[i, 0], sp[i, 1], 1.0
+            else:
+                g[zl.G_REJ] += 1.0
+            if g[zl.G_SP_SET] == 0.0 or not (math.isfinite(sout[2 * i])
+                                              and math.isfinite(sout[2 * i + 1])):
+                if g[zl.G_SP_SET] != 0.0:
+                    g[zl.G_REJ] += 1.0
+                ek.hold(ecfg[i], est[i], g[zl.G_U1], g[zl.G_U2])
+            else:
+                ek.estimate(ecfg[i], est[i], sout[2 * i], sout[2 * i + 1], eout[i])
+                zl.zone_law(law, lcfg[i], lst[i], ccfg[i], cst[i], g[zl.G_SP_V],
+                            g[zl.G_SP_P], eout[i], cmd)
+                ek.commit(ecfg[i], est[i], cmd[0], cmd[1])
+                g[zl.G_U1], g[zl.G_U2], g[zl.G_UPDATED] = cmd[0], cmd[1], 1.0
+            u1[i], u2[i] = g[zl.G_U1], g[zl.G_U2]
+            us[2 * i], us[2 * i + 1] = u1[i], u2[i]
+        zl.effort_add(eff, us)
+        tick = n % dec == 0
+        if tick:
+            r = rows[n_rows]
+            n_rows += 1
+            r[:] = 0.0
+            xd = S[1]
+            for i in range(N):
+                o = i * ZONE_COLS
+                r[o + zl.C_N] = n
+                r[o + zl.C_P], r[o + zl.C_V] = Z[i, 4], v_jack[i]
+                r[o + zl.C_S] = truth[2 * i + 1]
+                r[o + zl.C_Q1] = zl.pymax(Z[i, 0], 0.0)
+                # MachineModel.relief_flows (numpy's maximum), ShieldModel.outputs (max)
+                r[o + zl.C_Q2] = zp[i, 5] * zl.npmax(Z[i, 4] - zl.npmax(Z[i, 2], 0.0), 0.0)
+                r[o + zl.C_P1] = zl.pymax(Z[i, 2], 0.0)
+                r[o + zl.C_LOAD] = (gr[i, 0] * xd + gr[i, 1]
+                                    + gr[i, 2] * np.sin(2 * np.pi * gr[i, 3] * t + gr[i, 4]))
+                r[o + zl.C_Q1D], r[o + zl.C_P1D] = Z[i, 1], Z[i, 3]
+                r[o + zl.C_REJ] = held[H_REJ + i]
+                r[o + zl.C_SENS_P], r[o + zl.C_SENS_S] = sout[2 * i], sout[2 * i + 1]
+                r[o + zl.C_SP_V], r[o + zl.C_SP_P] = sp[i, 0], sp[i, 1]
+                r[o + zl.C_U1], r[o + zl.C_U2] = u1[i], u2[i]
+                zl.zone_status(law, lcfg[i], lst[i], cst[i], r, o)
+                r[o + zl.C_GUARD_REJ] = guard[i, zl.G_REJ]
+            r[A_N] = n
+            r[A_PITCH], r[A_YAW], r[A_PITCH_RATE], r[A_YAW_RATE] = S[2], S[4], S[3], S[5]
+            r[A_M_PITCH], r[A_M_YAW] = sout[2 * N], sout[2 * N + 1]
+            r[A_M_PITCH_RATE], r[A_M_YAW_RATE] = srate[2 * N], srate[2 * N + 1]
+            r[A_SP_PITCH], r[A_SP_YAW] = pitch_d, yaw_d
+            attitude_status(acfg, ast, r)
+            r[A_MOMENT], r[A_MOMENT2] = m_pitch, m_yaw
+            r[A_SAT] = 1.0 if saturated else 0.0
+        # the plant step; the health check; the events
+        if not zones_mode:  # the ideal actuators apply the demanded moments
+            m_ideal[0], m_ideal[1] = m_pitch, m_yaw
+        before[:N * 5] = Z.ravel()
+        before[N * 5:N * 5 + 6] = S
+        before[N * 5 + 6:N * 6 + 6] = contact
+        before[N * 6 + 6:N * 6 + 6 + HELD_SIZE] = held
+        fheld[:] = held
+        ev = _machine_step(Z, S, contact, held, u1, u2, t, hs, n_sub, zp, maps, gr, geo,
+                           body, m_ideal, ua, ub)
+        _kinematics(S, contact, geo, e_ext, v_jack)
+        report = _check(Z[:, 0], Z[:, 2], Z[:, 4], v_jack, e_ext, contact, lim) != 0
+        if tick:  # step doubling: the step as two half steps
+            fZ[:] = before[:N * 5].reshape(N, 5)
+            fS[:] = before[N * 5:N * 5 + 6]
+            fc[:] = before[N * 5 + 6:N * 6 + 6]
+            _machine_step(fZ, fS, fc, fheld, u1, u2, t, hs / 2, n_sub, zp, maps_half, gr,
+                          geo, body, m_ideal, ua, ub)
+            _machine_step(fZ, fS, fc, fheld, u1, u2, t + h / 2, hs / 2, n_sub, zp,
+                          maps_half, gr, geo, body, m_ideal, ua, ub)
+            for i in range(N):
+                fs = geo[i, 2] + fS[0] + geo[i, 1] * fS[2] - geo[i, 0] * fS[4]
+                err_p = abs(Z[i, 4] - fZ[i, 4])
+                err_s = abs(e_ext[i] - fs)
+                if err_p == err_p:
+                    hp[zl.H_MAX] = zl.pymax(hp[zl.H_MAX], err_p)
+                tol_p = hp[zl.H_ERR_P] + hp[zl.H_ERR_REL] * abs(Z[i, 4])
+                if not (err_p <= tol_p and err_s <= hp[zl.H_ERR_S]):
+                    report = True
+        why = (1 if report else 0) | (2 if ev != 0 else 0)
+        if why:
+            return n + 1, n_rows, why
+    return n1, n_rows, 0
+
+
+refresh_cache(globals(), [alk, atk, ek, mk, zl, health, zl.ak, zl.ck, zl.pk])

@@ -1,0 +1,93 @@
+"""The compiled whole-machine loop (shield_loop, shield_compiled) against the Python loop of
+shield_runner.simulate_shield: the same messages bit for bit, the same end-of-run figures,
+health reports and events, in both actuator modes, with every zone and attitude law."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tbm_thrust_control.params import ZoneParams
+from tbm_thrust_sim import api
+from tbm_thrust_sim.plant.attitude import AttitudeParams
+from tbm_thrust_sim.plant.health import HealthMonitor, HealthParams
+from tbm_thrust_sim.plant.sensors import sensor_params
+from tbm_thrust_sim.running import shield_compiled
+from tbm_thrust_sim.running.shield_runner import (
+    allocation_params,
+    shield_controllers,
+    shield_model,
+    simulate_shield,
+)
+from tbm_thrust_sim.running.zone_runner import RunParams
+from tbm_thrust_sim.scenarios.catalog import ShieldScenario, get_any
+
+
+def _run(bits: Callable[[Any], Any], compiled: int, scenario: str, zone: str, att: str, *,
+         duration: float = 6.0, sensors: str = 'ideal', seed: int | None = None,
+         health: HealthParams | None = None) -> tuple[list[Any], dict[str, Any], bool]:
+    sc = get_any(scenario)
+    assert isinstance(sc, ShieldScenario)
+    plant, attitude = ZoneParams(), AttitudeParams()
+    run = RunParams(duration=duration, compiled=compiled, publish_rate=20.0)
+    zcs, att_ctrl = shield_controllers(sc, zone, att, plant, attitude, run)
+    out: list[Any] = []
+
+    def sink(topic: str, msgtype: str, msg: dict, stamp: int) -> None:
+        out.append((topic, msgtype, bits(msg), stamp))
+
+    monitor = HealthMonitor(shield_model(sc, plant, attitude, run), list(range(4)), sink,
+                            params=health, warn=None)
+    final = simulate_shield(sc, zcs, att_ctrl, plant, attitude,
+                            allocation_params({}, attitude, plant), run, sink,
+                            health=monitor, sensors=sensor_params(sensors, {}), seed=seed)
+    return out, final, shield_compiled.compilable(zcs, att_ctrl)
+
+
+CASES = [
+    ('attitude-rectification-zones', 'pid', 'smc', 'ideal', None),
+    ('attitude-rectification-zones', 'asmc', 'pid', 'realistic', 5),  # noise blocks crossed
+    ('attitude-rectification', 'pid', 'smc', 'ideal', None),  # ideal-moment mode
+    ('combined', 'asmc', 'smc', 'realistic', 2),
+]
+
+
+@pytest.mark.parametrize(('scenario', 'zone', 'att', 'sensors', 'seed'), CASES)
+def test_compiled_shield_loop_gives_the_python_loops_messages_bit_for_bit(
+        scenario: str, zone: str, att: str, sensors: str, seed: int | None,
+        as_bits: Callable[[Any], Any]) -> None:
+    fast, fast_final, ok = _run(as_bits, 1, scenario, zone, att, sensors=sensors, seed=seed)
+    slow, slow_final, _ = _run(as_bits, 0, scenario, zone, att, sensors=sensors, seed=seed)
+    assert ok
+    assert len(fast) == len(slow) > 24 * 100
+    for a, b in zip(fast, slow, strict=True):
+        assert a == b
+    assert as_bits(fast_final) == as_bits(slow_final)
+
+
+def test_health_reports_from_the_compiled_shield_loop_are_the_python_loops(
+        as_bits: Callable[[Any], Any]) -> None:
+    """A tolerance the integrator cannot meet: every such step reported alike."""
+    tight = HealthParams(err_p=1e-3, err_rel=0.0)
+    fast, fast_final, _ = _run(as_bits, 1, 'attitude-rectification-zones', 'pid', 'smc',
+                               duration=2.0, health=tight)
+    slow, slow_final, _ = _run(as_bits, 0, 'attitude-rectification-zones', 'pid', 'smc',
+                               duration=2.0, health=tight)
+    assert slow_final['violation_steps'].get('integrator-error', 0) > 5
+    assert fast == slow
+    assert as_bits(fast_final) == as_bits(slow_final)
+
+
+def test_a_recorded_shield_run_writes_the_same_bag_bytes_either_way(tmp_path: Path) -> None:
+    bags = []
+    for compiled in (1, 0):
+        result = api.run_scenario('combined', 'pid', tmp_path / str(compiled), progress=False,
+                                  sensors='realistic', seed=3,
+                                  sets=['run.duration=5', f'run.compiled={compiled}'])
+        assert result.status == 'complete'
+        bags.append(result.bag.read_bytes())
+    assert len(bags[0]) > 10_000
+    assert bags[0] == bags[1]
