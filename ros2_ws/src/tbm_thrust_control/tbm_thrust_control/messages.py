@@ -81,10 +81,11 @@ def controller_state(stamp_ns: int, zone_id: int, controller: str,
 
 
 def shield_attitude(stamp_ns: int, pitch: float, yaw: float, pitch_rate: float,
-                    yaw_rate: float) -> dict[str, Any]:
-    """ShieldAttitude: pitch, yaw (rad, REP-103) and rates (rad/s)."""
+                    yaw_rate: float, age: float = 0.0) -> dict[str, Any]:
+    """ShieldAttitude: pitch, yaw (rad, REP-103), rates (rad/s) and the reading's age (s;
+    0 for the truth and estimates)."""
     return {'header': header(stamp_ns), 'pitch': float(pitch), 'yaw': float(yaw),
-            'pitch_rate': float(pitch_rate), 'yaw_rate': float(yaw_rate)}
+            'pitch_rate': float(pitch_rate), 'yaw_rate': float(yaw_rate), 'age': float(age)}
 
 
 def attitude_setpoint(stamp_ns: int, pitch: float, yaw: float) -> dict[str, Any]:
@@ -94,7 +95,14 @@ def attitude_setpoint(stamp_ns: int, pitch: float, yaw: float) -> dict[str, Any]
 
 ATTITUDE = '/tbm/attitude'
 ATTITUDE_MEASURED = '/tbm/attitude/measured'
-"""The guidance system's reading (ShieldAttitude; rates = its trend over one update)."""
+"""The guidance system's reading (ShieldAttitude; rates = its trend over one update; age:
+how old the fix is)."""
+ATTITUDE_INCLINOMETER = '/tbm/attitude/inclinometer'
+"""The inclinometer's reading where one is fitted (ShieldAttitude: pitch, its trend and age;
+yaw and its rate NaN: a dual-axis inclinometer reads pitch and roll)."""
+ATTITUDE_ESTIMATE = '/tbm/attitude/estimate'
+"""The attitude controller's fused estimate (ShieldAttitude: pitch, yaw and the rates its
+observer gives; what the attitude law uses)."""
 ATTITUDE_SETPOINT_TOPIC = '/tbm/attitude/setpoint'
 ATTITUDE_CONTROLLER_STATE = '/tbm/attitude/controller_state'
 

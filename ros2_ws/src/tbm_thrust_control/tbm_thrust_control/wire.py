@@ -53,7 +53,7 @@ FIELDS: dict[str, tuple[tuple[str, str], ...]] = {
         ('float64', 'pprv_input')),
     'tbm_thrust_msgs/msg/ShieldAttitude': (
         (HEADER, 'header'), ('float64', 'pitch'), ('float64', 'yaw'),
-        ('float64', 'pitch_rate'), ('float64', 'yaw_rate')),
+        ('float64', 'pitch_rate'), ('float64', 'yaw_rate'), ('float64', 'age')),
     'tbm_thrust_msgs/msg/AttitudeSetpoint': (
         (HEADER, 'header'), ('float64', 'pitch'), ('float64', 'yaw')),
     'tbm_thrust_msgs/msg/ControllerState': (

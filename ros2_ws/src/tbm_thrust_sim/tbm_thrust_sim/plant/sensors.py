@@ -1,20 +1,29 @@
 """The machine's sensors, part of the plant: what the controllers get instead of the truth.
 
 Per zone a chamber pressure transducer and a stroke transducer; for the shield the guidance
-system's pitch and yaw (docs/INTERFACE.md, "Truth and measurement"; presets and their
-sources in docs/MODEL.md, "Sensors"). Each channel is
+system's pitch and yaw and, where fitted, a dual-axis inclinometer's pitch (docs/INTERFACE.md,
+"Truth and measurement"; presets and their sources in docs/MODEL.md, "Sensors"). Each channel
+is
 
     reading_k = q(x(t_k) + sigma n_k),   q(x) = resolution * round(x / resolution),
 
 sampled every 1/rate s (rate 0: every control step), n_k standard normal from a seeded
 generator, and available ``delay`` s after it was taken; between readings the last one is
 held. With sigma = resolution = delay = 0 and rate 0 (the ``ideal`` preset, the papers'
-setting) a reading is the true value, bit for bit.
+setting) a reading is the true value, bit for bit. Each reading carries its age (s since it
+was taken: ``delay`` for a fresh one, growing while it is held), so a consumer tells a new fix
+from a held one (the age drops) and knows when it was taken (now - age).
+
+The inclinometer is mounted ``inclinometer_lever`` ahead of the pivot: besides the tilt it
+feels the tangential acceleration of its own point, l theta'', so it reads
+theta + bias + (l / g) theta'' (:func:`inclinometer_truth`), then noise, resolution, rate and
+delay as every channel.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -26,7 +35,8 @@ from tbm_thrust_control.spec import InputError, param, validate, with_overrides
 
 BAR = 1e5
 MM_M = 1e-3  # rad per mm/m (small angles)
-CHANNELS = ('pressure', 'stroke', 'attitude')
+CHANNELS = ('pressure', 'stroke', 'attitude', 'inclinometer')
+G = 9.80665
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +60,21 @@ class SensorParams:
     attitude_delay: float = param(0.0, 's', 0.0, 100.0, 'guidance reading delay')
     attitude_rate: float = param(0.0, 'Hz', 0.0, 1e6,
                                  'guidance update rate (0: every control step)')
+    inclinometer: float = param(0.0, '1', 0.0, 1.0,
+                                'dual-axis inclinometer fitted (1; its pitch is read) or not (0)')
+    inclinometer_sigma: float = param(0.0, 'rad', 0.0, 0.1, 'inclinometer noise (1 sigma)')
+    inclinometer_resolution: float = param(0.0, 'rad', 0.0, 0.1,
+                                           'inclinometer resolution (0: continuous)')
+    inclinometer_delay: float = param(0.0, 's', 0.0, 10.0, 'inclinometer reading delay')
+    inclinometer_rate: float = param(0.0, 'Hz', 0.0, 1e6,
+                                     'inclinometer output rate (0: every control step)')
+    inclinometer_bias: float = param(0.0, 'rad', -0.1, 0.1,
+                                     'inclinometer zero offset as mounted (unknown to the '
+                                     'controllers)')
+    inclinometer_lever: float = param(0.0, 'm', -20.0, 20.0,
+                                      'inclinometer position ahead of the pivot: the '
+                                      "tangential acceleration l theta'' tilts it by "
+                                      "l theta''/g")
 
     def __post_init__(self) -> None:
         validate(self, 'sensors.')
@@ -88,6 +113,12 @@ class SensorPreset:
     allocation: tuple[tuple[str, float], ...] = ()
 
 
+DEG = math.pi / 180.0
+INCL_RESOLUTION = 0.0025 * DEG
+"""Murata SCA121T (dual-axis MEMS inclinometer): 0.0025 deg resolution (43.6 urad)."""
+INCL_SIGMA = 0.0025 * DEG
+"""Its output noise at the 8-10 Hz output bandwidth, taken as one resolution step (1 sigma)."""
+
 PRESETS: dict[str, SensorPreset] = {
     'ideal': SensorPreset(SensorParams(), "exact readings every step (the papers' setting)"),
     'realistic': SensorPreset(
@@ -96,10 +127,15 @@ PRESETS: dict[str, SensorPreset] = {
                      stroke_sigma=1e-6, stroke_resolution=2e-6, stroke_delay=1e-3,
                      stroke_rate=1000.0,
                      attitude_sigma=0.05 * MM_M, attitude_resolution=0.01 * MM_M,
-                     attitude_delay=1.0, attitude_rate=1.0),
+                     attitude_delay=1.0, attitude_rate=1.0,
+                     inclinometer=1.0, inclinometer_sigma=INCL_SIGMA,
+                     inclinometer_resolution=INCL_RESOLUTION, inclinometer_delay=0.1,
+                     inclinometer_rate=10.0, inclinometer_bias=0.05 * DEG,
+                     inclinometer_lever=2.0),
         '0-400 bar transducer (4-20 mA, 12-bit input); magnetostrictive stroke sensor '
         '(SSI, 2 um); '
-        'laser guidance at 1 Hz, 1 s late (docs/MODEL.md)',
+        'laser guidance at 1 Hz, 1 s late; MEMS inclinometer at 10 Hz, 2 m ahead of the '
+        'pivot (docs/MODEL.md)',
         attitude_controller=SENSOR_PROFILES['realistic'].attitude_controller,
         allocation=SENSOR_PROFILES['realistic'].allocation),
 }
@@ -120,14 +156,20 @@ def sensor_params(name: str, overrides: Mapping[str, float]) -> SensorParams:
 
 
 ATTITUDE_KEY = 1000
-"""Noise stream key of the guidance's pitch (yaw: + 1); zone i's pressure and stroke use 2 i
-and 2 i + 1."""
+"""Noise stream key of the guidance's pitch (yaw: + 1, the inclinometer: + 2); zone i's
+pressure and stroke use 2 i and 2 i + 1."""
+
+
+def inclinometer_truth(p: SensorParams, pitch: float, pitch_acc: float) -> float:
+    """What the inclinometer feels (rad): the pitch, its zero offset and the tilt of the
+    tangential acceleration at its lever arm, theta + bias + l theta''/g."""
+    return pitch + p.inclinometer_bias + p.inclinometer_lever * pitch_acc / G
 
 
 class SensorBank:
     """All sensors of a run: the pressure and stroke channels of the zones ``zone_ids``,
-    optionally the guidance system's pitch and yaw, stepped once per control step (module
-    docstring). Every channel draws from its own stream (``SeedSequence(seed,
+    optionally the guidance system's pitch and yaw (``attitude``) and then, where fitted, the
+    inclinometer's pitch, stepped once per control step (module docstring). Every channel draws from its own stream (``SeedSequence(seed,
     spawn_key=(key,))``), so a zone's readings do not depend on which other zones are
     simulated: the one-zone runner and the four-zone plant node read alike."""
 
@@ -136,9 +178,12 @@ class SensorBank:
     def __init__(self, params: SensorParams, h: float, zone_ids: Sequence[int],
                  attitude: bool, seed: int | None) -> None:
         self.params, self.h, self.n_zones = params, h, len(zone_ids)
-        kinds = ['pressure', 'stroke'] * self.n_zones + (['attitude'] * 2 if attitude else [])
+        self.inclinometer = attitude and params.inclinometer != 0.0
+        kinds = (['pressure', 'stroke'] * self.n_zones + (['attitude'] * 2 if attitude else [])
+                 + (['inclinometer'] if self.inclinometer else []))
         keys = [2 * z + j for z in zone_ids for j in (0, 1)] + (
-            [ATTITUDE_KEY, ATTITUDE_KEY + 1] if attitude else [])
+            [ATTITUDE_KEY, ATTITUDE_KEY + 1] if attitude else []) + (
+            [ATTITUDE_KEY + 2] if self.inclinometer else [])
         self.n_ch = len(kinds)
         self.ideal = params.ideal
         steps = [params.steps(k, h) for k in kinds]
@@ -154,6 +199,8 @@ class SensorBank:
         self.noise = np.zeros((0, self.n_ch))
         self.out = np.zeros(self.n_ch)
         self.out_rate = np.zeros(self.n_ch)
+        self.age = np.zeros(self.n_ch, dtype=np.int64)
+        """Per channel: control steps since the reading given at the last step was taken."""
         self._n = -1
 
     def _noise(self, n: int) -> np.ndarray:
@@ -174,6 +221,7 @@ class SensorBank:
             self.out = x
             self._n = n
             return x
+        self.age = reading_age(n, self.period, self.delay)
         noise = self._noise(n)
         due = n % self.period == 0
         sample = x + self.sigma * noise
@@ -193,6 +241,11 @@ class SensorBank:
         self._n = n
         return out
 
+    def fresh(self, channel: int) -> bool:
+        """Whether the reading of ``channel`` at the last step is new (taken since the one
+        before it): its age is its delay, or it is the first."""
+        return self._n == 0 or self.ideal or bool(self.age[channel] == self.delay[channel])
+
     def zones(self) -> list[ZoneSensorsData]:
         """The zones' readings of the last step."""
         o = self.out
@@ -204,6 +257,24 @@ class SensorBank:
         k = 2 * self.n_zones
         o, r = self.out, self.out_rate
         return float(o[k]), float(o[k + 1]), float(r[k]), float(r[k + 1])
+
+    def guidance_age(self) -> float:
+        """Age (s) of the guidance reading of the last step."""
+        return float(self.age[2 * self.n_zones]) * self.h
+
+    def inclinometer_reading(self) -> tuple[float, float]:
+        """(pitch, age s) of the inclinometer at the last step (NaN, 0 where none)."""
+        if not self.inclinometer:
+            return math.nan, 0.0
+        k = 2 * self.n_zones + 2
+        return float(self.out[k]), float(self.age[k]) * self.h
+
+
+def reading_age(n: int, period: np.ndarray, delay: np.ndarray) -> np.ndarray:
+    """Control steps since the reading each channel gives at step n was taken: a reading is
+    taken every ``period`` steps and given ``delay`` steps later; before the first one
+    arrives the channel gives the reading taken at step 0 (it was measuring before t = 0)."""
+    return np.where(n < delay, n, delay + (n - delay) % period)
 
 
 def describe_sensors(name: str, params: SensorParams, seed: int | None) -> dict[str, Any]:
