@@ -11,6 +11,7 @@ Here, in the controller package, so that the nodes need neither the simulator no
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -20,6 +21,7 @@ from numba import types as nb_types
 from tbm_thrust_control.allocation import Allocation, AllocationParams, ZoneLoad, allocation_of
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.base import ControllerStatus, ZoneSensorsData, ZoneSetpointData
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion, FusionParams
 from tbm_thrust_control.estimators.zone_estimation import alpha_beta_gains
 from tbm_thrust_control.kernels import allocation_kernel as alk
 from tbm_thrust_control.kernels import attitude_kernel as ak
@@ -131,27 +133,63 @@ class AllocationEstimator:
 @dataclasses.dataclass(frozen=True)
 class AttitudeStepResult:
     """One step of the attitude controller: moment demands (N m), the four zones' set
-    points (None in the ideal-moment mode) and the ControllerState content."""
+    points (None in the ideal-moment mode), the ControllerState content and the attitude the
+    law was given (rad: the fused estimate, or the guidance reading without one)."""
 
     moments: tuple[float, float]
     setpoints: list[ZoneSetpointData] | None
     status: ControllerStatus
+    attitude: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeReadings:
+    """What the attitude side reads besides the zones' sensors: the guidance system's fix
+    (pitch, yaw, rad; its age, s; whether it is new this step) and the inclinometer's pitch
+    (rad; whether it is new this step; NaN where none is fitted)."""
+
+    pitch: float
+    yaw: float
+    age: float = 0.0
+    fresh: bool = True
+    inclinometer: float = math.nan
+    inclinometer_fresh: bool = False
+
+
+def bearing_flags(zones: Sequence[ZoneSensorsData], p: FusionParams) -> np.ndarray:
+    """1.0 where a zone's jack is taken as bearing on the ring, from its readings: pressurised
+    (above ``fusion.bearing_pressure``) and short of its end stop (``fusion.stroke_max``
+    less ``fusion.stroke_margin``, where the shoe lifts off)."""
+    limit = p.stroke_max - p.stroke_margin
+    return np.array([1.0 if (z.pressure > p.bearing_pressure and z.stroke < limit) else 0.0
+                     for z in zones])
 
 
 def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
                   alloc_p: AllocationParams, speed: float, t: float, pitch_d: float,
                   yaw_d: float, pitch: float, yaw: float,
-                  zones: Sequence[ZoneSensorsData] | None) -> AttitudeStepResult:
+                  zones: Sequence[ZoneSensorsData] | None,
+                  fusion: AttitudeFusion | None = None,
+                  readings: AttitudeReadings | None = None) -> AttitudeStepResult:
     """The attitude-controller part of one step of
-    :func:`tbm_thrust_sim.running.shield_runner.simulate_shield`, in its order: moments from the
-    controller given the guidance system's pitch and yaw (rad); in the zones mode
-    (``estimator`` given) the load estimates from the four zones' sensor readings and the
-    allocation to zone set points. The ControllerState estimates are the controller's
-    followed by the two moments, as the embedded runner writes them.
+    :func:`tbm_thrust_sim.running.shield_runner.simulate_shield`, in its order: with a
+    ``fusion`` estimator the attitude from the zones' strokes and the guidance fix
+    (``readings``: its age and freshness, the inclinometer), else the guidance system's
+    pitch and yaw (rad) as they are; moments from the controller given that attitude; in
+    the zones mode (``estimator`` given) the load estimates from the four zones' sensor
+    readings and the allocation to zone set points. The ControllerState estimates are the
+    controller's followed by the two moments, as the embedded runner writes them.
 
     The embedded loop and the ROS attitude controller node both call this, so the two paths
     share it by construction.
     """
+    if fusion is not None:
+        if zones is None:
+            raise ValueError('the fused attitude needs the four zones\' sensor readings')
+        r = readings or AttitudeReadings(pitch, yaw)
+        pitch, yaw = fusion.step(
+            [z.stroke for z in zones], bearing_flags(zones, fusion.params), r.pitch, r.yaw,
+            r.age, r.fresh, r.inclinometer, r.inclinometer_fresh)
     moments = att_ctrl.update(t, pitch_d, yaw_d, pitch, yaw)
     saturated = False
     setpoints = None
@@ -166,7 +204,8 @@ def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
     status = ControllerStatus(sliding_surface=st.sliding_surface,
                               estimates=(*st.estimates, *moments), saturated=saturated)
     return AttitudeStepResult(moments=(float(moments[0]), float(moments[1])),
-                              setpoints=setpoints, status=status)
+                              setpoints=setpoints, status=status,
+                              attitude=(float(pitch), float(yaw)))
 
 
 def load_kernels() -> None:

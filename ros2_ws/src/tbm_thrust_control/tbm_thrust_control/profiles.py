@@ -55,12 +55,21 @@ class SensorProfile:
     controller: tuple[tuple[str, float], ...] = ()
     attitude_controller: tuple[tuple[str, float], ...] = ()
     allocation: tuple[tuple[str, float], ...] = ()
+    fusion: tuple[tuple[str, float], ...] = ()
 
+
+MM_M = 1e-3
+"""One mm/m in rad."""
 
 SENSOR_PROFILES: dict[str, SensorProfile] = {
-    'ideal': SensorProfile(),
+    'ideal': SensorProfile(fusion=(('guidance_sigma', 1e-9), ('fix_period', 1e-3))),
     'realistic': SensorProfile(
-        attitude_controller=(('observer_bandwidth', 0.5), ('bandwidth', 0.2), ('c', 0.05),
-                             ('eps', 0.1), ('c_i', 0.0025), ('model_from_setpoint', 1.0)),
-        allocation=(('advance_observer_bandwidth', 2.0),)),
+        attitude_controller=(('observer_bandwidth', 150.0),),
+        allocation=(('advance_observer_bandwidth', 2.0),),
+        fusion=(('guidance_sigma', 0.05 * MM_M), ('fix_period', 1.0), ('tau', 300.0),
+                ('inclinometer', 0.0))),
 }
+"""Per sensor preset the defaults of the controllers' estimators. With the fused attitude
+(strokes + delayed fixes) the attitude loop keeps the ideal design's bandwidth in every
+preset; its rate observer runs at 150 rad/s on the fused estimate. ``ideal``: the guidance is
+exact at every step, so the fusion follows it to rounding (sigma 1e-9 rad)."""

@@ -84,6 +84,14 @@ class FusionParams:
         1e-6, 'rad/s^0.5', 0.0, 1e-2, "random walk of the inclinometer's bias (temperature "
         'drift)')
 
+    bearing_pressure: float = param(
+        5e5, 'Pa', 0.0, 1e8, 'a jack counts as bearing on the ring above this chamber '
+        'pressure (the caller judges it from the zones\' readings)')
+    stroke_max: float = param(2.0, 'm', 0.1, 10.0, "the cylinders' stroke (their end stop)")
+    stroke_margin: float = param(
+        1e-3, 'm', 0.0, 1.0, 'a jack this close to its end stop counts as off the ring '
+        '(the shoe lifts off)')
+
     def __post_init__(self) -> None:
         validate(self, 'fusion.')
 

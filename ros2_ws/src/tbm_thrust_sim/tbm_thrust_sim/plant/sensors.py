@@ -111,6 +111,7 @@ class SensorPreset:
     controller: tuple[tuple[str, float], ...] = ()
     attitude_controller: tuple[tuple[str, float], ...] = ()
     allocation: tuple[tuple[str, float], ...] = ()
+    fusion: tuple[tuple[str, float], ...] = ()
 
 
 DEG = math.pi / 180.0
@@ -120,7 +121,8 @@ INCL_SIGMA = 0.0025 * DEG
 """Its output noise at the 8-10 Hz output bandwidth, taken as one resolution step (1 sigma)."""
 
 PRESETS: dict[str, SensorPreset] = {
-    'ideal': SensorPreset(SensorParams(), "exact readings every step (the papers' setting)"),
+    'ideal': SensorPreset(SensorParams(), "exact readings every step (the papers' setting)",
+                          fusion=SENSOR_PROFILES['ideal'].fusion),
     'realistic': SensorPreset(
         SensorParams(pressure_sigma=0.1 * BAR, pressure_resolution=400 * BAR / (0.8 * 4096),
                      pressure_delay=1e-3, pressure_rate=1000.0,
@@ -137,7 +139,8 @@ PRESETS: dict[str, SensorPreset] = {
         'laser guidance at 1 Hz, 1 s late; MEMS inclinometer at 10 Hz, 2 m ahead of the '
         'pivot (docs/MODEL.md)',
         attitude_controller=SENSOR_PROFILES['realistic'].attitude_controller,
-        allocation=SENSOR_PROFILES['realistic'].allocation),
+        allocation=SENSOR_PROFILES['realistic'].allocation,
+        fusion=SENSOR_PROFILES['realistic'].fusion),
 }
 
 
@@ -169,9 +172,10 @@ def inclinometer_truth(p: SensorParams, pitch: float, pitch_acc: float) -> float
 class SensorBank:
     """All sensors of a run: the pressure and stroke channels of the zones ``zone_ids``,
     optionally the guidance system's pitch and yaw (``attitude``) and then, where fitted, the
-    inclinometer's pitch, stepped once per control step (module docstring). Every channel draws from its own stream (``SeedSequence(seed,
-    spawn_key=(key,))``), so a zone's readings do not depend on which other zones are
-    simulated: the one-zone runner and the four-zone plant node read alike."""
+    inclinometer's pitch, stepped once per control step (module docstring). Every channel
+    draws from its own stream (``SeedSequence(seed, spawn_key=(key,))``), so a zone's
+    readings do not depend on which other zones are simulated: the one-zone runner and the
+    four-zone plant node read alike."""
 
     BLOCK = 4096
 

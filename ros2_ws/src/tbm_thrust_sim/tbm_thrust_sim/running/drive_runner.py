@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.laws import steering as steering_mod
 from tbm_thrust_control.params import check_period
 from tbm_thrust_control.spec import InputError, with_overrides
@@ -65,6 +66,7 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
         raise InputError('--set ground.*: not for drives (their ground is part of the drive)')
     allocation = allocation_params({**dict(preset.allocation), **groups['allocation']},
                                    attitude, nominal)
+    fusion_p = runsetup.fusion_params({**dict(preset.fusion), **groups['fusion']}, nominal)
     first = drive.ring_scenario(scenario, 0, 0.0, 0.0)
     check_period(plant, run.control_period, first.stroke_init)
     _, att_ctrl = shield_controllers(first, controller_name, attitude_controller, nominal,
@@ -89,6 +91,7 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
             'attitude_controller': run_record.params_dict(getattr(att_ctrl, 'params', None)),
             'allocation': {**dataclasses.asdict(allocation[0]),
                            **dataclasses.asdict(allocation[1])},
+            'fusion': dataclasses.asdict(fusion_p),
             'drive': dataclasses.asdict(scenario.params),
             'guidance': dataclasses.asdict(guidance_p),
             'steering': run_record.params_dict(getattr(steer, 'params', None))},
@@ -110,13 +113,15 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
             return zcs
 
         ring_no = [0]
+        fusion = AttitudeFusion(fusion_p, run.control_period, attitude.r_z)  # over the rings
 
         def run_ring(scn: Any, zcs: Any, t0: float, loop: Any) -> dict[str, Any]:
             monitor = HealthMonitor(shield_model(scn, plant, attitude, run), list(range(4)),
                                     beat.sink, params=health_p, strict=strict)
             res = simulate_shield(scn, zcs, att_ctrl, plant, attitude, allocation, run,
                                   beat.sink, prog, health=monitor, sensors=sensor_p,
-                                  seed=ring_seed(seed, ring_no[0]), t0=t0, reference=loop)
+                                  seed=ring_seed(seed, ring_no[0]), t0=t0, reference=loop,
+                                  fusion=fusion)
             ring_no[0] += 1
             violations.extend(res.get('violations', []))
             return res

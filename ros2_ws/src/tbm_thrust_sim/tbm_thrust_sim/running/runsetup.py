@@ -14,6 +14,7 @@ from typing import Any
 from tbm_thrust_control import registry
 from tbm_thrust_control.allocation import AllocationParams
 from tbm_thrust_control.base import ZoneController
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion, FusionParams
 from tbm_thrust_control.params import ZoneParams, check_period
 from tbm_thrust_control.spec import InputError, with_overrides
 from tbm_thrust_sim.plant import sensors as sensor_models
@@ -28,8 +29,9 @@ from tbm_thrust_sim.running.zone_runner import RunParams, build_controller
 from tbm_thrust_sim.scenarios import catalog as scenarios
 
 GROUPS = ('plant', 'controller', 'run', 'health', 'attitude', 'attitude_controller',
-          'allocation', 'ground', 'sensors', 'nominal', 'drive', 'guidance', 'steering')
-SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'ground')
+          'allocation', 'fusion', 'ground', 'sensors', 'nominal', 'drive', 'guidance',
+          'steering')
+SHIELD_ONLY = ('attitude', 'attitude_controller', 'allocation', 'fusion', 'ground')
 DRIVE_ONLY = ('drive', 'guidance', 'steering')
 SEED_MAX = 2**63 - 1
 
@@ -54,6 +56,7 @@ class RunSetup:
     seed: int
     attitude: AttitudeParams | None = None
     allocation: tuple[AllocationParams, LoadEstimateParams] | None = None
+    fusion_params: FusionParams | None = None
 
     @property
     def shield(self) -> bool:
@@ -76,6 +79,13 @@ class RunSetup:
         over = {**{k: v for k, v in preset.controller if hasattr(defaults, k)},
                 **self.groups['controller']}
         return build_controller(self.controller, over, self.nominal, self.run)
+
+    def fusion(self) -> AttitudeFusion:
+        """A fresh fused attitude estimator of a shield scenario (it holds state), on the
+        nominal jack-circle radius."""
+        _, attitude, _ = self.shield_parts()
+        assert self.fusion_params is not None
+        return AttitudeFusion(self.fusion_params, self.run.control_period, attitude.r_z)
 
     def shield_controllers(self) -> tuple[list[ZoneController], Any]:
         """The four zone controllers and the attitude controller of a shield scenario."""
@@ -106,6 +116,12 @@ def plant_parts(groups: Mapping[str, Mapping[str, float]], sensors: str,
     return plant, nominal, preset, sensor_p, health_p, run
 
 
+def fusion_params(overrides: Mapping[str, float], nominal: ZoneParams) -> FusionParams:
+    """The fused attitude estimator's settings (``--set fusion.<name>`` over the sensor
+    preset's defaults); the cylinders' stroke from the controllers' nominal model."""
+    return with_overrides(FusionParams(stroke_max=nominal.s_max), overrides, 'fusion.')
+
+
 def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[str, float]],
             *, attitude_controller: str = 'smc', sensors: str = 'ideal',
             seed: int = 0) -> RunSetup:
@@ -126,12 +142,14 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
     check_period(plant, run.control_period, scenario.stroke_init)
     attitude: AttitudeParams | None = None
     allocation: tuple[AllocationParams, LoadEstimateParams] | None = None
+    fusion_p: FusionParams | None = None
     if isinstance(scenario, scenarios.ShieldScenario):
         scenario = with_overrides(scenarios.GroundParams(), groups['ground'],
                                   'ground.').apply(scenario)
         attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
         allocation = allocation_params({**dict(preset.allocation), **groups['allocation']},
                                        attitude, nominal)
+        fusion_p = fusion_params({**dict(preset.fusion), **groups['fusion']}, nominal)
     else:
         for g in SHIELD_ONLY:
             if groups[g]:
@@ -140,7 +158,8 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
     setup = RunSetup(scenario=scenario, controller=controller,
                      attitude_controller=attitude_controller, groups=groups, plant=plant,
                      nominal=nominal, sensors_name=sensors, sensors=sensor_p, health=health_p,
-                     run=run, seed=seed, attitude=attitude, allocation=allocation)
+                     run=run, seed=seed, attitude=attitude, allocation=allocation,
+                     fusion_params=fusion_p)
     if setup.shield:  # validates the controllers' names and overrides
         setup.shield_controllers()
     else:

@@ -132,7 +132,8 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
             'attitude': dataclasses.asdict(attitude),
             'attitude_controller': params_dict(getattr(att_ctrl, 'params', None)),
             'allocation': {**dataclasses.asdict(allocation[0]),
-                           **dataclasses.asdict(allocation[1])}})
+                           **dataclasses.asdict(allocation[1])},
+            'fusion': params_dict(setup.fusion_params)})
     runinfo.write_json(run_json, info)
     wall0 = time.monotonic()
     prog = Progress(label, run.duration or scenario.duration) if progress else None
@@ -147,7 +148,8 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                 info['final_state'] = simulate_shield(scenario, zone_ctrls, att_ctrl, plant,
                                                       attitude, allocation, run, beat.sink,
                                                       prog, health=monitor, sensors=sensor_p,
-                                                      seed=seed, blocks=beat)
+                                                      seed=seed, blocks=beat,
+                                                      fusion=setup.fusion())
             else:
                 monitor = HealthMonitor(zone_model(plant, run), [int(run.zone_id)], beat.sink,
                                         params=health_p, strict=strict)

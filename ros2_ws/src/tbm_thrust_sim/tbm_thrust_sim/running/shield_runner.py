@@ -12,6 +12,7 @@ integrates. Every publish tick: the four zones' topics, /tbm/attitude (truth),
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -22,6 +23,7 @@ from tbm_thrust_control import registry
 from tbm_thrust_control.allocation import AllocationParams
 from tbm_thrust_control.attitude_loop import (  # noqa: F401 (re-exported: the old home)
     AllocationEstimator,
+    AttitudeReadings,
     AttitudeStepResult,
     LoadEstimateParams,
     LoadEstimator,
@@ -30,11 +32,12 @@ from tbm_thrust_control.attitude_loop import (  # noqa: F401 (re-exported: the o
     scenario_defaults,
 )
 from tbm_thrust_control.base import GuardedController, ZoneController, ZoneSetpointData
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.events import EventLog
 from tbm_thrust_sim.plant.health import HealthMonitor, HealthParams
-from tbm_thrust_sim.plant.sensors import SensorBank, SensorParams
+from tbm_thrust_sim.plant.sensors import SensorBank, SensorParams, inclinometer_truth
 from tbm_thrust_sim.plant.shield import N_ZONES, ShieldModel, ShieldState
 from tbm_thrust_sim.plant.zone import ZoneOutputs
 from tbm_thrust_sim.running import shield_compiled
@@ -82,7 +85,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
                     seed: int | None = None,
                     health: HealthParams | HealthMonitor | None = None,
                     t0: float = 0.0, reference: Any = None,
-                    blocks: BlockWriter | None = None) -> dict[str, Any]:
+                    blocks: BlockWriter | None = None,
+                    fusion: AttitudeFusion | None = None) -> dict[str, Any]:
     """Run the closed loop of the whole thrust system; returns end-of-run figures and the
     health monitor's summary.
 
@@ -96,6 +100,9 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     ``reference.feedback(saturated)`` (the steering outer loop, tbm_thrust_sim.scenarios.drive).
     ``blocks``: where the compiled loop (``run.compiled``; without observer, reference and
     t0) writes its samples a block at a time (the same bytes as one message at a time).
+    ``fusion``: the attitude side's fused estimator (strokes and guidance fixes,
+    tbm_thrust_control.estimators.attitude_fusion); without one the attitude controller
+    reads the guidance system as it is.
     """
     h = run.control_period
     h_ns = round(h * 1e9)
@@ -128,7 +135,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
         x, saturations = loop.run(n_steps, publish,
                                   progress.update if progress is not None else None)
     else:
-        x, saturations = _python_loop(scenario, zcs, att_ctrl, alloc_p, estimator, model, x,
+        x, saturations = _python_loop(scenario, zcs, att_ctrl, fusion, alloc_p, estimator,
+                                      model, x,
                                       bank, effort, monitor, events, sink, progress, observer,
                                       reference, t0, n_steps, h, dec)
     if progress is not None:
@@ -142,7 +150,18 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
             **monitor.summary()}
 
 
+def observer_rates(att_ctrl: Any) -> tuple[float, float]:
+    """The attitude controller's rate estimates (pitch, yaw; rad/s) of its last step: those
+    of its observers (MeasuredAttitudeController; a switching wrapper's active one)."""
+    ctrl = getattr(att_ctrl, 'active', att_ctrl)
+    observers = getattr(ctrl, 'observers', None)
+    if observers is None:
+        return math.nan, math.nan
+    return float(observers[0].rate), float(observers[1].rate)
+
+
 def _python_loop(scenario: ShieldScenario, zcs: Sequence[ZoneController], att_ctrl: Any,
+                 fusion: AttitudeFusion | None,
                  alloc_p: AllocationParams, estimator: AllocationEstimator,
                  model: ShieldModel, x: ShieldState, bank: SensorBank, effort: EffortMeter,
                  monitor: HealthMonitor, events: EventLog, sink: Sink,
@@ -156,6 +175,7 @@ def _python_loop(scenario: ShieldScenario, zcs: Sequence[ZoneController], att_ct
     zones_mode = scenario.actuators == 'zones'
     saturations = 0
     t0_ns = round(t0 * 1e9)
+    prev_rate = 0.0
     for n in range(n_steps):
         t = t0 + n * h
         grounds = scenario.segment_at(t).grounds
@@ -163,15 +183,24 @@ def _python_loop(scenario: ShieldScenario, zcs: Sequence[ZoneController], att_ct
         if observer is not None:
             observer(t, x, ys)
         att = x.attitude
-        bank.read(n, [v for y in ys for v in (float(y.pressure), float(y.stroke))]
-                  + [att.pitch, att.yaw])
+        truth = [v for y in ys for v in (float(y.pressure), float(y.stroke))] + [att.pitch,
+                                                                               att.yaw]
+        if bank.inclinometer:
+            acc = (att.pitch_rate - (prev_rate if n else att.pitch_rate)) / h
+            truth.append(inclinometer_truth(bank.params, att.pitch, acc))
+        prev_rate = att.pitch_rate
+        bank.read(n, truth)
         sensed = bank.zones()
         guidance = bank.attitude()
+        incl = bank.inclinometer_reading()
+        readings = AttitudeReadings(guidance[0], guidance[1], bank.guidance_age(),
+                                    bank.fresh(2 * N_ZONES), incl[0],
+                                    bank.inclinometer and bank.fresh(2 * N_ZONES + 2))
         pitch_d, yaw_d = (scenario.attitude_setpoint(t) if reference is None
                           else reference.setpoint(n, t, x, n % dec == 0))
         res = attitude_step(att_ctrl, estimator if zones_mode else None, alloc_p,
                             scenario.speed, t, pitch_d, yaw_d, guidance[0], guidance[1],
-                            sensed)
+                            sensed, fusion, readings)
         moments = res.moments
         sps = res.setpoints or [ZoneSetpointData(speed=scenario.speed,
                                                  pressure=scenario.pressure)] * N_ZONES
@@ -188,8 +217,16 @@ def _python_loop(scenario: ShieldScenario, zcs: Sequence[ZoneController], att_ct
             sink(m.ATTITUDE, m.SHIELD_ATTITUDE,
                  m.shield_attitude(stamp, att.pitch, att.yaw, att.pitch_rate, att.yaw_rate),
                  stamp)
-            sink(m.ATTITUDE_MEASURED, m.SHIELD_ATTITUDE, m.shield_attitude(stamp, *guidance),
-                 stamp)
+            sink(m.ATTITUDE_MEASURED, m.SHIELD_ATTITUDE,
+                 m.shield_attitude(stamp, *guidance, readings.age), stamp)
+            if bank.inclinometer:
+                k = 2 * N_ZONES + 2
+                sink(m.ATTITUDE_INCLINOMETER, m.SHIELD_ATTITUDE,
+                     m.shield_attitude(stamp, incl[0], math.nan, float(bank.out_rate[k]),
+                                       math.nan, incl[1]), stamp)
+            rates = observer_rates(att_ctrl)
+            sink(m.ATTITUDE_ESTIMATE, m.SHIELD_ATTITUDE,
+                 m.shield_attitude(stamp, *res.attitude, *rates), stamp)
             sink(m.ATTITUDE_SETPOINT_TOPIC, m.ATTITUDE_SETPOINT,
                  m.attitude_setpoint(stamp, pitch_d, yaw_d), stamp)
             sink(m.ATTITUDE_CONTROLLER_STATE, m.CONTROLLER_STATE,

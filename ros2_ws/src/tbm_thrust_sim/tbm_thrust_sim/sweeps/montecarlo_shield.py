@@ -152,7 +152,7 @@ def run_member(sw: ShieldSweep, k: int) -> dict[str, Any]:
     samples = _Samples()
     final = simulate_shield(scenario, zcs, att, setup.plant, attitude, allocation, setup.run,
                             samples, health=setup.health, sensors=setup.sensors,
-                            seed=setup.seed, blocks=samples)
+                            seed=setup.seed, blocks=samples, fusion=setup.fusion())
     a, s = np.array(samples.att, dtype=float), np.array(samples.sp, dtype=float)
     t = a[:, 0] * 1e-9
     err = {plane: s[:, i + 1] - a[:, i + 1] for i, plane in enumerate(PLANES)}
