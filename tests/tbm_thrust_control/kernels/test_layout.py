@@ -22,16 +22,19 @@ MODULES = [
 
 
 def test_offsets_follow_the_declarations() -> None:
-    s = Slots('X_', 10)
-    assert (s('a'), s('b', 3), s('c')) == (10, 11, 14)
+    s = Slots('X_', """
+        a      first, m
+        b:3    three of them
+               (a continued doc)
+        c
+    """, 10)
+    assert tuple(s) == (10, 11, 14)
     assert s.size == s.stop == 15
+    assert s.docs == {'a': 'first, m', 'b': 'three of them (a continued doc)', 'c': ''}
 
 
 def test_pack_and_unpack_by_name() -> None:
-    s = Slots('X_')
-    s('a')
-    s('b', 2)
-    s('c')
+    s = Slots('X_', 'a\nb:2\nc')
     arr = s.pack({'c': 4.0}, a=1.0, b=(2.0, 3.0))
     assert arr.tolist() == [1.0, 2.0, 3.0, 4.0]
     got = s.unpack(arr)
@@ -41,18 +44,17 @@ def test_pack_and_unpack_by_name() -> None:
 
 
 def test_a_field_declared_twice_or_unknown_is_refused() -> None:
-    s = Slots('X_')
-    s('a')
     with pytest.raises(ValueError, match='X_A: declared twice'):
-        s('a')
+        Slots('X_', 'a\na')
+    with pytest.raises(ValueError, match='X_A: width 0 < 1'):
+        Slots('X_', 'a:0')
+    s = Slots('X_', 'a')
     with pytest.raises(KeyError, match="no field 'z'"):
         s.pack(z=1.0)
 
 
 def test_mismatches_names_a_constant_that_disagrees() -> None:
-    s = Slots('X_')
-    s('a')
-    s('b')
+    s = Slots('X_', 'a\nb')
     assert s.mismatches({'X_A': 0, 'X_B': 1}) == []
     assert s.mismatches({'X_A': 0, 'X_B': 2}) == ['X_B = 2, declared 1']
 

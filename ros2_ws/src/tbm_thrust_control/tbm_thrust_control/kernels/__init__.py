@@ -12,7 +12,9 @@ Conventions:
 - ``@njit(cache=True)``; arguments are float64 arrays and floats, no Python objects;
 - ``cfg`` (float64[:]): the constant parameters, packed once when the controller is built;
   ``st`` (float64[:]): the state, changed in place; module-level ``int`` constants name the
-  slots (numba folds them), so the Python wrapper and the kernel read the same layout;
+  slots (numba folds them), unpacked from one :class:`.layout.Slots` declaration per array
+  (a field a line; packing and unpacking by name come from it too), so the Python wrapper
+  and the kernel read the same layout;
 - a state that "is not set yet" (None in the former Python) is a flag slot (0.0 / 1.0);
 - the arithmetic is written term by term as the equations in the docstrings, with no
   fastmath, so a kernel called from Python and from a compiled loop give the same bits;

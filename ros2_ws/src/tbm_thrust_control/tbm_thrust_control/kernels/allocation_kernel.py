@@ -30,31 +30,37 @@ from tbm_thrust_control.kernels.layout import Slots
 N_ZONES = 4
 
 # allocation cfg (AllocationParams)
-ALLOC = Slots('ALLOC_')
-ALLOC_R_Z = ALLOC('r_z')  # m
-ALLOC_AREA = ALLOC('area')  # m^2
-ALLOC_P_MIN = ALLOC('p_min')  # Pa
-ALLOC_P_MAX = ALLOC('p_max')  # Pa
-ALLOC_DP_MAX = ALLOC('dp_max')  # Pa
-ALLOC_MARGIN = ALLOC('margin')  # Pa
+ALLOC = Slots('ALLOC_', '''
+    r_z     m
+    area    m^2
+    p_min   Pa
+    p_max   Pa
+    dp_max  Pa
+    margin  Pa
+''')
+ALLOC_R_Z, ALLOC_AREA, ALLOC_P_MIN, ALLOC_P_MAX, ALLOC_DP_MAX, ALLOC_MARGIN = ALLOC
 ALLOC_N = ALLOC.size
 
 # allocation output
-OUT = Slots('OUT_')
-OUT_FORCE = OUT('force', 4)  # N, zones 0..3
-OUT_PRESSURE = OUT('pressure', 4)  # Pa, zones 0..3
-OUT_MOMENT = OUT('moment', 2)  # N m, achieved (pitch, yaw)
-OUT_SATURATED = OUT('saturated', 2)  # 1.0 where a limit bound (pitch, yaw)
+OUT = Slots('OUT_', '''
+    force:4      N, zones 0..3
+    pressure:4   Pa, zones 0..3
+    moment:2     N m, achieved (pitch, yaw)
+    saturated:2  1.0 where a limit bound (pitch, yaw)
+''')
+OUT_FORCE, OUT_PRESSURE, OUT_MOMENT, OUT_SATURATED = OUT
 OUT_N = OUT.size
 
 # estimator cfg (LoadEstimateParams, the geometry and the period)
-EST = Slots('EST_')
-EST_DT = EST('dt')  # s
-EST_K = EST('k')  # dt/(tau + dt)
-EST_A = EST('a')  # N/(m/s), a_nominal
-EST_AREA = EST('area')  # m^2
-EST_ALPHA = EST('alpha')  # advance observer gains
-EST_BETA = EST('beta')
+EST = Slots('EST_', '''
+    dt     s
+    k      dt/(tau + dt)
+    a      N/(m/s), a_nominal
+    area   m^2
+    alpha  advance observer gains
+    beta
+''')
+EST_DT, EST_K, EST_A, EST_AREA, EST_ALPHA, EST_BETA = EST
 EST_N = EST.size
 
 # estimator state

@@ -33,74 +33,75 @@ LPM = 1e-3 / 60.0  # m^3/s per L/min
 U_MIN, U_MAX = 0.0, 1.0
 
 # --- cfg slots ---------------------------------------------------------------------------
-CFG = Slots('C_')
-C_DT = CFG('dt')
-C_H1 = CFG('h1')
-C_LAMBDA_F = CFG('lambda_f')
-C_H2 = CFG('h2')
-C_KAPPA = CFG('kappa')
-C_H3 = CFG('h3')
-C_RHO = CFG('rho')
-C_C_S = CFG('c_s')
-C_T1 = CFG('t1')
-C_T2 = CFG('t2')
-C_PHI1 = CFG('phi1')
-C_C_S2 = CFG('c_s2')
-C_T3 = CFG('t3')
-C_T4 = CFG('t4')
-C_PHI2 = CFG('phi2')
-C_TAU_F = CFG('tau_f')
-C_RELIEF_MARGIN = CFG('relief_margin')
-C_ESTIMATE_BOX = CFG('estimate_box')
-C_INCLUDE_Q2 = CFG('include_q2')
-C_OMEGA_V = CFG('omega_v')
-"""Speed prefilter bandwidth (rad/s): omega_ref."""
-C_OMEGA_P = CFG('omega_p')
-"""Pressure prefilter bandwidth (rad/s): omega_ref_p, or max(omega_ref_p, 3 x the chamber
-loop's bandwidth) in machine mode."""
-C_DSC_K = CFG('dsc_k')
-"""1 - exp(-dt/tau_f): the DSC filter's discrete gain."""
-C_AS = CFG('as')
-C_A_FLOW = CFG('a_flow')
-C_CTP = CFG('ctp')
-C_E = CFG('e')
-C_A = CFG('a')
-C_V_DEAD = CFG('v_dead')
-C_LAMBDA = CFG('lambda', 8)
-"""lambda_1..8 at C_LAMBDA + 0..7."""
-C_TAU_NOM = CFG('tau_nom', 8)
-"""Nominal tau_1..8 at C_TAU_NOM + 0..7: (1/a1, 0, b1/a1, c_v/a1, b2/a2, c_p/a2, 0, 1/a2)."""
+CFG = Slots('C_', '''
+    dt
+    h1
+    lambda_f
+    h2
+    kappa
+    h3
+    rho
+    c_s
+    t1
+    t2
+    phi1
+    c_s2
+    t3
+    t4
+    phi2
+    tau_f
+    relief_margin
+    estimate_box
+    include_q2
+    omega_v        Speed prefilter bandwidth (rad/s): omega_ref.
+    omega_p        Pressure prefilter bandwidth (rad/s): omega_ref_p, or max(omega_ref_p,
+                   3 x the chamber loop's bandwidth) in machine mode.
+    dsc_k          1 - exp(-dt/tau_f): the DSC filter's discrete gain.
+    as
+    a_flow
+    ctp
+    e
+    a
+    v_dead
+    lambda:8       lambda_1..8 at C_LAMBDA + 0..7.
+    tau_nom:8      Nominal tau_1..8: (1/a1, 0, b1/a1, c_v/a1, b2/a2, c_p/a2, 0, 1/a2).
+''')
+(C_DT, C_H1, C_LAMBDA_F, C_H2, C_KAPPA, C_H3, C_RHO, C_C_S, C_T1, C_T2, C_PHI1, C_C_S2, C_T3, C_T4,
+ C_PHI2, C_TAU_F, C_RELIEF_MARGIN, C_ESTIMATE_BOX, C_INCLUDE_Q2, C_OMEGA_V, C_OMEGA_P, C_DSC_K,
+ C_AS, C_A_FLOW, C_CTP, C_E, C_A, C_V_DEAD, C_LAMBDA, C_TAU_NOM) = CFG
 CFG_SIZE = CFG.size
 
 # --- st slots ----------------------------------------------------------------------------
-ST = Slots('S_')
-S_REF_V = ST('ref_v', 4)
-"""Speed prefilter: r, r', r'', started at S_REF_V + 0..3."""
-S_REF_P = ST('ref_p', 4)
-"""Pressure prefilter: r, r', r'', started at S_REF_P + 0..3."""
-S_D_ALPHA1 = ST('d_alpha1', 2)
-"""DSC filter of alpha1: z, set at S_D_ALPHA1 + 0..1 (likewise alpha2, alpha3)."""
-S_D_ALPHA2 = ST('d_alpha2', 2)
-S_D_ALPHA3 = ST('d_alpha3', 2)
-S_TAU_HAT = ST('tau_hat', 8)
-"""tau_hat_1..8 at S_TAU_HAT + 0..7."""
-S_D_HAT = ST('d_hat')
-S_D_HAT_SET = ST('d_hat_set')
-S_S1 = ST('s1')
-S_S2 = ST('s2')
-S_ERRORS = ST('errors', 6)
-"""(e1, e2, e3, e4, e5, e5') at S_ERRORS + 0..5."""
-S_SATURATED = ST('saturated')
+ST = Slots('S_', '''
+    ref_v:4     Speed prefilter: r, r', r'', started at S_REF_V + 0..3.
+    ref_p:4     Pressure prefilter: r, r', r'', started at S_REF_P + 0..3.
+    d_alpha1:2  DSC filter of alpha1: z, set at S_D_ALPHA1 + 0..1 (likewise alpha2, alpha3).
+    d_alpha2:2
+    d_alpha3:2
+    tau_hat:8   tau_hat_1..8 at S_TAU_HAT + 0..7.
+    d_hat
+    d_hat_set
+    s1
+    s2
+    errors:6    (e1, e2, e3, e4, e5, e5') at S_ERRORS + 0..5.
+    saturated
+''')
+(S_REF_V, S_REF_P, S_D_ALPHA1, S_D_ALPHA2, S_D_ALPHA3, S_TAU_HAT, S_D_HAT, S_D_HAT_SET, S_S1, S_S2,
+ S_ERRORS, S_SATURATED) = ST
 ST_SIZE = ST.size
 # inside a prefilter block (S_REF_V, S_REF_P) and a DSC filter block (S_D_ALPHA1..3)
-PF = Slots('PF_')
-PF_R = PF('r')
-PF_RD = PF('rd')
-PF_RDD = PF('rdd')
-PF_STARTED = PF('started')
-DD = Slots('DD_')
-DD_Z = DD('z')
-DD_SET = DD('set')
+PF = Slots('PF_', '''
+    r
+    rd
+    rdd
+    started
+''')
+PF_R, PF_RD, PF_RDD, PF_STARTED = PF
+DD = Slots('DD_', '''
+    z
+    set
+''')
+DD_Z, DD_SET = DD
 
 
 @njit(cache=True)

@@ -37,55 +37,62 @@ LAW_SMC = 0.0
 LAW_PID = 1.0
 
 # cfg, both laws
-CFG = Slots('CFG_')
-CFG_LAW = CFG('law')
-CFG_DT = CFG('dt')  # s
-CFG_TAU = CFG('tau')  # s, set point derivative filter
-CFG_KF = CFG('kf')  # 1 - exp(-dt/tau)
-CFG_F0 = CFG('f0', 2)  # N m, per plane (4, 5): known constant moment (gravity in pitch)
-# cfg, SMC
-CFG_C = CFG('c')  # 1/s
-CFG_EPS = CFG('eps')  # 1/s
-CFG_ETA = CFG('eta')  # rad/s^2
-CFG_CI = CFG('ci')  # 1/s^2
-CFG_FROM_SP = CFG('from_sp')  # 1.0: cancel the soil's model at the set point
-CFG_J = CFG('j', 2)  # kg m^2, per plane (11, 12)
-CFG_C0 = CFG('c0', 2)  # N m s/rad, per plane
-CFG_K0 = CFG('k0', 2)  # N m/rad, per plane
-CFG_DC = CFG('dc', 2)  # N m s/rad, per plane (dc_max)
-CFG_DK = CFG('dk', 2)  # N m/rad, per plane (dk_max)
-CFG_W = CFG('w', 2)  # N m, per plane (w_max)
-CFG_DELTA = CFG('delta', 2)  # rad/s, per plane (boundary layer)
-# cfg, PID (per plane)
-CFG_KP = CFG('kp', 2)  # N m/rad
-CFG_KI = CFG('ki', 2)  # N m/(rad s)
-CFG_KD = CFG('kd', 2)  # N m s/rad
+CFG = Slots('CFG_', '''
+    law
+    dt       s
+    tau      s, set point derivative filter
+    kf       1 - exp(-dt/tau)
+    f0:2     N m, per plane (4, 5): known constant moment (gravity in pitch)
+    c        1/s
+    eps      1/s
+    eta      rad/s^2
+    ci       1/s^2
+    from_sp  1.0: cancel the soil's model at the set point
+    j:2      kg m^2, per plane (11, 12)
+    c0:2     N m s/rad, per plane
+    k0:2     N m/rad, per plane
+    dc:2     N m s/rad, per plane (dc_max)
+    dk:2     N m/rad, per plane (dk_max)
+    w:2      N m, per plane (w_max)
+    delta:2  rad/s, per plane (boundary layer)
+    kp:2     N m/rad
+    ki:2     N m/(rad s)
+    kd:2     N m s/rad
+''')
+(CFG_LAW, CFG_DT, CFG_TAU, CFG_KF, CFG_F0, CFG_C, CFG_EPS, CFG_ETA, CFG_CI, CFG_FROM_SP, CFG_J,
+ CFG_C0, CFG_K0, CFG_DC, CFG_DK, CFG_W, CFG_DELTA, CFG_KP, CFG_KI, CFG_KD) = CFG
 CFG_N = CFG.size
 
 # st, per plane (SLOT + plane)
-ST = Slots('ST_')
-ST_INTEGRAL = ST('integral', 2)  # rad s, int e
-ST_S = ST('s', 2)  # rad/s, sliding surface (SMC)
-ST_K = ST('k', 2)  # N m, the time-varying gain K(t) (SMC)
-ST_Z1 = ST('z1', 2)  # rad, first derivative filter's state
-ST_Z1_SET = ST('z1_set', 2)  # 1.0 once the first filter has its first sample
-ST_Z2 = ST('z2', 2)  # rad/s, second derivative filter's state
-ST_Z2_SET = ST('z2_set', 2)
+ST = Slots('ST_', '''
+    integral:2  rad s, int e
+    s:2         rad/s, sliding surface (SMC)
+    k:2         N m, the time-varying gain K(t) (SMC)
+    z1:2        rad, first derivative filter's state
+    z1_set:2    1.0 once the first filter has its first sample
+    z2:2        rad/s, second derivative filter's state
+    z2_set:2
+''')
+ST_INTEGRAL, ST_S, ST_K, ST_Z1, ST_Z1_SET, ST_Z2, ST_Z2_SET = ST
 ST_N = ST.size
 
 # measured attitude cfg
-MC = Slots('MC_')
-MC_DT = MC('dt')  # s
-MC_ALPHA = MC('alpha')  # observer gains
-MC_BETA = MC('beta')
-MC_DECAY = MC('decay')  # exp(-dt/tau_h), the hand-over offset's decay per step
+MC = Slots('MC_', '''
+    dt     s
+    alpha  observer gains
+    beta
+    decay  exp(-dt/tau_h), the hand-over offset's decay per step
+''')
+MC_DT, MC_ALPHA, MC_BETA, MC_DECAY = MC
 MC_N = MC.size
 # measured attitude state, per plane (SLOT + plane)
-MS = Slots('MS_')
-MS_X = MS('x', 2)  # rad, observer's angle
-MS_RATE = MS('rate', 2)  # rad/s, observer's rate
-MS_X_SET = MS('x_set', 2)  # 1.0 once the observer has its first sample
-MS_BIAS = MS('bias', 2)  # N m, a hand-over's remaining output offset
+MS = Slots('MS_', '''
+    x:2      rad, observer's angle
+    rate:2   rad/s, observer's rate
+    x_set:2  1.0 once the observer has its first sample
+    bias:2   N m, a hand-over's remaining output offset
+''')
+MS_X, MS_RATE, MS_X_SET, MS_BIAS = MS
 MS_N = MS.size
 
 

@@ -21,28 +21,32 @@ from tbm_thrust_control.kernels.estimator_kernel import clip01, valve_step
 from tbm_thrust_control.kernels.layout import Slots
 
 # cfg slots
-CFG = Slots('')
-A = CFG('a')
-CTP = CFG('ctp')
-K_SV = CFG('k_sv')
-K_SP = CFG('k_sp')
-K_R = CFG('k_r')
-E = CFG('e')
-V_DEAD = CFG('v_dead')
-MARGIN = CFG('margin')
-W_C = CFG('w_c')
-K_FF = CFG('k_ff')
-DT = CFG('dt')
-PPRV_MAP = CFG('pprv_map', 6)  # six entries
+CFG = Slots('', '''
+    a
+    ctp
+    k_sv
+    k_sp
+    k_r
+    e
+    v_dead
+    margin
+    w_c
+    k_ff
+    dt
+    pprv_map:6  six entries
+''')
+A, CTP, K_SV, K_SP, K_R, E, V_DEAD, MARGIN, W_C, K_FF, DT, PPRV_MAP = CFG
 CFG_SIZE = CFG.size
 # st slots
-ST = Slots('')
-INTEGRAL = ST('integral')
-INTEGRAL_SET = ST('integral_set')
-SATURATED = ST('saturated')
-RELIEF_OPEN = ST('relief_open')
-PPRV_Y = ST('pprv_y')
-PPRV_YD = ST('pprv_yd')
+ST = Slots('', '''
+    integral
+    integral_set
+    saturated
+    relief_open
+    pprv_y
+    pprv_yd
+''')
+INTEGRAL, INTEGRAL_SET, SATURATED, RELIEF_OPEN, PPRV_Y, PPRV_YD = ST
 ST_SIZE = ST.size
 
 

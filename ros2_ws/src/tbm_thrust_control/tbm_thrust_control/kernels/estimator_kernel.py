@@ -22,48 +22,54 @@ from numba import njit
 from tbm_thrust_control.kernels.layout import Slots
 
 # cfg slots
-CFG = Slots('')
-DT = CFG('dt')
-K_P = CFG('k_p')
-ALPHA = CFG('alpha')
-BETA = CFG('beta')
-LOAD_LINE = CFG('load_line')
-AREA = CFG('area')
-LOAD_A = CFG('load_a')
-K_R = CFG('k_r')
-PFCV_MAP = CFG('pfcv_map', 6)  # six entries
-PPRV_MAP = CFG('pprv_map', 6)  # six entries
-K_SV = CFG('k_sv')
-K_SP = CFG('k_sp')
+CFG = Slots('', '''
+    dt
+    k_p
+    alpha
+    beta
+    load_line
+    area
+    load_a
+    k_r
+    pfcv_map:6  six entries
+    pprv_map:6  six entries
+    k_sv
+    k_sp
+''')
+DT, K_P, ALPHA, BETA, LOAD_LINE, AREA, LOAD_A, K_R, PFCV_MAP, PPRV_MAP, K_SV, K_SP = CFG
 CFG_SIZE = CFG.size
 
 # st slots
-ST = Slots('')
-PF = ST('pf')
-PF_SET = ST('pf_set')
-X = ST('x')
-X_SET = ST('x_set')
-RATE = ST('rate')
-F_HAT = ST('f_hat')
-P_PREV = ST('p_prev')
-Q1 = ST('q1')
-Q1D = ST('q1d')
-P1 = ST('p1')
-P1D = ST('p1d')  # PFCV model (y, y'), PPRV model (y, y')
-LAST_U1 = ST('last_u1')
-LAST_U2 = ST('last_u2')
+ST = Slots('', '''
+    pf
+    pf_set
+    x
+    x_set
+    rate
+    f_hat
+    p_prev
+    q1
+    q1d
+    p1
+    p1d      PFCV model (y, y'), PPRV model (y, y')
+    last_u1
+    last_u2
+''')
+PF, PF_SET, X, X_SET, RATE, F_HAT, P_PREV, Q1, Q1D, P1, P1D, LAST_U1, LAST_U2 = ST
 ST_SIZE = ST.size
 
 # the estimate's fields, in ZoneEstimate order
-EST = Slots('E_')
-E_P = EST('p')
-E_V = EST('v')
-E_S = EST('s')
-E_Q1 = EST('q1')
-E_Q2 = EST('q2')
-E_P1 = EST('p1')
-E_Q1D = EST('q1d')
-E_P1D = EST('p1d')
+EST = Slots('E_', '''
+    p
+    v
+    s
+    q1
+    q2
+    p1
+    q1d
+    p1d
+''')
+E_P, E_V, E_S, E_Q1, E_Q2, E_P1, E_Q1D, E_P1D = EST
 EST_SIZE = EST.size
 
 

@@ -2,22 +2,28 @@
 
 The kernels and the compiled loops keep their configuration, state and output rows in flat
 float64 arrays whose slots are module-level ``int`` constants (numba folds them). A
-:class:`Slots` declares such an array field by field, in order, one line a field, and gives
-the offset of each as it is declared, so no offset is counted by hand::
+:class:`Slots` declares such an array in one text, a field a line (``name`` or
+``name:width``, then what it holds and its unit; a line that does not start with a name
+continues the last one's text), and the module's constants are unpacked
+from it in the same order, so no offset is counted by hand::
 
-    CFG = Slots('C_')
-    C_DT = CFG('dt')              # s
-    C_TAU_NOM = CFG('tau_nom', 8)  # eight entries
+    CFG = Slots('C_', '''
+        dt          s, the control period
+        tau_nom:8   nominal tau_1..8
+    ''')
+    C_DT, C_TAU_NOM = CFG
     CFG_SIZE = CFG.size
 
-The same object packs and unpacks the array by field name (:meth:`Slots.pack`,
-:meth:`Slots.unpack`), and :meth:`Slots.mismatches` checks that a module's constants are the
-declared offsets (a test runs it over every layout).
+A new field is one line of the text and one name in the unpacking (a missing name fails at
+import: too many values to unpack). The same object packs and unpacks the array by field
+name (:meth:`Slots.pack`, :meth:`Slots.unpack`), and :meth:`Slots.mismatches` checks that the
+module's constants are the declared offsets under their declared names (a test runs it over
+every layout).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -26,36 +32,44 @@ import numpy as np
 class Slots:
     """The fields of one packed array: name -> (offset, width), in declaration order.
 
-    ``prefix`` names the module constants (``prefix + NAME.upper()``); ``start`` is the
-    offset of the first field (a block inside a larger row).
+    ``prefix`` names the module constants (``prefix + NAME.upper()``); ``spec`` has a field
+    a line, ``name[:width] [doc]``; ``start`` is the offset of the first field (a block
+    inside a larger row).
     """
 
-    def __init__(self, prefix: str, start: int = 0) -> None:
+    def __init__(self, prefix: str, spec: str, start: int = 0) -> None:
         self.prefix = prefix
         self.start = start
         self.fields: dict[str, tuple[int, int]] = {}
-        self._next = start
+        self.docs: dict[str, str] = {}
+        offset = start
+        last = ''
+        for line in spec.strip().splitlines():
+            head, _, doc = line.strip().partition(' ')
+            name, _, w = head.partition(':')
+            if not name.isidentifier():  # a doc's continuation line
+                self.docs[last] += ' ' + line.strip()
+                continue
+            width = int(w) if w else 1
+            if name in self.fields:
+                raise ValueError(f'{prefix}{name.upper()}: declared twice')
+            if width < 1:
+                raise ValueError(f'{prefix}{name.upper()}: width {width} < 1')
+            self.fields[name] = (offset, width)
+            self.docs[name] = doc.strip()
+            offset += width
+            last = name
+        self.stop = offset
+        """One past the last field."""
 
-    def __call__(self, name: str, width: int = 1) -> int:
-        """Declare the next field (``width`` slots) and return its offset."""
-        if name in self.fields:
-            raise ValueError(f'{self.prefix}{name.upper()}: declared twice')
-        if width < 1:
-            raise ValueError(f'{self.prefix}{name.upper()}: width {width} < 1')
-        offset = self._next
-        self.fields[name] = (offset, width)
-        self._next += width
-        return offset
+    def __iter__(self) -> Iterator[int]:
+        """The fields' offsets in declaration order (for unpacking into constants)."""
+        return (offset for offset, _ in self.fields.values())
 
     @property
     def size(self) -> int:
         """Slots of the array (from 0 to the end of the last field)."""
-        return self._next
-
-    @property
-    def stop(self) -> int:
-        """One past the last field (== size; the end of a block inside a row)."""
-        return self._next
+        return self.stop
 
     def pack(self, fields: Mapping[str, Any] | None = None, /, **values: Any) -> np.ndarray:
         """An array of :attr:`size` zeros with ``fields`` and ``values`` (name -> value; a

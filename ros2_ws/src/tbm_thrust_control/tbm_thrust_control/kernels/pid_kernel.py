@@ -16,21 +16,25 @@ from tbm_thrust_control.kernels.estimator_kernel import clip01
 from tbm_thrust_control.kernels.layout import Slots
 
 # cfg slots
-CFG = Slots('')
-KP = CFG('kp')
-KI = CFG('ki')
-KD = CFG('kd')
-TF = CFG('tf')
-KAW = CFG('kaw')
-DT = CFG('dt')
+CFG = Slots('', '''
+    kp
+    ki
+    kd
+    tf
+    kaw
+    dt
+''')
+KP, KI, KD, TF, KAW, DT = CFG
 CFG_SIZE = CFG.size
 # st slots
-ST = Slots('')
-INTEGRAL = ST('integral')
-DERIVATIVE = ST('derivative')
-Y_PREV = ST('y_prev')
-Y_PREV_SET = ST('y_prev_set')
-SATURATED = ST('saturated')
+ST = Slots('', '''
+    integral
+    derivative
+    y_prev
+    y_prev_set
+    saturated
+''')
+INTEGRAL, DERIVATIVE, Y_PREV, Y_PREV_SET, SATURATED = ST
 ST_SIZE = ST.size
 
 

@@ -87,18 +87,20 @@ KINDS = (('non-finite', 'state', '', 1.0),
 INTEGRATOR = len(KINDS) - 1
 
 # columns of the limits array (N, 11)
-LIMITS = Slots('')
-Q1_LO = LIMITS('q1_lo')
-Q1_HI = LIMITS('q1_hi')
-P1_LO = LIMITS('p1_lo')
-P1_HI = LIMITS('p1_hi')
-P_LO = LIMITS('p_lo')
-P_RELIEF = LIMITS('p_relief')
-P_RATED = LIMITS('p_rated')
-V_LO = LIMITS('v_lo')
-V_HI = LIMITS('v_hi')
-S_LO = LIMITS('s_lo')
-S_HI = LIMITS('s_hi')
+LIMITS = Slots('', '''
+    q1_lo
+    q1_hi
+    p1_lo
+    p1_hi
+    p_lo
+    p_relief
+    p_rated
+    v_lo
+    v_hi
+    s_lo
+    s_hi
+''')
+Q1_LO, Q1_HI, P1_LO, P1_HI, P_LO, P_RELIEF, P_RATED, V_LO, V_HI, S_LO, S_HI = LIMITS
 
 
 def limits(p: ZoneParams, hp: HealthParams) -> np.ndarray:

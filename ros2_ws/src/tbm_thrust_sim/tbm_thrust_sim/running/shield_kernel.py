@@ -34,48 +34,57 @@ N = 4
 ZONE_COLS = zl.N_COLUMNS
 # the attitude block of a row (after the four zones' blocks)
 A0 = N * ZONE_COLS
-ATTITUDE = Slots('A_', A0)
-A_N = ATTITUDE('n')
-A_PITCH = ATTITUDE('pitch')
-A_YAW = ATTITUDE('yaw')
-A_PITCH_RATE = ATTITUDE('pitch_rate')
-A_YAW_RATE = ATTITUDE('yaw_rate')
-A_M_PITCH = ATTITUDE('m_pitch')
-A_M_YAW = ATTITUDE('m_yaw')
-A_M_PITCH_RATE = ATTITUDE('m_pitch_rate')
-A_M_YAW_RATE = ATTITUDE('m_yaw_rate')
-A_SP_PITCH = ATTITUDE('sp_pitch')
-A_SP_YAW = ATTITUDE('sp_yaw')
-A_SURF = ATTITUDE('surf')
-A_SURF2 = ATTITUDE('surf2')
-A_EST = ATTITUDE('est')
-A_EST2 = ATTITUDE('est2')
-A_MOMENT = ATTITUDE('moment')
-A_MOMENT2 = ATTITUDE('moment2')
-A_SAT = ATTITUDE('sat')
+ATTITUDE = Slots('A_', '''
+    n
+    pitch
+    yaw
+    pitch_rate
+    yaw_rate
+    m_pitch
+    m_yaw
+    m_pitch_rate
+    m_yaw_rate
+    sp_pitch
+    sp_yaw
+    surf
+    surf2
+    est
+    est2
+    moment
+    moment2
+    sat
+''', A0)
+(A_N, A_PITCH, A_YAW, A_PITCH_RATE, A_YAW_RATE, A_M_PITCH, A_M_YAW, A_M_PITCH_RATE, A_M_YAW_RATE,
+ A_SP_PITCH, A_SP_YAW, A_SURF, A_SURF2, A_EST, A_EST2, A_MOMENT, A_MOMENT2, A_SAT) = ATTITUDE
 ROW = ATTITUDE.stop
 
 # scenario slots: advance speed and pressure set points, pitch (start, end), yaw (start,
 # end), ramp time, zones mode (1) or ideal-moment (0)
-SCENARIO = Slots('SC_')
-SC_SPEED = SCENARIO('speed')
-SC_PRESSURE = SCENARIO('pressure')
-SC_PITCH0 = SCENARIO('pitch0')
-SC_PITCH1 = SCENARIO('pitch1')
-SC_YAW0 = SCENARIO('yaw0')
-SC_YAW1 = SCENARIO('yaw1')
-SC_RAMP = SCENARIO('ramp')
-SC_ZONES = SCENARIO('zones')
+SCENARIO = Slots('SC_', '''
+    speed
+    pressure
+    pitch0
+    pitch1
+    yaw0
+    yaw1
+    ramp
+    zones
+''')
+SC_SPEED, SC_PRESSURE, SC_PITCH0, SC_PITCH1, SC_YAW0, SC_YAW1, SC_RAMP, SC_ZONES = SCENARIO
 # counters: allocation saturated steps
-COUNTERS = Slots('K_')
-K_SATURATIONS = COUNTERS('saturations')
+COUNTERS = Slots('K_', '''
+    saturations
+''')
+(K_SATURATIONS,) = COUNTERS
 # plant held values: per zone u1, u2, rejected; events; the last step's events
-HELD = Slots('H_')
-H_U1 = HELD('u1', N)
-H_U2 = HELD('u2', N)
-H_REJ = HELD('rej', N)
-H_EVENTS = HELD('events')
-H_LAST = HELD('last')
+HELD = Slots('H_', '''
+    u1:4    per zone
+    u2:4    per zone
+    rej:4   rejected commands, per zone
+    events
+    last
+''')
+H_U1, H_U2, H_REJ, H_EVENTS, H_LAST = HELD
 HELD_SIZE = HELD.size
 
 

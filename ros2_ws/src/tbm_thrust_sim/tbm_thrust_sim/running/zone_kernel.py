@@ -36,60 +36,71 @@ from tbm_thrust_sim.plant.health import _check_bench
 LAW_PID, LAW_ASMC, LAW_PID_MACHINE, LAW_ASMC_MACHINE = 0, 1, 2, 3
 
 # columns of a published sample
-COLUMNS = Slots('C_')
-C_N = COLUMNS('n')
-C_P = COLUMNS('p')
-C_V = COLUMNS('v')
-C_S = COLUMNS('s')
-C_Q1 = COLUMNS('q1')
-C_Q2 = COLUMNS('q2')
-C_P1 = COLUMNS('p1')
-C_LOAD = COLUMNS('load')
-C_Q1D = COLUMNS('q1d')
-C_P1D = COLUMNS('p1d')
-C_REJ = COLUMNS('rej')
-C_SENS_P = COLUMNS('sens_p')
-C_SENS_S = COLUMNS('sens_s')
-C_SP_V = COLUMNS('sp_v')
-C_SP_P = COLUMNS('sp_p')
-C_U1 = COLUMNS('u1')
-C_U2 = COLUMNS('u2')
-C_SAT = COLUMNS('sat')
-C_GUARD_REJ = COLUMNS('guard_rej')
-C_SURF = COLUMNS('surf', 2)  # two sliding surfaces
-C_EST = COLUMNS('est', 9)  # up to nine estimates
+COLUMNS = Slots('C_', '''
+    n
+    p
+    v
+    s
+    q1
+    q2
+    p1
+    load
+    q1d
+    p1d
+    rej
+    sens_p
+    sens_s
+    sp_v
+    sp_p
+    u1
+    u2
+    sat
+    guard_rej
+    surf:2     two sliding surfaces
+    est:9      up to nine estimates
+''')
+(C_N, C_P, C_V, C_S, C_Q1, C_Q2, C_P1, C_LOAD, C_Q1D, C_P1D, C_REJ, C_SENS_P, C_SENS_S, C_SP_V,
+ C_SP_P, C_U1, C_U2, C_SAT, C_GUARD_REJ, C_SURF, C_EST) = COLUMNS
 N_COLUMNS = COLUMNS.size
 
 # guard slots: held set point, whether one is held, held command, rejections
-GUARD = Slots('G_')
-G_SP_V = GUARD('sp_v')
-G_SP_P = GUARD('sp_p')
-G_SP_SET = GUARD('sp_set')
-G_U1 = GUARD('u1')
-G_U2 = GUARD('u2')
-G_REJ = GUARD('rej')
-G_UPDATED = GUARD('updated')
+GUARD = Slots('G_', '''
+    sp_v
+    sp_p
+    sp_set
+    u1
+    u2
+    rej
+    updated
+''')
+G_SP_V, G_SP_P, G_SP_SET, G_U1, G_U2, G_REJ, G_UPDATED = GUARD
 # effort slots of one zone (effort_add with C = 2 channels)
-EFFORT = Slots('F_')
-F_PREV = EFFORT('prev', 2)
-F_TV = EFFORT('tv', 2)
-F_HITS = EFFORT('hits', 2)
-F_STEPS = EFFORT('steps')
-F_COUNTED = EFFORT('counted')
-F_SETTLE = EFFORT('settle')
+EFFORT = Slots('F_', '''
+    prev:2
+    tv:2
+    hits:2
+    steps
+    counted
+    settle
+''')
+F_PREV, F_TV, F_HITS, F_STEPS, F_COUNTED, F_SETTLE = EFFORT
 EDGE = 1e-9
 # health scalars: err_p, err_rel, err_stroke, largest step-doubling error seen
-HEALTH = Slots('H_')
-H_ERR_P = HEALTH('err_p')
-H_ERR_REL = HEALTH('err_rel')
-H_ERR_S = HEALTH('err_s')
-H_MAX = HEALTH('max')
+HEALTH = Slots('H_', '''
+    err_p
+    err_rel
+    err_s
+    max
+''')
+H_ERR_P, H_ERR_REL, H_ERR_S, H_MAX = HEALTH
 # plant held-command slots: u1, u2, rejected commands, events
-HELD = Slots('P_')
-P_U1 = HELD('u1')
-P_U2 = HELD('u2')
-P_REJ = HELD('rej')
-P_EVENTS = HELD('events')
+HELD = Slots('P_', '''
+    u1
+    u2
+    rej
+    events
+''')
+P_U1, P_U2, P_REJ, P_EVENTS = HELD
 
 
 @njit(cache=True)
