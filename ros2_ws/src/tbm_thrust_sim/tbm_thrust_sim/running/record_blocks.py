@@ -55,18 +55,25 @@ def zone_blocks(zone_id: int, controller: str, state: Columns, sensors: Columns,
 
 
 def attitude_blocks(attitude: Columns, measured: Columns, setpoint: Columns,
-                    controller: str, status: Columns) -> list[columns.Block]:
+                    controller: str, status: Columns, *, estimate: Columns,
+                    inclinometer: Columns | None = None) -> list[columns.Block]:
     """The shield runner's attitude topics of a block, in its order: /tbm/attitude (truth),
-    /tbm/attitude/measured (guidance reading), /tbm/attitude/setpoint and the attitude
-    controller's /tbm/attitude/controller_state (zone_id 255).
+    /tbm/attitude/measured (guidance reading), /tbm/attitude/inclinometer (where one is
+    fitted), /tbm/attitude/estimate (what the attitude law used), /tbm/attitude/setpoint and
+    the attitude controller's /tbm/attitude/controller_state (zone_id 255).
 
-    :param attitude: ShieldAttitude: pitch, yaw (rad), pitch_rate, yaw_rate (rad/s).
+    :param attitude: ShieldAttitude: pitch, yaw (rad), pitch_rate, yaw_rate (rad/s), age (s).
     :param measured: ShieldAttitude, the guidance system's reading.
+    :param estimate: ShieldAttitude, the attitude controller's fused estimate.
+    :param inclinometer: ShieldAttitude, the inclinometer's reading (or None).
     :param setpoint: AttitudeSetpoint: pitch, yaw (rad).
     :param status: ControllerState fields as in :func:`zone_blocks`.
     """
-    return [columns.Block(m.ATTITUDE, m.SHIELD_ATTITUDE, attitude),
-            columns.Block(m.ATTITUDE_MEASURED, m.SHIELD_ATTITUDE, measured),
+    extra = ([columns.Block(m.ATTITUDE_INCLINOMETER, m.SHIELD_ATTITUDE, inclinometer)]
+             if inclinometer is not None else [])
+    return [columns.Block(m.ATTITUDE, m.SHIELD_ATTITUDE, {'age': 0.0, **attitude}),
+            columns.Block(m.ATTITUDE_MEASURED, m.SHIELD_ATTITUDE, measured), *extra,
+            columns.Block(m.ATTITUDE_ESTIMATE, m.SHIELD_ATTITUDE, estimate),
             columns.Block(m.ATTITUDE_SETPOINT_TOPIC, m.ATTITUDE_SETPOINT, setpoint),
             columns.Block(m.ATTITUDE_CONTROLLER_STATE, m.CONTROLLER_STATE,
                           {'zone_id': m.ATTITUDE_CONTROLLER_ID, 'controller': controller,

@@ -7,6 +7,7 @@ back into the objects, so that afterwards they are where the Python loop of
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from tbm_thrust_control.attitude_loop import AllocationEstimator
 from tbm_thrust_control.base import GuardedController
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.estimators.attitude_observer import MeasuredAttitudeController
 from tbm_thrust_sim.plant.events import EventLog
 from tbm_thrust_sim.plant.health import HealthMonitor
@@ -58,7 +60,8 @@ class CompiledShieldRun:
                  att_ctrl: MeasuredAttitudeController, estimator: AllocationEstimator,
                  alloc_cfg: np.ndarray, model: ShieldModel, x: ShieldState,
                  bank: SensorBank, effort: EffortMeter, monitor: HealthMonitor,
-                 events: EventLog, h: float, dec: int) -> None:
+                 events: EventLog, h: float, dec: int,
+                 fusion: AttitudeFusion | None = None) -> None:
         self.scenario, self.zcs, self.att = scenario, list(zone_ctrls), att_ctrl
         self.estimator, self.alloc_cfg, self.model = estimator, alloc_cfg, model
         self.bank, self.effort, self.monitor, self.events = bank, effort, monitor, events
@@ -98,6 +101,14 @@ class CompiledShieldRun:
         self.rows = np.zeros((BLOCK // dec + 2, sl.ROW))
         self.before = np.zeros(N * 6 + 6 + sl.HELD_SIZE)
         self._dummy_noise = np.zeros((1, bank.n_ch))
+        self.fusion = fusion
+        on = {} if fusion is None else {
+            'on': 1.0, 'bearing_p': fusion.params.bearing_pressure,
+            'stroke_lim': fusion.params.stroke_max - fusion.params.stroke_margin}
+        self.fu = sl.FUSE.pack(on, incl_bias=bank.params.inclinometer_bias,
+                               incl_lever=bank.params.inclinometer_lever)
+        self.fcfg = fusion.cfg if fusion is not None else np.zeros(1)
+        self.fst = fusion.st if fusion is not None else np.zeros(1)
 
     def machine_state(self, Z: np.ndarray, S: np.ndarray, contact: np.ndarray,
                       held: np.ndarray) -> MachineState:
@@ -136,7 +147,8 @@ class CompiledShieldRun:
                 bank.out_rate, att.cfg, att.st, law.cfg, law.st, self.estimator.cfg,
                 self.estimator.st, self.alloc_cfg, np.zeros(12), self.guard, self.ecfg,
                 self.est, self.eout, self.law, self.lcfg, self.lst, self.ccfg, self.cst,
-                self.eff, self.monitor.lim, self.hp, self.counters, self.rows, self.before)
+                self.eff, self.monitor.lim, self.hp, self.counters, self.rows, self.before,
+                self.fu, self.fcfg, self.fst)
             bank._n = done - 1
             self._write_back(done)
             if n_rows:
@@ -191,9 +203,10 @@ class CompiledShieldRun:
 
 
 def record_rows(sink: BlockWriter | Sink, rows: np.ndarray, h_ns: int, law: int,
-                names: Sequence[str], att_name: str, att_surfaces: int) -> None:
+                names: Sequence[str], att_name: str, att_surfaces: int,
+                inclinometer: bool = False) -> None:
     """The four zones' topics and the attitude topics of a block of rows, in the order the
-    Python loop publishes them sample by sample."""
+    Python loop publishes them sample by sample (``inclinometer``: one is fitted)."""
     stamps = rows[:, sl.A_N].astype(np.int64) * h_ns
     blocks = []
     for i in range(N):
@@ -204,11 +217,18 @@ def record_rows(sink: BlockWriter | Sink, rows: np.ndarray, h_ns: int, law: int,
         {'pitch': r[:, sl.A_PITCH], 'yaw': r[:, sl.A_YAW], 'pitch_rate': r[:, sl.A_PITCH_RATE],
          'yaw_rate': r[:, sl.A_YAW_RATE]},
         {'pitch': r[:, sl.A_M_PITCH], 'yaw': r[:, sl.A_M_YAW],
-         'pitch_rate': r[:, sl.A_M_PITCH_RATE], 'yaw_rate': r[:, sl.A_M_YAW_RATE]},
+         'pitch_rate': r[:, sl.A_M_PITCH_RATE], 'yaw_rate': r[:, sl.A_M_YAW_RATE],
+         'age': r[:, sl.A_M_AGE]},
         {'pitch': r[:, sl.A_SP_PITCH], 'yaw': r[:, sl.A_SP_YAW]}, att_name,
         {'sliding_surface': r[:, sl.A_SURF:sl.A_SURF + att_surfaces],
          'estimates': r[:, sl.A_EST:sl.A_MOMENT2 + 1], 'saturated': r[:, sl.A_SAT],
-         'rejected_inputs': 0})
+         'rejected_inputs': 0},
+        estimate={'pitch': r[:, sl.A_E_PITCH], 'yaw': r[:, sl.A_E_YAW],
+                  'pitch_rate': r[:, sl.A_E_PITCH_RATE], 'yaw_rate': r[:, sl.A_E_YAW_RATE],
+                  'age': 0.0},
+        inclinometer=({'pitch': r[:, sl.A_INCL], 'yaw': math.nan,
+                       'pitch_rate': r[:, sl.A_INCL_RATE], 'yaw_rate': math.nan,
+                       'age': r[:, sl.A_INCL_AGE]} if inclinometer else None))
     record(sink, stamps, blocks)
 
 

@@ -23,6 +23,7 @@ from numba import njit
 from tbm_thrust_control.kernels import allocation_kernel as alk
 from tbm_thrust_control.kernels import attitude_kernel as atk
 from tbm_thrust_control.kernels import estimator_kernel as ek
+from tbm_thrust_control.kernels import fusion_kernel as fk
 from tbm_thrust_control.kernels import refresh_cache
 from tbm_thrust_control.kernels.layout import Slots
 from tbm_thrust_sim.plant import health
@@ -53,9 +54,18 @@ ATTITUDE = Slots('A_', '''
     moment
     moment2
     sat
+    m_age           s, the guidance reading's age
+    incl            rad, the inclinometer's pitch (where fitted)
+    incl_rate       rad/s, its trend
+    incl_age        s, its age
+    e_pitch         rad, the attitude the law was given (the fused estimate)
+    e_yaw
+    e_pitch_rate    rad/s, the attitude observer's rates
+    e_yaw_rate
 ''', A0)
 (A_N, A_PITCH, A_YAW, A_PITCH_RATE, A_YAW_RATE, A_M_PITCH, A_M_YAW, A_M_PITCH_RATE, A_M_YAW_RATE,
- A_SP_PITCH, A_SP_YAW, A_SURF, A_SURF2, A_EST, A_EST2, A_MOMENT, A_MOMENT2, A_SAT) = ATTITUDE
+ A_SP_PITCH, A_SP_YAW, A_SURF, A_SURF2, A_EST, A_EST2, A_MOMENT, A_MOMENT2, A_SAT, A_M_AGE,
+ A_INCL, A_INCL_RATE, A_INCL_AGE, A_E_PITCH, A_E_YAW, A_E_PITCH_RATE, A_E_YAW_RATE) = ATTITUDE
 ROW = ATTITUDE.stop
 
 # scenario slots: advance speed and pressure set points, pitch (start, end), yaw (start,
@@ -86,6 +96,18 @@ HELD = Slots('H_', '''
 ''')
 H_U1, H_U2, H_REJ, H_EVENTS, H_LAST = HELD
 HELD_SIZE = HELD.size
+# the attitude side's fusion settings the loop applies around fusion_kernel.fusion_step
+FUSE = Slots('FU_', '''
+    on           1.0: the attitude law reads the fused estimate (else the guidance as it is)
+    bearing_p    Pa, a jack bears above this chamber pressure (fusion.bearing_pressure)
+    stroke_lim   m, and short of this stroke (fusion.stroke_max - fusion.stroke_margin)
+    incl_bias    rad, the inclinometer's zero offset (sensors.inclinometer_bias)
+    incl_lever   m, its lever arm ahead of the pivot (sensors.inclinometer_lever)
+    prev_rate    rad/s, the pitch rate of the step before (its tangential acceleration)
+''')
+FU_ON, FU_BEARING_P, FU_STROKE_LIM, FU_INCL_BIAS, FU_INCL_LEVER, FU_PREV_RATE = FUSE
+FUSE_SIZE = FUSE.size
+G = 9.80665
 
 
 @njit(cache=True)
@@ -154,16 +176,23 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
               law: int, lcfg: np.ndarray, lst: np.ndarray, ccfg: np.ndarray,
               cst: np.ndarray, eff: np.ndarray, lim: np.ndarray, hp: np.ndarray,
               counters: np.ndarray, rows: np.ndarray,
-              before: np.ndarray) -> tuple[int, int, int]:
+              before: np.ndarray, fu: np.ndarray, fcfg: np.ndarray,
+              fst: np.ndarray) -> tuple[int, int, int]:
     """Steps n0 .. n1 - 1 (module docstring); per zone i the arrays' row i (guard, ecfg,
     est, eout, lcfg, lst, ccfg, cst; eff has 2 N channels). Returns (the step after the
     last one done, rows written, why it stopped: 0 the end of the block, 1 the health
     monitor must report the last step, 2 it raised plant events (3 both)); ``before``
-    holds the state before that step: Z (N*5), S (6), contact (N), held."""
+    holds the state before that step: Z (N*5), S (6), contact (N), held. ``fu`` (FUSE
+    layout), ``fcfg``, ``fst``: the fused attitude estimator's settings and arrays."""
     n_rows = 0
     e_ext = np.empty(N)
     v_jack = np.empty(N)
-    truth = np.empty(2 * N + 2)
+    nch = period.shape[0]
+    truth = np.empty(nch)
+    incl = nch > 2 * N + 2  # the inclinometer's channel after the guidance's two
+    strokes = np.empty(N)
+    bearing = np.empty(N)
+    kg, ki = 2 * N, 2 * N + 2
     sp = np.empty((N, 2))
     cmd = np.empty(2)
     u1 = np.empty(N)
@@ -191,12 +220,38 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
             truth[2 * i] = Z[i, 4]
             truth[2 * i + 1] = zl.npclip(e_ext[i], 0.0, zp[i, 6])  # MachineModel.strokes
         truth[2 * N], truth[2 * N + 1] = S[2], S[4]
+        if incl:  # sensors.inclinometer_truth
+            acc = (S[3] - (fu[FU_PREV_RATE] if n else S[3])) / h
+            truth[ki] = S[2] + fu[FU_INCL_BIAS] + fu[FU_INCL_LEVER] * acc / G
+        fu[FU_PREV_RATE] = S[3]
         zl._read(n, truth, h, ideal, period, delay, sigma, res, noise[n % noise.shape[0]],
                  history, sheld, sout, srate)
-        # the attitude controller on the guidance reading, then the allocation
+        # the readings' ages (sensors.reading_age) and freshness (SensorBank.fresh)
+        age_g = 0
+        fresh_g = True
+        age_i = 0
+        fresh_i = incl
+        if not ideal:
+            age_g = n if n < delay[kg] else delay[kg] + (n - delay[kg]) % period[kg]
+            fresh_g = n == 0 or age_g == delay[kg]
+            if incl:
+                age_i = n if n < delay[ki] else delay[ki] + (n - delay[ki]) % period[ki]
+                fresh_i = n == 0 or age_i == delay[ki]
+        # the attitude controller on the fused estimate (attitude_loop.attitude_step), then
+        # the allocation
+        pitch_m, yaw_m = sout[kg], sout[kg + 1]
+        if fu[FU_ON] != 0.0:
+            for i in range(N):
+                strokes[i] = sout[2 * i + 1]
+                bearing[i] = 1.0 if (sout[2 * i] > fu[FU_BEARING_P]
+                                     and sout[2 * i + 1] < fu[FU_STROKE_LIM]) else 0.0
+            pitch_m, yaw_m = fk.fusion_step(
+                fcfg, fst, strokes, bearing, sout[kg], sout[kg + 1], float(age_g),
+                1.0 if fresh_g else 0.0, sout[ki] if incl else math.nan,
+                1.0 if fresh_i else 0.0)
         pitch_d, yaw_d = _setpoint(sc, t)
-        m_pitch, m_yaw = atk.measured_step(mcfg, mst, acfg, ast, pitch_d, yaw_d,
-                                           sout[2 * N], sout[2 * N + 1])
+        m_pitch, m_yaw = atk.measured_step(mcfg, mst, acfg, ast, pitch_d, yaw_d, pitch_m,
+                                           yaw_m)
         saturated = False
         if zones_mode:
             for i in range(N):
@@ -265,6 +320,12 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
             attitude_status(acfg, ast, r)
             r[A_MOMENT], r[A_MOMENT2] = m_pitch, m_yaw
             r[A_SAT] = 1.0 if saturated else 0.0
+            r[A_M_AGE] = age_g * h
+            if incl:
+                r[A_INCL], r[A_INCL_RATE], r[A_INCL_AGE] = sout[ki], srate[ki], age_i * h
+            r[A_E_PITCH], r[A_E_YAW] = pitch_m, yaw_m
+            r[A_E_PITCH_RATE] = mst[atk.MS_RATE]
+            r[A_E_YAW_RATE] = mst[atk.MS_RATE + 1]
         # the plant step; the health check; the events
         if not zones_mode:  # the ideal actuators apply the demanded moments
             m_ideal[0], m_ideal[1] = m_pitch, m_yaw
@@ -300,4 +361,4 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
     return n1, n_rows, 0
 
 
-refresh_cache(globals(), [alk, atk, ek, mk, zl, health, zl.ak, zl.ck, zl.pk])
+refresh_cache(globals(), [alk, atk, ek, fk, mk, zl, health, zl.ak, zl.ck, zl.pk])

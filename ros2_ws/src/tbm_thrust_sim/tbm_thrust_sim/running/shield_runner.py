@@ -124,13 +124,14 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
         guarded = [c for c in zcs if isinstance(c, GuardedController)]
         loop = shield_compiled.CompiledShieldRun(
             scenario, guarded, att_ctrl, estimator, alloc_p.cfg, model, x, bank, effort,
-            monitor, events, h, dec)
+            monitor, events, h, dec, fusion)
         names = [c.name for c in zcs]
         surfaces = shield_compiled.attitude_surfaces(att_ctrl)
 
         def publish(rows: np.ndarray) -> None:
             shield_compiled.record_rows(blocks if blocks is not None else sink, rows, h_ns,
-                                        loop.law, names, att_ctrl.name, surfaces)
+                                        loop.law, names, att_ctrl.name, surfaces,
+                                        bank.inclinometer)
 
         x, saturations = loop.run(n_steps, publish,
                                   progress.update if progress is not None else None)
