@@ -669,6 +669,30 @@ def test_bearing_flags_are_debounced_and_a_dropped_one_acts_at_once() -> None:
     assert f.health()['rereferences'] == 2
 
 
+def test_a_bad_stroke_drops_its_jack_and_two_jacks_off_hold_the_odometry() -> None:
+    """A NaN stroke is a jack off the ring until it has read again for the debounce (the
+    estimate, on the 3-jack form, does not see it); with two adjacent jacks off neither plane
+    has an odometry (x, theta, psi from two strokes): both are held, and the rotation in
+    the meantime is what the estimate misses until the next fixes."""
+    f = AttitudeFusion(FUSED, H, R_Z)
+    s = np.array([1.0, 1.1, 0.9, 1.2])
+    f.reset(0.0, 0.0, s)
+    rot = np.array([R_Z, 0.0, -R_Z, 0.0]) * 1e-5  # pitch +0.01 mm/m
+    bad = s + rot
+    bad[0] = math.nan
+    p, _ = f.step(bad)
+    assert p == pytest.approx(1e-5, abs=1e-15)  # the 3-jack form: s_r + s_l - 2 s_b
+    assert f.health()['jacks_pitch'] == ('right', 'bottom', 'left')
+    p, _ = f.step(s + 2 * rot)
+    assert p == pytest.approx(2e-5, abs=1e-15)
+    off = np.array([0.0, 0.0, 1.0, 1.0])
+    p, y = f.step(s + 3 * rot, off)
+    hl = f.health()
+    assert (hl['jacks_pitch'], hl['jacks_yaw']) == ((), ())
+    held = f.step(s + 4 * rot, off)
+    assert held == (p, y)
+
+
 def test_parameters_are_validated_with_the_fusion_prefix() -> None:
     with pytest.raises(InputError, match=r'fusion\.tau'):
         FusionParams(tau=0.0)

@@ -214,12 +214,12 @@ class AttitudeFusion:
         st, cfg, h = self.st, self.cfg, self.h
         n = float(st[fk.S_N])
         fixes = int(st[fk.S_FIXES])
-        since = (n - 1.0 - st[fk.S_FIX_M]) if fixes else n
+        since = float(n - 1.0 - st[fk.S_FIX_M]) if fixes else n
         age = max(since, 0.0) * h
 
         def sigma(p: int) -> float:
             grow = (n - 1.0 - st[fk.S_T_UPD + p]) * h
-            var = st[fk.S_PBB + p] + cfg[fk.C_Q_B] * max(grow, 0.0)
+            var = float(st[fk.S_PBB + p] + cfg[fk.C_Q_B] * max(grow, 0.0))
             return math.sqrt(max(var, 0.0))
 
         return {
@@ -228,7 +228,7 @@ class AttitudeFusion:
             'innovation_inclinometer': float(st[fk.S_NU_I]),
             'fix_age': age,
             'fix_latency': float(st[fk.S_FIX_AGE]) * h if fixes else math.nan,
-            'no_fix': age > cfg[fk.C_TIMEOUT] * h,
+            'no_fix': bool(age > cfg[fk.C_TIMEOUT] * h),
             'fixes': fixes,
             'fixes_rejected': int(st[fk.S_REJECTED]),
             'inclinometer_readings': int(st[fk.S_INCL_N]),
