@@ -19,84 +19,61 @@ change of the kernel they inline, which lives in another file).
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from numba import njit
 
-from tbm_thrust_control.kernels import fusion_kernel as fk
-from tbm_thrust_control.spec import InputError
-
-
-def _bind_the_package_estimators() -> None:
-    """Import ``tbm_thrust_control.estimators`` from the package, not from this directory.
-
-    The rootdir conftest puts tests/ on sys.path, and an editable install finds the package
-    through a meta-path finder consulted after the path finder: ``tbm_thrust_control`` then
-    resolves to the namespace of tests/tbm_thrust_control (its modules still load, through
-    the editable finder), and this directory, tests/tbm_thrust_control/estimators, would be
-    taken for the package's ``estimators``. An installed package (colcon) is not affected."""
-    name = 'tbm_thrust_control.estimators'
-    if getattr(sys.modules.get(name), '__file__', None):
-        return
-    root = Path(str(fk.__file__)).parent.parent / 'estimators'
-    spec = importlib.util.spec_from_file_location(name, root / '__init__.py',
-                                                  submodule_search_locations=[str(root)])
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-
-
-_bind_the_package_estimators()
-
-from tbm_thrust_control.estimators.attitude_fusion import (  # noqa: E402
+from tbm_thrust_control.estimators.attitude_fusion import (
     MM_M,
     AttitudeFusion,
     FusionParams,
     config,
 )
+from tbm_thrust_control.kernels import fusion_kernel as fk
+from tbm_thrust_control.kernels.layout import Slots
+from tbm_thrust_control.spec import InputError
 
 H = 1e-3
 R_Z = 0.9 * 3.15
 K = 1.0 / (2.0 * R_Z)
 
 # -- the synthetic shield and its sensors: a scenario vector -----------------------------------
-SC = fk.Layout()
-SC_H = SC.add('h')
-SC_R = SC.add('r')
-SC_V = SC.add('v')  # m/s advance
-SC_TH = SC.add('th', 5)  # theta0, B, Omega, A, omega
-SC_PS = SC.add('ps', 5)
-SC_S_SIGMA = SC.add('s_sigma')
-SC_S_RES = SC.add('s_res')
-SC_S_DELAY = SC.add('s_delay')  # steps
-SC_G_SIGMA = SC.add('g_sigma')
-SC_G_RES = SC.add('g_res')
-SC_G_PERIOD = SC.add('g_period')  # steps
-SC_G_DELAY = SC.add('g_delay')  # steps
-SC_OUT = SC.add('out', 2)  # guidance outage [from, to): no fix taken (steps)
-SC_I_ON = SC.add('i_on')
-SC_I_SIGMA = SC.add('i_sigma')
-SC_I_PERIOD = SC.add('i_period')
-SC_I_BIAS = SC.add('i_bias')
-SC_RING = SC.add('ring')  # step of a ring change (-1: none)
-SC_BACK = SC.add('back')  # m, strokes back at the ring change
-SC_TAPER = SC.add('taper', 2)  # rad, the new ring's taper (pitch, yaw)
-SC_BUILD = SC.add('build')  # steps standing with the jacks off the ring (0: instantaneous)
-SC_PRESS = SC.add('press')  # steps from touching to pressurised (flags back)
-SC_SETTLE = SC.add('settle')  # m, the top pad's settling on the new ring ...
-SC_SETTLE_TAU = SC.add('settle_tau')  # ... decaying over these steps
-SC_JACK = SC.add('jack')  # zone lifted off the ring (-1: none) ...
-SC_JOFF = SC.add('joff', 2)  # ... over [from, to) steps
-SC_LIFT = SC.add('lift')  # m, retracted over the first second
-SC_RESEAT = SC.add('reseat')  # m, its stroke offset after it returns
+SC = Slots('SC_', '''
+    h
+    r
+    v           m/s advance
+    th:5        theta0, B, Omega, A, omega
+    ps:5
+    s_sigma
+    s_res
+    s_delay     steps
+    g_sigma
+    g_res
+    g_period    steps
+    g_delay     steps
+    out:2       guidance outage [from, to): no fix taken (steps)
+    i_on
+    i_sigma
+    i_period
+    i_bias
+    ring        step of a ring change (-1: none)
+    back        m, strokes back at the ring change
+    taper:2     rad, the new ring's taper (pitch, yaw)
+    build       steps standing with the jacks off the ring (0: instantaneous)
+    press       steps from touching to pressurised (flags back)
+    settle      m, the top pad's settling on the new ring ...
+    settle_tau  ... decaying over these steps
+    jack        zone lifted off the ring (-1: none) ...
+    joff:2      ... over [from, to) steps
+    lift        m, retracted over the first second
+    reseat      m, its stroke offset after it returns
+''')
+(SC_H, SC_R, SC_V, SC_TH, SC_PS, SC_S_SIGMA, SC_S_RES, SC_S_DELAY, SC_G_SIGMA, SC_G_RES,
+ SC_G_PERIOD, SC_G_DELAY, SC_OUT, SC_I_ON, SC_I_SIGMA, SC_I_PERIOD, SC_I_BIAS, SC_RING, SC_BACK,
+ SC_TAPER, SC_BUILD, SC_PRESS, SC_SETTLE, SC_SETTLE_TAU, SC_JACK, SC_JOFF, SC_LIFT, SC_RESEAT) = SC
 SC_SIZE = SC.size
 
 Y_OF = np.array([0.0, -1.0, 0.0, 1.0])
@@ -117,7 +94,6 @@ M_HELD = 0  # the guidance's held (pitch, yaw)
 def scenario(**kw: float) -> np.ndarray:
     """The realistic scenario vector with ``kw`` overrides (names of SC's slots; tuples for
     the wider ones)."""
-    sc = np.zeros(SC_SIZE)
     base: dict[str, Any] = {
         'h': H, 'r': R_Z, 'v': 1.2e-3,
         'th': (1.0e-3, 1.0e-3, 2 * math.pi / 600, 3e-5, 10.0),
@@ -129,10 +105,7 @@ def scenario(**kw: float) -> np.ndarray:
         'settle': 0.0, 'settle_tau': 300, 'jack': -1, 'joff': (-1, -1), 'lift': 0.05,
         'reseat': 0.0}
     base.update(kw)
-    for name, value in base.items():
-        i, w, _ = SC.slots[name]
-        sc[i:i + w] = value
-    return sc
+    return SC.pack(base)
 
 
 @njit

@@ -16,6 +16,7 @@ MODULES = [
     'tbm_thrust_control.kernels.pid_kernel', 'tbm_thrust_control.kernels.cascade_kernel',
     'tbm_thrust_control.kernels.estimator_kernel', 'tbm_thrust_control.kernels.asmc_kernel',
     'tbm_thrust_control.kernels.attitude_kernel', 'tbm_thrust_control.kernels.allocation_kernel',
+    'tbm_thrust_control.kernels.fusion_kernel',
     'tbm_thrust_sim.running.zone_kernel', 'tbm_thrust_sim.running.shield_kernel',
     'tbm_thrust_sim.plant.health',
 ]
@@ -25,12 +26,12 @@ def test_offsets_follow_the_declarations() -> None:
     s = Slots('X_', """
         a      first, m
         b:3    three of them
-               (a continued doc)
+               (a continued doc, more indented)
         c
     """, 10)
     assert tuple(s) == (10, 11, 14)
     assert s.size == s.stop == 15
-    assert s.docs == {'a': 'first, m', 'b': 'three of them (a continued doc)', 'c': ''}
+    assert s.docs == {'a': 'first, m', 'b': 'three of them (a continued doc, more indented)', 'c': ''}
 
 
 def test_pack_and_unpack_by_name() -> None:
@@ -46,8 +47,8 @@ def test_pack_and_unpack_by_name() -> None:
 def test_a_field_declared_twice_or_unknown_is_refused() -> None:
     with pytest.raises(ValueError, match='X_A: declared twice'):
         Slots('X_', 'a\na')
-    with pytest.raises(ValueError, match='X_A: width 0 < 1'):
-        Slots('X_', 'a:0')
+    with pytest.raises(ValueError, match='X_A: width -1 < 0'):
+        Slots('X_', 'a:-1')
     s = Slots('X_', 'a')
     with pytest.raises(KeyError, match="no field 'z'"):
         s.pack(z=1.0)

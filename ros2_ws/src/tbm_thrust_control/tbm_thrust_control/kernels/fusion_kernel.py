@@ -54,10 +54,10 @@ R = sigma_g^2; inclinometer: h1 = 1, R = sigma_i^2) gives
 and the estimate is theta_hat = b + c_n (pitch), psi_hat = b + c_n (yaw).
 
 Layout (``cfg`` and ``st`` float64 arrays): the slot constants below are declared in order by
-:class:`Layout` (module-level ints, folded by numba); a per-plane quantity sits at
-SLOT + plane. ``st`` ends with the ring buffer: ``st[S_BUF + 2 k + plane]`` for k in
-[0, nbuf), so its size is :func:`state_size` of the configuration. The kernels call no
-kernel of another file.
+:class:`~tbm_thrust_control.kernels.layout.Slots` (module-level ints, folded by numba); a
+per-plane quantity sits at SLOT + plane. ``st`` ends with the ring buffer:
+``st[S_BUF + 2 k + plane]`` for k in [0, nbuf), so its size is :func:`state_size` of the
+configuration. The kernels call no kernel of another file.
 """
 
 from __future__ import annotations
@@ -67,24 +67,7 @@ import math
 import numpy as np
 from numba import njit
 
-
-class Layout:
-    """Named slots of a float64 array, declared in order: ``add`` returns the next free index
-    (an ``int`` the module keeps as a constant) and reserves ``width`` slots."""
-
-    def __init__(self) -> None:
-        self.size = 0
-        self.slots: dict[str, tuple[int, int, str]] = {}
-
-    def add(self, name: str, width: int = 1, doc: str = '') -> int:
-        """Reserve ``width`` slots named ``name``; their first index."""
-        if name in self.slots:
-            raise ValueError(f'slot {name!r} declared twice')
-        first = self.size
-        self.slots[name] = (first, width, doc)
-        self.size += width
-        return first
-
+from tbm_thrust_control.kernels.layout import Slots
 
 PITCH, YAW = 0, 1
 TOP, RIGHT, BOTTOM, LEFT = 0, 1, 2, 3
@@ -95,60 +78,64 @@ F_FULL = 1.0  # both jacks of the plane's pair
 F_NO_A = 2.0  # the pair's first jack (top / right) missing: 3-jack form
 F_NO_B = 3.0  # the pair's second jack (bottom / left) missing: 3-jack form
 
-CFG = Layout()
-C_H = CFG.add('h', doc='s, control period')
-C_K = CFG.add('k', doc='1/m, 1/(2 r)')
-C_DEBOUNCE = CFG.add('debounce', doc='steps a bearing flag must hold before the jack is used')
-C_JUMP = CFG.add('jump', doc='m, largest stroke change per step taken as motion')
-C_NBUF = CFG.add('nbuf', doc='steps kept in the odometry buffer (largest fix age + 1)')
-C_R_G = CFG.add('r_g', doc='rad^2, guidance fix variance sigma_g^2')
-C_Q_B = CFG.add('q_b', doc="rad^2/s, the offset b's random-walk intensity")
-C_P0_B = CFG.add('p0_b', doc='rad^2, variance of b before the first fix')
-C_INCL = CFG.add('incl', doc='1.0: the inclinometer is used')
-C_R_I = CFG.add('r_i', doc='rad^2, inclinometer reading variance sigma_i^2')
-C_Q_X = CFG.add('q_x', doc="rad^2/s, the inclinometer bias' random-walk intensity")
-C_P0_X = CFG.add('p0_x', doc='rad^2, variance of the inclinometer bias at the start')
-C_INCL_AGE = CFG.add('incl_age', doc='steps, age of an inclinometer reading')
-C_TIMEOUT = CFG.add('timeout', doc='steps without a fix before the no-fix flag')
+CFG = Slots('C_', '''
+    h         s, control period
+    k         1/m, 1/(2 r)
+    debounce  steps a bearing flag must hold before the jack is used
+    jump      m, largest stroke change per step taken as motion
+    nbuf      steps kept in the odometry buffer (largest fix age + 1)
+    r_g       rad^2, guidance fix variance sigma_g^2
+    q_b       rad^2/s, the offset b's random-walk intensity
+    p0_b      rad^2, variance of b before the first fix
+    incl      1.0: the inclinometer is used
+    r_i       rad^2, inclinometer reading variance sigma_i^2
+    q_x       rad^2/s, the inclinometer bias' random-walk intensity
+    p0_x      rad^2, variance of the inclinometer bias at the start
+    incl_age  steps, age of an inclinometer reading
+    timeout   steps without a fix before the no-fix flag
+''')
+(C_H, C_K, C_DEBOUNCE, C_JUMP, C_NBUF, C_R_G, C_Q_B, C_P0_B, C_INCL, C_R_I, C_Q_X, C_P0_X,
+ C_INCL_AGE, C_TIMEOUT) = CFG
 CFG_SIZE = CFG.size
 
-ST = Layout()
-S_STARTED = ST.add('started', doc='1.0 once the odometry has its reference')
-S_N = ST.add('n', doc='index of the next step since the start')
-S_HEAD = ST.add('head', doc='buffer index of the next step: n mod nbuf, kept by a wrap')
-S_RESET = ST.add('reset', doc='1.0 once reset to a known attitude (fusion_reset)')
-S_PREV = ST.add('prev', 4, doc='m, the previous step’s strokes')
-S_HELD = ST.add('held', 4, doc='steps each bearing flag (and a finite stroke) has held')
-S_EVENT_N = ST.add('event_n', doc='step of the last event: a flag rose, a stroke jumped (-1: '
-                   'none)')
-S_EVENT_S = ST.add('event_s', 4, doc="m, the four strokes at the last event")
-S_EVENT_HEAD = ST.add('event_head', doc='buffer index of the last event')
-S_MASK = ST.add('mask', doc='jacks used at the last step, bit i = zone i')
-S_FORM = ST.add('form', 2, doc='F_* odometry form per plane')
-S_OFF = ST.add('off', 2, doc='rad, continuity offset per plane')
-S_C = ST.add('c', 2, doc='rad, odometry c = d + off at the last step per plane')
-S_B = ST.add('b', 2, doc='rad, offset estimate b per plane')
-S_X = ST.add('x', 2, doc='rad, inclinometer bias estimate (pitch; yaw unused)')
-S_PBB = ST.add('pbb', 2, doc='rad^2, covariance of b')
-S_PBX = ST.add('pbx', 2, doc='rad^2, covariance of b and the bias')
-S_PXX = ST.add('pxx', 2, doc='rad^2, covariance of the bias')
-S_T_UPD = ST.add('t_upd', 2, doc='step of the last filter update per plane')
-S_OUT = ST.add('out', 2, doc='rad, the last estimate (pitch, yaw)')
-S_NU = ST.add('nu', 2, doc='rad, innovation of the last fix per plane')
-S_NU_I = ST.add('nu_i', doc='rad, innovation of the last inclinometer reading')
-S_FIX_M = ST.add('fix_m', doc='step the last fix used was taken (-1: none)')
-S_FIX_AGE = ST.add('fix_age', doc='steps, age of the last fix used when it arrived')
-S_FIXES = ST.add('fixes', doc='fixes used')
-S_REJECTED = ST.add('rejected', doc='fixes flagged fresh but not used (too old, not newer, '
-                    'not finite)')
-S_INCL_N = ST.add('incl_n', doc='inclinometer readings used')
-S_REREF = ST.add('reref', doc='re-references (odometry form changes) per plane, summed')
-S_ALL4 = ST.add('all4', doc='1.0 while all four jacks are used')
-S_RING_REF = ST.add('ring_ref', doc='m, s_top + s_bottom - s_right - s_left when all four '
-                    'jacks were last taken into use')
-S_RING_RES = ST.add('ring_res', doc="rad, k times that sum's change since (0 for a rigid "
-                    'ring)')
-S_BUF = ST.add('buf', 0, doc='rad, ring buffer of c: st[S_BUF + 2 k + plane]')
+ST = Slots('S_', '''
+    started     1.0 once the odometry has its reference
+    n           index of the next step since the start
+    head        buffer index of the next step: n mod nbuf, kept by a wrap
+    reset       1.0 once reset to a known attitude (fusion_reset)
+    prev:4      m, the previous step’s strokes
+    held:4      steps each bearing flag (and a finite stroke) has held
+    event_n     step of the last event: a flag rose, a stroke jumped (-1: none)
+    event_s:4   m, the four strokes at the last event
+    event_head  buffer index of the last event
+    mask        jacks used at the last step, bit i = zone i
+    form:2      F_* odometry form per plane
+    off:2       rad, continuity offset per plane
+    c:2         rad, odometry c = d + off at the last step per plane
+    b:2         rad, offset estimate b per plane
+    x:2         rad, inclinometer bias estimate (pitch; yaw unused)
+    pbb:2       rad^2, covariance of b
+    pbx:2       rad^2, covariance of b and the bias
+    pxx:2       rad^2, covariance of the bias
+    t_upd:2     step of the last filter update per plane
+    out:2       rad, the last estimate (pitch, yaw)
+    nu:2        rad, innovation of the last fix per plane
+    nu_i        rad, innovation of the last inclinometer reading
+    fix_m       step the last fix used was taken (-1: none)
+    fix_age     steps, age of the last fix used when it arrived
+    fixes       fixes used
+    rejected    fixes flagged fresh but not used (too old, not newer, not finite)
+    incl_n      inclinometer readings used
+    reref       re-references (odometry form changes) per plane, summed
+    all4        1.0 while all four jacks are used
+    ring_ref    m, s_top + s_bottom - s_right - s_left when all four jacks were last taken
+                into use
+    ring_res    rad, k times that sum's change since (0 for a rigid ring)
+    buf:0       rad, ring buffer of c: st[S_BUF + 2 k + plane]
+''')
+(S_STARTED, S_N, S_HEAD, S_RESET, S_PREV, S_HELD, S_EVENT_N, S_EVENT_S, S_EVENT_HEAD, S_MASK,
+ S_FORM, S_OFF, S_C, S_B, S_X, S_PBB, S_PBX, S_PXX, S_T_UPD, S_OUT, S_NU, S_NU_I, S_FIX_M,
+ S_FIX_AGE, S_FIXES, S_REJECTED, S_INCL_N, S_REREF, S_ALL4, S_RING_REF, S_RING_RES, S_BUF) = ST
 ST_FIXED = ST.size
 
 

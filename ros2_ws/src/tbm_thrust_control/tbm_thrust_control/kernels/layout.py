@@ -3,8 +3,8 @@
 The kernels and the compiled loops keep their configuration, state and output rows in flat
 float64 arrays whose slots are module-level ``int`` constants (numba folds them). A
 :class:`Slots` declares such an array in one text, a field a line (``name`` or
-``name:width``, then what it holds and its unit; a line that does not start with a name
-continues the last one's text), and the module's constants are unpacked
+``name:width``, then what it holds and its unit; a line indented deeper continues the last
+one's text), and the module's constants are unpacked
 from it in the same order, so no offset is counted by hand::
 
     CFG = Slots('C_', '''
@@ -33,8 +33,8 @@ class Slots:
     """The fields of one packed array: name -> (offset, width), in declaration order.
 
     ``prefix`` names the module constants (``prefix + NAME.upper()``); ``spec`` has a field
-    a line, ``name[:width] [doc]``; ``start`` is the offset of the first field (a block
-    inside a larger row).
+    a line, ``name[:width] [doc]`` (width 0: an open-ended tail whose length the array's
+    owner sets); ``start`` is the offset of the first field (a block inside a larger row).
     """
 
     def __init__(self, prefix: str, spec: str, start: int = 0) -> None:
@@ -44,17 +44,21 @@ class Slots:
         self.docs: dict[str, str] = {}
         offset = start
         last = ''
-        for line in spec.strip().splitlines():
+        lines = [line for line in spec.splitlines() if line.strip()]
+        indent = min((len(x) - len(x.lstrip()) for x in lines), default=0)
+        for line in lines:
             head, _, doc = line.strip().partition(' ')
             name, _, w = head.partition(':')
-            if not name.isidentifier():  # a doc's continuation line
+            if len(line) - len(line.lstrip()) > indent and last:  # a doc's continuation
                 self.docs[last] += ' ' + line.strip()
                 continue
+            if not name.isidentifier():
+                raise ValueError(f'{prefix}: {name!r} is not a field name')
             width = int(w) if w else 1
             if name in self.fields:
                 raise ValueError(f'{prefix}{name.upper()}: declared twice')
-            if width < 1:
-                raise ValueError(f'{prefix}{name.upper()}: width {width} < 1')
+            if width < 0:
+                raise ValueError(f'{prefix}{name.upper()}: width {width} < 0')
             self.fields[name] = (offset, width)
             self.docs[name] = doc.strip()
             offset += width
