@@ -31,7 +31,8 @@ def test_offsets_follow_the_declarations() -> None:
     """, 10)
     assert tuple(s) == (10, 11, 14)
     assert s.size == s.stop == 15
-    assert s.docs == {'a': 'first, m', 'b': 'three of them (a continued doc, more indented)', 'c': ''}
+    assert s.docs == {'a': 'first, m', 'b': 'three of them (a continued doc, more indented)',
+                      'c': ''}
 
 
 def test_pack_and_unpack_by_name() -> None:
