@@ -218,6 +218,7 @@ def load_kernels() -> None:
     for law in (ak.smc_step, ak.pid_step):  # a hand-over's probes call the law directly
         law.compile((arr, arr, f, f, f, f, f, f))
     ak.observe.compile((arr, arr, i, f))
+    ak.internal_model.compile((arr, arr, i, f))
     alk.estimate_allocate.compile((arr, arr, arr, arr, arr, f, f, f, arr))
     alk.estimate.compile((arr, arr, arr, arr))
     alk.allocate.compile((arr, arr, arr, f, f, f, arr))

@@ -23,9 +23,13 @@ the zones' part in the machine's cascade (docs/CONTROL.md); no pressure low-pass
 ASMC's is for its speed chain, which the machine mode does not use: it would only lag the
 chamber-pressure loop)."""
 
-ZONES_ATTITUDE_DEFAULTS: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), ('c_i', 1.0))
+ZONES_ATTITUDE_DEFAULTS: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), ('c_i', 1.0),
+                                                          ('internal_model_gain', 3e8))
 """Attitude controller parameters the zones-mode scenarios default: a loop designed for the
-zones' lag."""
+zones' lag, with an internal model of seed 001's 10 rad/s moment w(t) (k_r 3e8 N m/(rad s),
+phase -107.5 deg: in the linearised loop the sensitivity peak stays at 1.84 over the ring and
+|S| at 10 rad/s is 0.024; the simulated SMC loop goes unstable at 3e9, so 3e8 keeps a gain
+margin of 10; docs/CONTROL.md)."""
 
 
 @dataclasses.dataclass(frozen=True)

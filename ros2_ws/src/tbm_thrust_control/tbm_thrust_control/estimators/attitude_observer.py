@@ -27,6 +27,28 @@ class AttitudeObserverParams:
     observer_bandwidth: float = param(
         0.0, 'rad/s', 0.0, 1e5,
         'observer on the measured pitch/yaw for the rates (0: deadbeat, backward difference)')
+    internal_model_gain: float = param(
+        0.0, 'N m/(rad s)', 0.0, 1e12,
+        'gain k_r of the internal model of a periodic moment (resonant term; 0: none)')
+    internal_model_omega: float = param(
+        10.0, 'rad/s', 0.01, 1e3,
+        "the periodic moment's angular frequency (on a machine: from the cutterhead's speed; "
+        "seed 001's w(t): 10 rad/s)")
+    internal_model_phase: float = param(
+        -1.876, 'rad', -math.pi, math.pi,
+        "phase phi of the resonant term: the sensitivity-weighted plant's at that frequency "
+        '(-107.5 deg for the zones-mode loops, docs/CONTROL.md)')
+
+
+def internal_model_arrays(p: AttitudeObserverParams, dt: float) -> dict[str, Any]:
+    """The internal model's slots of the measured attitude's ``cfg``
+    (kernels.attitude_kernel MC_IM_*): the exact zero-order-hold discretisation over dt of
+    z1' = z2, z2' = -w0^2 z1 + e, output w0 sin(phi) z1 + cos(phi) z2."""
+    w0, phi = p.internal_model_omega, p.internal_model_phase
+    c, s = math.cos(w0 * dt), math.sin(w0 * dt)
+    return {'im_k': p.internal_model_gain, 'im_a': (c, s / w0, -w0 * s, c),
+            'im_b': ((1.0 - c) / w0**2, s / w0),
+            'im_c': (w0 * math.sin(phi), math.cos(phi))}
 
 
 HANDOVER_TAU = 1.0
@@ -80,10 +102,11 @@ class MeasuredAttitudeController:
         self.law = law
         self.name = law.name
         self.params = law.params
-        self.cfg = np.zeros(ak.MC_N)
-        self.cfg[ak.MC_DT] = dt
-        self.cfg[ak.MC_ALPHA], self.cfg[ak.MC_BETA] = alpha_beta_gains(bandwidth, dt)
-        self.cfg[ak.MC_DECAY] = math.exp(-dt / HANDOVER_TAU)
+        alpha, beta = alpha_beta_gains(bandwidth, dt)
+        im = (internal_model_arrays(law.params, dt)
+              if isinstance(getattr(law, 'params', None), AttitudeObserverParams) else {})
+        self.cfg = ak.MC.pack(im, dt=dt, alpha=alpha, beta=beta,
+                              decay=math.exp(-dt / HANDOVER_TAU))
         self.st = np.zeros(ak.MS_N)
         self.observers = (self._Observer(self, 0), self._Observer(self, 1))
         self.bias = (0.0, 0.0)
@@ -110,6 +133,9 @@ class MeasuredAttitudeController:
         pitch_hat, yaw_hat = (float(o.x) for o in self.observers)
         moments: tuple[float, float] = self.law.update(t, pitch_d, yaw_d, pitch_hat, yaw_hat,
                                                        float(rates[0]), float(rates[1]))
+        if self.cfg[ak.MC_IM_K] != 0.0:  # the internal model (kernels: measured_step)
+            moments = (moments[0] + ak.internal_model(self.cfg, self.st, 0, pitch_d - pitch_hat),
+                       moments[1] + ak.internal_model(self.cfg, self.st, 1, yaw_d - yaw_hat))
         if self.bias != (0.0, 0.0):  # what a hand-over left, decaying
             decay = self.cfg[ak.MC_DECAY]
             moments = (moments[0] + self.bias[0], moments[1] + self.bias[1])
@@ -135,10 +161,15 @@ class MeasuredAttitudeController:
             x_hat = [float(o.x if o.x is not None else x)
                      for o, x in zip(self.observers, (pitch, yaw), strict=True)]
             rates = [float(o.rate) for o in self.observers]
+            self.st[ak.MS_IM:ak.MS_IM + 4] = previous.st[ak.MS_IM:ak.MS_IM + 4]
         else:
             rates = [float(o.update(x)) for o, x in zip(self.observers, (pitch, yaw),
                                                          strict=True)]
             x_hat = [float(o.x) for o in self.observers]
+        # the internal model carries on (its state taken over): the law makes the rest
+        im = [ak.internal_model(self.cfg, self.st, i, d - x)
+              for i, (d, x) in enumerate(zip((pitch_d, yaw_d), x_hat, strict=True))]
+        moments = (moments[0] - im[0], moments[1] - im[1])
         law = self.law
         if not hasattr(law, 'integral'):
             out = law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1], rates[0], rates[1])

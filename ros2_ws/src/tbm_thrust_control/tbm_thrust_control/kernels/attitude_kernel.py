@@ -78,12 +78,16 @@ ST_N = ST.size
 
 # measured attitude cfg
 MC = Slots('MC_', '''
-    dt     s
-    alpha  observer gains
+    dt      s
+    alpha   observer gains
     beta
-    decay  exp(-dt/tau_h), the hand-over offset's decay per step
+    decay   exp(-dt/tau_h), the hand-over offset's decay per step
+    im_k    N m/(rad s), the internal model's gain k_r (0: none)
+    im_a:4  its exact zero-order-hold transition (a11, a12, a21, a22) over dt
+    im_b:2  its input vector
+    im_c:2  its output row (w0 sin phi, cos phi)
 ''')
-MC_DT, MC_ALPHA, MC_BETA, MC_DECAY = MC
+MC_DT, MC_ALPHA, MC_BETA, MC_DECAY, MC_IM_K, MC_IM_A, MC_IM_B, MC_IM_C = MC
 MC_N = MC.size
 # measured attitude state, per plane (SLOT + plane)
 MS = Slots('MS_', '''
@@ -91,8 +95,9 @@ MS = Slots('MS_', '''
     rate:2   rad/s, observer's rate
     x_set:2  1.0 once the observer has its first sample
     bias:2   N m, a hand-over's remaining output offset
+    im:4     the internal model's state per plane (z1, z2 at MS_IM + 2 plane)
 ''')
-MS_X, MS_RATE, MS_X_SET, MS_BIAS = MS
+MS_X, MS_RATE, MS_X_SET, MS_BIAS, MS_IM = MS
 MS_N = MS.size
 
 
@@ -199,16 +204,39 @@ def observe(mcfg: np.ndarray, mst: np.ndarray, i: int, x: float) -> float:
 
 
 @njit(cache=True, inline='always')
+def internal_model(mcfg: np.ndarray, mst: np.ndarray, i: int, e: float) -> float:
+    """Plane i's internal model of a periodic moment at w0: the resonant term
+    M_r = k_r R(s) e,  R(s) = (w0 sin phi + s cos phi) / (s^2 + w0^2)  (e = x_d - x_hat, rad),
+    whose gain is unbounded at w0, so that a moment at w0 is rejected whatever the loop's
+    bandwidth; phi turns its phase so that near w0 it acts as negative feedback through the
+    loop's sensitivity-weighted plant (docs/CONTROL.md). Exact for e held over dt: z+ = A z +
+    b e, M_r = k_r c . z (the output taken before the update: a held command)."""
+    k = mcfg[MC_IM_K]
+    if k == 0.0:
+        return 0.0
+    j = MS_IM + 2 * i
+    z1, z2 = mst[j], mst[j + 1]
+    out = k * (mcfg[MC_IM_C] * z1 + mcfg[MC_IM_C + 1] * z2)
+    mst[j] = mcfg[MC_IM_A] * z1 + mcfg[MC_IM_A + 1] * z2 + mcfg[MC_IM_B] * e
+    mst[j + 1] = mcfg[MC_IM_A + 2] * z1 + mcfg[MC_IM_A + 3] * z2 + mcfg[MC_IM_B + 1] * e
+    return out
+
+
+@njit(cache=True, inline='always')
 def measured_step(mcfg: np.ndarray, mst: np.ndarray, cfg: np.ndarray, st: np.ndarray,
                   pitch_d: float, yaw_d: float, pitch: float,
                   yaw: float) -> tuple[float, float]:
     """MeasuredAttitudeController.update: the observers on the measured pitch and yaw (rad),
-    the law (:func:`law_step` on ``cfg``, ``st``) on their estimates, plus the decaying
+    the law (:func:`law_step` on ``cfg``, ``st``) on their estimates, the internal model of
+    the periodic moment (:func:`internal_model`, where its gain is set), plus the decaying
     hand-over offset; moments (N m) for [t, t + dt)."""
     rate_pitch = observe(mcfg, mst, 0, pitch)
     rate_yaw = observe(mcfg, mst, 1, yaw)
     m_pitch, m_yaw = law_step(cfg, st, pitch_d, yaw_d, mst[MS_X], mst[MS_X + 1], rate_pitch,
                               rate_yaw)
+    if mcfg[MC_IM_K] != 0.0:
+        m_pitch = m_pitch + internal_model(mcfg, mst, 0, pitch_d - mst[MS_X])
+        m_yaw = m_yaw + internal_model(mcfg, mst, 1, yaw_d - mst[MS_X + 1])
     b_pitch, b_yaw = mst[MS_BIAS], mst[MS_BIAS + 1]
     if b_pitch != 0.0 or b_yaw != 0.0:  # what a hand-over left, decaying
         m_pitch, m_yaw = m_pitch + b_pitch, m_yaw + b_yaw

@@ -246,9 +246,12 @@ class SensorBank:
         return out
 
     def fresh(self, channel: int) -> bool:
-        """Whether the reading of ``channel`` at the last step is new (taken since the one
-        before it): its age is its delay, or it is the first."""
-        return self._n == 0 or self.ideal or bool(self.age[channel] == self.delay[channel])
+        """Whether the reading of ``channel`` at the last step is new: taken after the one
+        of the step before (the first one is; the reading taken at step 0 that arrives
+        ``delay`` later is the one given since step 0, not a new one)."""
+        n = self._n
+        return (n == 0 or self.ideal
+                or bool(n > self.delay[channel] and self.age[channel] == self.delay[channel]))
 
     def zones(self) -> list[ZoneSensorsData]:
         """The zones' readings of the last step."""

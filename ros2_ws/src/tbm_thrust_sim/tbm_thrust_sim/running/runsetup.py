@@ -80,11 +80,14 @@ class RunSetup:
                 **self.groups['controller']}
         return build_controller(self.controller, over, self.nominal, self.run)
 
-    def fusion(self) -> AttitudeFusion:
-        """A fresh fused attitude estimator of a shield scenario (it holds state), on the
-        nominal jack-circle radius."""
-        _, attitude, _ = self.shield_parts()
+    def fusion(self) -> AttitudeFusion | None:
+        """A fresh fused attitude estimator of a zones-mode shield scenario (it holds state),
+        on the nominal jack-circle radius; None in the ideal-moment mode (the moments are
+        applied without the jacks: the attitude controller reads the guidance as it is)."""
+        scenario, attitude, _ = self.shield_parts()
         assert self.fusion_params is not None
+        if scenario.actuators != 'zones':
+            return None
         return AttitudeFusion(self.fusion_params, self.run.control_period, attitude.r_z)
 
     def shield_controllers(self) -> tuple[list[ZoneController], Any]:

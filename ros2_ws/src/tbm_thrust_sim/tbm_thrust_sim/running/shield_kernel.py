@@ -233,10 +233,10 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
         fresh_i = incl
         if not ideal:
             age_g = n if n < delay[kg] else delay[kg] + (n - delay[kg]) % period[kg]
-            fresh_g = n == 0 or age_g == delay[kg]
+            fresh_g = n == 0 or (n > delay[kg] and age_g == delay[kg])
             if incl:
                 age_i = n if n < delay[ki] else delay[ki] + (n - delay[ki]) % period[ki]
-                fresh_i = n == 0 or age_i == delay[ki]
+                fresh_i = n == 0 or (n > delay[ki] and age_i == delay[ki])
         # the attitude controller on the fused estimate (attitude_loop.attitude_step), then
         # the allocation
         pitch_m, yaw_m = sout[kg], sout[kg + 1]
