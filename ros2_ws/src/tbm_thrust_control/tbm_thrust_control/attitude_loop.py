@@ -208,6 +208,16 @@ def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
                               attitude=(float(pitch), float(yaw)))
 
 
+def observer_rates(att_ctrl: Any) -> tuple[float, float]:
+    """The attitude controller's rate estimates (pitch, yaw; rad/s) of its last step: those
+    of its observers (MeasuredAttitudeController; a switching wrapper's active one)."""
+    ctrl = getattr(att_ctrl, 'active', att_ctrl)
+    observers = getattr(ctrl, 'observers', None)
+    if observers is None:
+        return math.nan, math.nan
+    return float(observers[0].rate), float(observers[1].rate)
+
+
 def load_kernels() -> None:
     """Compile, or load from numba's cache, the kernels the attitude side's classes call,
     for the argument types they pass (C-contiguous float64 arrays, floats, int slots), so

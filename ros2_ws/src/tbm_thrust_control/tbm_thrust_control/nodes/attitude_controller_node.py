@@ -24,6 +24,7 @@ one) — the same hand-over as ``tbm-sim run --swap T=attitude:CONTROLLER`` (doc
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 from rclpy.node import Node
@@ -42,13 +43,16 @@ from tbm_thrust_control.allocation import AllocationParams
 from tbm_thrust_control.attitude_loop import (
     N_ZONES,
     AllocationEstimator,
+    AttitudeReadings,
     LoadEstimateParams,
     allocation_params,
     load_kernels,
+    observer_rates,
     scenario_defaults,
 )
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.base import ZoneSensorsData
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion, FusionParams
 from tbm_thrust_control.nodes import common as c
 from tbm_thrust_control.nodes.executor import run
 from tbm_thrust_control.params import ZoneParams
@@ -134,6 +138,15 @@ class AttitudeControllerNode(Node):
         self.zones_mode = self.scenario.actuators == 'zones'
         self.estimator = (AllocationEstimator(self.est_p, self.alloc_p.area, self.h, N_ZONES)
                           if self.zones_mode else None)
+        fusion0 = with_overrides(FusionParams(stroke_max=self.plant.s_max),
+                                 dict(preset.fusion), 'fusion.')
+        fusion_spec = c.spec_params(fusion0, 'fusion')
+        self.fusion_params = with_overrides(fusion0, c.overrides_of(
+            fusion_spec, c.declare_spec(self, fusion_spec, read_only=True)), 'fusion.')
+        self.fusion = self._fusion()
+        self._fix_taken: list[float] = [-math.inf, -math.inf]
+        """Stamps (ns) the last guidance fix and inclinometer reading were taken at: a
+        reading is fresh when taken after the one before (stamp - age)."""
         load_kernels()  # compiled (or loaded) now, not in the first step or a hand-over
 
         qos = c.loop_qos()
@@ -142,8 +155,10 @@ class AttitudeControllerNode(Node):
         self.setpoint_pubs = ([self.create_publisher(ZoneSetpoint, c.zone_topic(i, 'setpoint'),
                                                      qos) for i in range(N_ZONES)]
                               if self.zones_mode else [])
+        self.use_inclinometer = self.fusion is not None and self.fusion_params.inclinometer != 0
         keys = ['attitude', 'setpoint'] + ([f'state_{i}' for i in range(N_ZONES)]
-                                           if self.zones_mode else [])
+                                           if self.zones_mode else []) + (
+            ['inclinometer'] if self.use_inclinometer else [])
         self.inputs = c.StepInputs(keys, lockstep=self.mode == 'lockstep', trigger='attitude')
         # raw CDR in and out (tbm_thrust_control.wire): rclpy's message conversion is the
         # largest cost of a lockstep step
@@ -155,6 +170,13 @@ class AttitudeControllerNode(Node):
         self.attitude_sub = self.create_subscription(
             ShieldAttitude, c.relative(m.ATTITUDE_MEASURED),
             lambda data: self._on_input('attitude', dec_att(data)), qos, raw=True)
+        self.inclinometer_sub = (self.create_subscription(
+            ShieldAttitude, c.relative(m.ATTITUDE_INCLINOMETER),
+            lambda data: self._on_input('inclinometer', dec_att(data)), qos, raw=True)
+            if self.use_inclinometer else None)
+        self.estimate_pub = self.create_publisher(ShieldAttitude,
+                                                  c.relative(m.ATTITUDE_ESTIMATE), qos)
+        self._encode_attitude = wire.encoder(m.SHIELD_ATTITUDE)
         self.setpoint_sub = self.create_subscription(
             AttitudeSetpoint, c.relative(m.ATTITUDE_SETPOINT_TOPIC),
             lambda data: self._on_input('setpoint', dec_sp(data)), qos, raw=True)
@@ -170,6 +192,19 @@ class AttitudeControllerNode(Node):
         self.get_logger().info(
             f'{self.controller_name}, scenario {self.scenario.name} '
             f'({self.scenario.actuators}), {self.mode}, dt = {self.h:g} s')
+
+    def _fusion(self) -> AttitudeFusion | None:
+        """A fresh fused attitude estimator (zones mode: the jacks' strokes are read)."""
+        return (AttitudeFusion(self.fusion_params, self.h, self.attitude_params.r_z)
+                if self.zones_mode else None)
+
+    def _fresh(self, k: int, msg: dict[str, Any]) -> bool:
+        """Whether reading ``msg`` (0 guidance, 1 inclinometer) was taken after the last."""
+        taken = msg['stamp'] - round(msg['age'] * 1e9)
+        if taken > self._fix_taken[k]:
+            self._fix_taken[k] = taken
+            return True
+        return False
 
     def _build(self, name: str, values: dict[str, float]) -> Any:
         """Attitude controller ``name`` with the gains in ``values`` (InputError if invalid)."""
@@ -216,6 +251,8 @@ class AttitudeControllerNode(Node):
         self._last_step = None
         self.estimator = (AllocationEstimator(self.est_p, self.alloc_p.area, self.h, N_ZONES)
                           if self.zones_mode else None)
+        self.fusion = self._fusion()
+        self._fix_taken = [-math.inf, -math.inf]
         self.inputs = c.StepInputs(self.inputs.keys, lockstep=self.mode == 'lockstep',
                                    trigger='attitude')
         self._last = []
@@ -247,15 +284,24 @@ class AttitudeControllerNode(Node):
         if self._pending is not None and self._last_step is not None:
             self._pending.initialize(*self._last_step, previous=self.controller)
             self.controller, self._pending = self._pending, None
+        readings = None
+        if self.fusion is not None:
+            incl = inputs.get('inclinometer')
+            readings = AttitudeReadings(
+                att['pitch'], att['yaw'], att['age'], self._fresh(0, att),
+                incl['pitch'] if incl is not None else math.nan,
+                incl is not None and self._fresh(1, incl))
         res = c.attitude_step(self.controller, self.estimator, self.alloc_p,
                               self.scenario.speed, t, sp['pitch'], sp['yaw'], att['pitch'],
-                              att['yaw'], zones)
-        self._last_step = (t, sp['pitch'], sp['yaw'], att['pitch'], att['yaw'], res.moments)
+                              att['yaw'], zones, self.fusion, readings)
+        self._last_step = (t, sp['pitch'], sp['yaw'], *res.attitude, res.moments)
         out: list[Any] = []
         if res.setpoints is not None:
             for i, zsp in enumerate(res.setpoints):
                 out.append((self.setpoint_pubs[i],
                             self._encode_setpoint(m.zone_setpoint(stamp, i, zsp))))
+        out.append((self.estimate_pub, self._encode_attitude(m.shield_attitude(
+            stamp, *res.attitude, *observer_rates(self.controller)))))
         out.append((self.status_pub, self._encode_status(m.controller_state(
             stamp, m.ATTITUDE_CONTROLLER_ID, self.controller.name, res.status))))
         for pub, msg in out:

@@ -61,7 +61,7 @@ from tbm_thrust_sim.nodes.plant_graph import LoopGraphWatch
 from tbm_thrust_sim.plant.attitude import AttitudeState
 from tbm_thrust_sim.plant.events import EventLog
 from tbm_thrust_sim.plant.health import HealthMonitor
-from tbm_thrust_sim.plant.sensors import SensorBank
+from tbm_thrust_sim.plant.sensors import SensorBank, inclinometer_truth
 from tbm_thrust_sim.plant.shield import N_ZONES, ShieldModel, ShieldState, ZoneBank
 from tbm_thrust_sim.scenarios import catalog as scenarios
 
@@ -142,6 +142,10 @@ class PlantNode(LoopGraphWatch, Node):
         self.attitude_pub = self.create_publisher(ShieldAttitude, c.relative(m.ATTITUDE), qos)
         self.measured_pub = self.create_publisher(ShieldAttitude,
                                                   c.relative(m.ATTITUDE_MEASURED), qos)
+        self.inclinometer_pub = (self.create_publisher(
+            ShieldAttitude, c.relative(m.ATTITUDE_INCLINOMETER), qos)
+            if self.sensors.inclinometer else None)
+        self._incl_n, self._prev_rate, self._incl_truth = -1, 0.0, 0.0
         self.diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
         self.events = EventLog(lambda topic, msgtype, values, stamp: self.diag_pub.publish(
             c.diagnostic_array(values)), list(range(N_ZONES)))
@@ -229,12 +233,23 @@ class PlantNode(LoopGraphWatch, Node):
             if self.global_clock_pub is not None:
                 self.global_clock_pub.publish(clock)
         a = self.x.attitude if isinstance(self.x, ShieldState) else AttitudeState(0.0, 0.0)
-        self.sensors.read(self.n, [v for y in ys for v in (float(y.pressure), float(y.stroke))]
-                          + [a.pitch, a.yaw])
+        truth = [v for y in ys for v in (float(y.pressure), float(y.stroke))] + [a.pitch, a.yaw]
+        if self.sensors.inclinometer:  # its tangential acceleration (a re-sent step: the same)
+            if self.n != self._incl_n:
+                acc = (a.pitch_rate - (self._prev_rate if self.n else a.pitch_rate)) / self.h
+                self._incl_truth = inclinometer_truth(self.sensor_params, a.pitch, acc)
+                self._incl_n, self._prev_rate = self.n, a.pitch_rate
+            truth.append(self._incl_truth)
+        self.sensors.read(self.n, truth)
         sensed = self.sensors.zones()
         # what the controllers read first (they start while the truth goes out)
         self.measured_pub.publish(self._encode_attitude(m.shield_attitude(
-            stamp, *self.sensors.attitude())))
+            stamp, *self.sensors.attitude(), self.sensors.guidance_age())))
+        if self.inclinometer_pub is not None:
+            incl, age = self.sensors.inclinometer_reading()
+            rate = float(self.sensors.out_rate[2 * N_ZONES + 2])
+            self.inclinometer_pub.publish(self._encode_attitude(m.shield_attitude(
+                stamp, incl, math.nan, rate, math.nan, age)))
         for i in range(N_ZONES):
             self.sensor_pubs[i].publish(self._encode_sensors(m.zone_sensors(stamp, i,
                                                                             sensed[i])))

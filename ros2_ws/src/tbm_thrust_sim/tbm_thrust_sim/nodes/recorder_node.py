@@ -43,8 +43,9 @@ from tbm_thrust_sim.plant.shield import N_ZONES
 
 DEFAULT_TOPICS = [c.zone_topic(i, leaf) for i in range(N_ZONES)
                   for leaf in ('state', 'sensors', 'setpoint', 'command', 'controller_state')] + [
-    c.relative(m.ATTITUDE), c.relative(m.ATTITUDE_MEASURED),
-    c.relative(m.ATTITUDE_SETPOINT_TOPIC), c.relative(m.ATTITUDE_CONTROLLER_STATE)]
+    c.relative(m.ATTITUDE), c.relative(m.ATTITUDE_MEASURED), c.relative(m.ATTITUDE_INCLINOMETER),
+    c.relative(m.ATTITUDE_ESTIMATE), c.relative(m.ATTITUDE_SETPOINT_TOPIC),
+    c.relative(m.ATTITUDE_CONTROLLER_STATE)]
 """Every topic of docs/INTERFACE.md but /clock, relative to the node namespace."""
 
 

@@ -29,6 +29,7 @@ from tbm_thrust_control.attitude_loop import (  # noqa: F401 (re-exported: the o
     LoadEstimator,
     allocation_params,
     attitude_step,
+    observer_rates,
     scenario_defaults,
 )
 from tbm_thrust_control.base import GuardedController, ZoneController, ZoneSetpointData
@@ -149,16 +150,6 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
             'rejected_commands': [int(r) for r in x.rejected], 'valve_effort': effort.summary(),
             **events.summary(),
             **monitor.summary()}
-
-
-def observer_rates(att_ctrl: Any) -> tuple[float, float]:
-    """The attitude controller's rate estimates (pitch, yaw; rad/s) of its last step: those
-    of its observers (MeasuredAttitudeController; a switching wrapper's active one)."""
-    ctrl = getattr(att_ctrl, 'active', att_ctrl)
-    observers = getattr(ctrl, 'observers', None)
-    if observers is None:
-        return math.nan, math.nan
-    return float(observers[0].rate), float(observers[1].rate)
 
 
 def _python_loop(scenario: ShieldScenario, zcs: Sequence[ZoneController], att_ctrl: Any,
