@@ -131,3 +131,34 @@ def test_full_feedforward_would_break_the_margin() -> None:
     peak exceeds 2 along the ring (the review's finding)."""
     L = pitch_loop(0.5, smc_gains(), 30.0, 1.0, W)
     assert np.max(np.abs(1.0 / (1.0 + L))) > 2.0
+
+
+def _resonant(w: np.ndarray, k: float, phi: float, w0: float) -> np.ndarray:
+    """The internal model's discrete transfer function k R(z) (exact zero-order hold, as
+    kernels.attitude_kernel.internal_model steps it)."""
+    c, s = math.cos(w0 * H), math.sin(w0 * H)
+    A = np.array([[c, s / w0], [-w0 * s, c]])
+    B = np.array([(1 - c) / w0**2, s / w0])
+    C = np.array([w0 * math.sin(phi), math.cos(phi)])
+    return np.array([k * C @ np.linalg.solve(z * np.eye(2) - A, B)
+                     for z in np.exp(1j * w * H)])
+
+
+@pytest.mark.parametrize('gains', [smc_gains, pid_gains], ids=['smc', 'pid'])
+def test_the_internal_model_keeps_the_margin_and_rejects_its_frequency(gains: object) -> None:
+    """With the zones-mode default (k_r, phi at 10 rad/s) the loop keeps max|S| <= 2 over
+    the ring, and |S| at 10 rad/s falls below 0.05 (0.58-0.85 without it)."""
+    from tbm_thrust_control.estimators.attitude_observer import AttitudeObserverParams
+    from tbm_thrust_control.profiles import ZONES_ATTITUDE_DEFAULTS
+    k = dict(ZONES_ATTITUDE_DEFAULTS)['internal_model_gain']
+    p = AttitudeObserverParams()
+    R = _resonant(W, k, p.internal_model_phase, p.internal_model_omega)
+    zp = PidParams()
+    i10 = int(np.argmin(np.abs(W - 10.0)))
+    for stroke in (0.1, 0.5, 1.0, 1.5, 1.9):
+        L = pitch_loop(stroke, gains(), zp.pressure_bandwidth, zp.pressure_feedforward, W)  # type: ignore[operator]
+        G = pitch_loop(stroke, (1.0, 0.0, 0.0), zp.pressure_bandwidth,
+                       zp.pressure_feedforward, W)  # moment -> angle
+        S = 1.0 / (1.0 + L + R * G)
+        assert np.max(np.abs(S)) <= 2.0
+        assert abs(S[i10]) < 0.05

@@ -155,3 +155,52 @@ def test_nominal_model_differs_from_the_plant_only_when_asked(tmp_path: Path) ->
     assert info['parameters']['plant']['E'] == 1.36e9
     assert info['parameters']['nominal']['E'] == 1.7e9
     assert info['parameters']['nominal']['A'] == info['parameters']['plant']['A']
+
+
+def test_a_readings_age_and_freshness_follow_its_rate_and_delay() -> None:
+    """A 1 Hz fix 1 s late at h = 1 ms: its age is n for n < 1000 (the reading taken at step
+    0, the machine measuring before t = 0), then 1000 + (n - 1000) mod 1000; it is new at
+    step 0 and at 2000, 3000, ... — not at 1000 (the fix of step 0 again)."""
+    from tbm_thrust_sim.plant.sensors import SensorBank, SensorParams
+    p = SensorParams(attitude_rate=1.0, attitude_delay=1.0, attitude_sigma=1e-6)
+    bank = SensorBank(p, 1e-3, [], True, 3)
+    ages, fresh = [], []
+    for n in range(3500):
+        bank.read(n, [0.01, 0.02])
+        ages.append(bank.guidance_age())
+        fresh.append(bank.fresh(0))
+    assert ages[0] == 0.0
+    assert ages[999] == pytest.approx(0.999)
+    assert ages[1000] == pytest.approx(1.0)
+    assert ages[1999] == pytest.approx(1.999)
+    assert ages[2000] == pytest.approx(1.0)
+    assert [n for n, f in enumerate(fresh) if f] == [0, 2000, 3000]
+
+
+def test_the_inclinometer_reads_its_lever_arms_tangential_acceleration() -> None:
+    """theta + bias + l theta''/g: 2 m ahead of the pivot, theta'' = 3.2e-3 rad/s^2 (seed
+    001's w/J about the tail) tilts it by 0.65 mm/m."""
+    from tbm_thrust_sim.plant.sensors import G, SensorParams, inclinometer_truth
+    p = SensorParams(inclinometer=1.0, inclinometer_bias=1e-4, inclinometer_lever=2.0)
+    assert inclinometer_truth(p, 0.01, 3.2e-3) == pytest.approx(0.01 + 1e-4 + 2.0 * 3.2e-3 / G)
+    assert pytest.approx(0.65e-3, rel=0.01) == 2.0 * 3.2e-3 / G
+
+
+def test_the_inclinometer_is_a_channel_of_its_own_after_the_guidance() -> None:
+    """Fitted, it adds one channel with its own noise stream: the guidance's readings stay
+    those of the bank without it, bit for bit."""
+    from tbm_thrust_sim.plant.sensors import PRESETS, SensorBank
+    real = PRESETS['realistic'].sensors
+    import dataclasses
+    without = dataclasses.replace(real, inclinometer=0.0)
+    a = SensorBank(real, 1e-3, range(4), True, 5)
+    b = SensorBank(without, 1e-3, range(4), True, 5)
+    assert (a.n_ch, b.n_ch) == (11, 10)
+    for n in range(300):
+        truth = [1e7, 0.1] * 4 + [0.01, 0.02]
+        a.read(n, [*truth, 0.0101])
+        b.read(n, truth)
+        assert a.out[:10].tolist() == b.out.tolist()
+    incl, age = a.inclinometer_reading()
+    assert age == pytest.approx(0.1 + (299 - 100) % 100 * 1e-3)
+    assert abs(incl - 0.0101) < 1e-3

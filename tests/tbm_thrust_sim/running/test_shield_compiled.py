@@ -91,3 +91,44 @@ def test_a_recorded_shield_run_writes_the_same_bag_bytes_either_way(tmp_path: Pa
         bags.append(result.bag.read_bytes())
     assert len(bags[0]) > 10_000
     assert bags[0] == bags[1]
+
+
+def _fused(bits: Callable[[Any], Any], compiled: int, zone: str, att: str, sensors: str,
+           extra: tuple[str, ...] = ()) -> tuple[list[Any], dict[str, Any]]:
+    """A run through the CLI's setup (sensor preset, fusion and internal-model defaults)."""
+    from tbm_thrust_sim.running import run_record, runsetup
+    groups = run_record.parse_sets(['run.duration=3.0', f'run.compiled={compiled}', *extra])
+    setup = runsetup.prepare('attitude-rectification-zones', zone, groups,
+                             attitude_controller=att, sensors=sensors, seed=7)
+    sc, attitude, allocation = setup.shield_parts()
+    zcs, att_ctrl = setup.shield_controllers()
+    out: list[Any] = []
+
+    def sink(topic: str, msgtype: str, msg: dict, stamp: int) -> None:
+        out.append((topic, msgtype, bits(msg), stamp))
+
+    final = simulate_shield(sc, zcs, att_ctrl, setup.plant, attitude, allocation, setup.run,
+                            sink, health=setup.health, sensors=setup.sensors, seed=7,
+                            fusion=setup.fusion())
+    return out, final
+
+
+@pytest.mark.parametrize(('zone', 'att', 'sensors', 'extra'), [
+    ('pid', 'smc', 'realistic', ()),
+    ('asmc', 'pid', 'ideal', ()),
+    ('pid', 'pid', 'realistic', ('sensors.inclinometer=1', 'fusion.inclinometer=1')),
+])
+def test_compiled_loop_with_the_fused_attitude_is_the_python_loop(
+        as_bits: Callable[[Any], Any], zone: str, att: str, sensors: str,
+        extra: tuple[str, ...]) -> None:
+    """The fused estimator, the readings' ages and freshness, the inclinometer and the
+    internal model step alike in both loops: every message of /tbm/attitude/estimate and the
+    rest bit for bit."""
+    py, f_py = _fused(as_bits, 0, zone, att, sensors, extra)
+    cc, f_cc = _fused(as_bits, 1, zone, att, sensors, extra)
+    topics = {m[0] for m in py}
+    assert '/tbm/attitude/estimate' in topics
+    assert ('/tbm/attitude/inclinometer' in topics) == bool(extra)
+    assert len(py) == len(cc)
+    assert py == cc
+    assert as_bits(f_py['pitch']) == as_bits(f_cc['pitch'])
