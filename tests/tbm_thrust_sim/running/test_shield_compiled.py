@@ -128,7 +128,8 @@ def test_compiled_loop_with_the_fused_attitude_is_the_python_loop(
     cc, f_cc = _fused(as_bits, 1, zone, att, sensors, extra)
     topics = {m[0] for m in py}
     assert '/tbm/attitude/estimate' in topics
-    assert ('/tbm/attitude/inclinometer' in topics) == bool(extra)
+    # the realistic sensor set fits an inclinometer (the estimator uses it only when asked)
+    assert ('/tbm/attitude/inclinometer' in topics) == (sensors == 'realistic')
     assert len(py) == len(cc)
     assert py == cc
     assert as_bits(f_py['pitch']) == as_bits(f_cc['pitch'])
