@@ -84,7 +84,7 @@ def test_ros_free_modules_import_with_the_simulator_refused() -> None:
 
 def test_the_block_refuses_the_simulator() -> None:
     """The import hook of the tests above does what it says."""
-    res = subprocess.run([sys.executable, '-c', BLOCK + 'import tbm_thrust_control.messages\n'],
+    res = subprocess.run([sys.executable, '-c', BLOCK + 'import tbm_thrust_sim.plant.valves\n'],
                          capture_output=True, text=True, check=False)
     assert res.returncode != 0
     assert 'imported from tbm_thrust_control' in res.stderr

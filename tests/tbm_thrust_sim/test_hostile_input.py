@@ -22,6 +22,7 @@ from tbm_thrust_sim.cli import main
 from tbm_thrust_sim.plant.zone import ZoneOutputs
 from tbm_thrust_sim.reports import paper000 as report_paper000
 from tbm_thrust_sim.reports import paper001 as report_paper001
+from tbm_thrust_sim.running import session
 from tbm_thrust_sim.sweeps.montecarlo import parse_vary
 
 _VENV_TBM_SIM = Path(sys.executable).with_name('tbm-sim')
@@ -101,7 +102,7 @@ def test_an_interrupted_sub_run_interrupts_the_report(monkeypatch: pytest.Monkey
     def interrupted(*args: object, **kw: object) -> api.RunResult:
         return api.RunResult(bag=tmp_path / 'x.mcap', run_json=tmp_path / 'run.json',
                              status='interrupted')
-    monkeypatch.setattr(api, 'run_scenario', interrupted)
+    monkeypatch.setattr(session, 'run_scenario', interrupted)  # what the reports call
     with pytest.raises(KeyboardInterrupt):
         report_paper000._run(tmp_path, 'load-step', 'pid')
 
