@@ -49,3 +49,23 @@ def test_rooms_stay_small(graph: Any) -> None:
     largest, long = graph.sizes()
     assert largest <= 15
     assert long == []
+
+
+@pytest.mark.parametrize('package', [PKG, 'tbm_thrust_sim'])
+def test_every_name_a_node_takes_from_common_is_there(package: str) -> None:
+    """The node modules (rclpy, not importable here) use the ROS-free glue as ``c.<name>``:
+    each such name exists in the ``common`` module they import (a name moved to another
+    module and not re-exported would fail only on a ROS machine)."""
+    import importlib
+    import re
+    from pathlib import Path
+
+    common = importlib.import_module(f'{package}.nodes.common')
+    folder = Path(str(importlib.import_module(f'{package}.nodes').__file__)).parent
+    missing = []
+    for path in sorted(folder.glob('*.py')):
+        text = path.read_text()
+        if re.search(r'nodes import common as c\b', text):
+            missing += [f'{path.name}: c.{n}' for n in sorted(set(re.findall(
+                r'\bc\.([A-Za-z_]\w*)', text))) if not hasattr(common, n)]
+    assert missing == []

@@ -43,6 +43,7 @@ from tbm_thrust_control.nodes.node_params import set_result as set_result
 from tbm_thrust_control.nodes.node_params import spec_params as spec_params
 from tbm_thrust_control.nodes.node_params import zone_list as zone_list
 from tbm_thrust_control.spec import InputError
+from tbm_thrust_control.spec import ParamInfo as ParamInfo  # the nodes' descriptors use it
 
 NAMESPACE = '/tbm'
 """Default node namespace; the topics of docs/INTERFACE.md are relative to it."""
