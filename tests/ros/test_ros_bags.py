@@ -19,6 +19,7 @@ from rosgraph_msgs.msg import Clock
 from rosidl_runtime_py.convert import message_to_ordereddict
 from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneSetpoint, ZoneState
 
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.nodes.attitude_controller_node import AttitudeControllerNode
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
 from tbm_thrust_control.params import ZoneParams
@@ -29,6 +30,7 @@ from tbm_thrust_sim.nodes.replay_node import ReplayNode
 from tbm_thrust_sim.nodes.scenario_node import ScenarioNode
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.sensors import PRESETS
+from tbm_thrust_sim.running.runsetup import fusion_params
 from tbm_thrust_sim.running.shield_runner import (
     allocation_params,
     shield_controllers,
@@ -56,7 +58,8 @@ def ros_run(ros: rosutil.RosSession, scenario: str, duration: float, out: Path,
         ros.add(AttitudeControllerNode(context=ros.context, parameter_overrides=params(
             scenario=scenario, sensors=sensors)))
     ros.add(ScenarioNode(context=ros.context, parameter_overrides=params(scenario=scenario)))
-    n_topics = 16 if not shield else 24
+    # a shield: + the fused estimate, + the inclinometer of the realistic sensor set
+    n_topics = 16 if not shield else 25 + (sensors == 'realistic')
     # the recorder subscribes once the publishers exist: the plant's appear with it, so
     # the plant's start-up delay covers the recorder's discovery of them
     plant = ros.add(PlantNode(context=ros.context, parameter_overrides=params(
@@ -87,9 +90,11 @@ def embedded_run(scenario: str, duration: float, out: Path, publish_rate: float,
             zcs, att = shield_controllers(sc, 'pid', 'smc', plant, attitude, run,
                                           zone_defaults=preset.controller,
                                           attitude_defaults=preset.attitude_controller)
+            fusion = (AttitudeFusion(fusion_params(dict(preset.fusion), plant), H,
+                                     attitude.r_z) if sc.actuators == 'zones' else None)
             simulate_shield(sc, zcs, att, plant, attitude,
                             allocation_params(dict(preset.allocation), attitude, plant), run,
-                            writer.write, sensors=preset.sensors, seed=7)
+                            writer.write, sensors=preset.sensors, seed=7, fusion=fusion)
         else:
             simulate(sc, build_controller('pid', {}, plant, run), plant, run, writer.write,
                      sensors=preset.sensors, seed=7)
@@ -113,7 +118,7 @@ def by_topic_and_stamp(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
     ('attitude-rectification-zones', 'realistic', 'loop'),
     ('attitude-rectification-zones', 'ideal', 'rclpy')])
 def test_lockstep_equals_embedded(scenario: str, sensors: str, executor: str,
-                                  tmp_path: Path) -> None:
+                                  tmp_path: Path, as_bits: Any) -> None:
     """0.3 s of each scenario: the recorder at sample_rate 100 Hz (the embedded runner's
     publish_rate) writes exactly the embedded runner's messages, every field identical —
     with the realistic sensors too (the plant node's seeded noise is the runner's); the nodes
@@ -131,8 +136,9 @@ def test_lockstep_equals_embedded(scenario: str, sensors: str, executor: str,
     if scenario == 'speed-regulation':  # the embedded zone runner simulates zone 0 only
         ros_msgs = {k: v for k, v in ros_msgs.items() if k[0].startswith('/tbm/zone_0/')}
     assert sorted(ros_msgs) == sorted(emb_msgs)
-    assert len(emb_msgs) == 30 * (5 if scenario == 'speed-regulation' else 24)
-    different = [k for k in emb_msgs if ros_msgs[k] != emb_msgs[k]]
+    assert len(emb_msgs) == 30 * (5 if scenario == 'speed-regulation'
+                                  else 25 + (sensors == 'realistic'))
+    different = [k for k in emb_msgs if as_bits(ros_msgs[k]) != as_bits(emb_msgs[k])]  # NaN
     assert not different, f'{len(different)} messages differ, first {different[0]}: ' \
         f'{ros_msgs[different[0]]} != {emb_msgs[different[0]]}'
 

@@ -9,6 +9,7 @@ from rclpy.parameter import Parameter
 from rosutil import params, stamp
 from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSetpoint
 
+from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.nodes.attitude_controller_node import AttitudeControllerNode
 from tbm_thrust_control.nodes.zone_controller_node import ZoneControllerNode
 from tbm_thrust_control.params import ZoneParams
@@ -16,6 +17,8 @@ from tbm_thrust_control.swap import SwitchingAttitudeController, SwitchingContro
 from tbm_thrust_sim.nodes.plant_node import PlantNode
 from tbm_thrust_sim.nodes.scenario_node import ScenarioNode
 from tbm_thrust_sim.plant.attitude import AttitudeParams
+from tbm_thrust_sim.plant.sensors import PRESETS
+from tbm_thrust_sim.running.runsetup import fusion_params
 from tbm_thrust_sim.running.shield_runner import (
     allocation_params,
     shield_controllers,
@@ -117,8 +120,11 @@ def test_lockstep_attitude_swap_equals_the_embedded_swap() -> None:
         (n, lambda name=name: shield_controllers(sc, 'pid', name, plant_p, attitude, run)[1])
         for n, name in swaps], 1e-3)
     expected: dict[tuple[str, int], dict] = {}
+    fusion = AttitudeFusion(fusion_params(dict(PRESETS['ideal'].fusion), plant_p), 1e-3,
+                            attitude.r_z)  # the node's, as the embedded runner builds it
     simulate_shield(sc, zcs, att, plant_p, attitude, allocation_params({}, attitude, plant_p),
-                    run, lambda topic, _type, msg, t: expected.__setitem__((topic, t), msg))
+                    run, lambda topic, _type, msg, t: expected.__setitem__((topic, t), msg),
+                    fusion=fusion)
     states = seen.messages['/tbm/attitude/controller_state']
     assert [m.controller for m in states[148:152]] == ['smc', 'smc', 'pid', 'pid']
     assert [m.controller for m in states[298:302]] == ['pid', 'pid', 'smc', 'smc']

@@ -238,7 +238,9 @@ def test_attitude_blocks_are_the_shield_runner_topics(tmp_path: Path) -> None:
     n = 30
     stamps = 1_000_000_000 + np.arange(n, dtype=np.int64) * 50_000_000
     att = random_columns(m.SHIELD_ATTITUDE, n, rng)
+    att['age'] = np.zeros(n)  # the truth's
     meas = random_columns(m.SHIELD_ATTITUDE, n, rng)
+    est = random_columns(m.SHIELD_ATTITUDE, n, rng)
     sp = random_columns(m.ATTITUDE_SETPOINT, n, rng)
     status = {key: v for key, v in random_columns(m.CONTROLLER_STATE, n, rng, {
         'sliding_surface': 2, 'estimates': 0}).items() if key not in ('zone_id', 'controller')}
@@ -248,9 +250,11 @@ def test_attitude_blocks_are_the_shield_runner_topics(tmp_path: Path) -> None:
             w.write(m.ATTITUDE, m.SHIELD_ATTITUDE, m.shield_attitude(
                 stamp, att['pitch'][i], att['yaw'][i], att['pitch_rate'][i],
                 att['yaw_rate'][i]), stamp)
+            keys = ('pitch', 'yaw', 'pitch_rate', 'yaw_rate', 'age')
             w.write(m.ATTITUDE_MEASURED, m.SHIELD_ATTITUDE, m.shield_attitude(
-                stamp, *(meas[key][i] for key in ('pitch', 'yaw', 'pitch_rate', 'yaw_rate'))),
-                stamp)
+                stamp, *(meas[key][i] for key in keys)), stamp)
+            w.write(m.ATTITUDE_ESTIMATE, m.SHIELD_ATTITUDE, m.shield_attitude(
+                stamp, *(est[key][i] for key in keys)), stamp)
             w.write(m.ATTITUDE_SETPOINT_TOPIC, m.ATTITUDE_SETPOINT,
                     m.attitude_setpoint(stamp, sp['pitch'][i], sp['yaw'][i]), stamp)
             w.write(m.ATTITUDE_CONTROLLER_STATE, m.CONTROLLER_STATE, m.controller_state(
@@ -259,8 +263,8 @@ def test_attitude_blocks_are_the_shield_runner_topics(tmp_path: Path) -> None:
                     bool(status['saturated'][i]), int(status['rejected_inputs'][i]))), stamp)
     with BagWriter(tmp_path / 'columns.mcap') as w:
         record_blocks.record(w, stamps, record_blocks.attitude_blocks(att, meas, sp, 'smc',
-                                                                      status))
-    assert len(records(tmp_path / 'columns.mcap')) == 4 * n
+                                                                      status, estimate=est))
+    assert len(records(tmp_path / 'columns.mcap')) == 5 * n
     assert (tmp_path / 'columns.mcap').read_bytes() == (tmp_path / 'dicts.mcap').read_bytes()
 
 
@@ -375,7 +379,7 @@ def test_an_interrupt_inside_a_block_waits_for_the_record(tmp_path: Path) -> Non
             with pytest.raises(KeyboardInterrupt):
                 w.write_columns(m.ATTITUDE, m.SHIELD_ATTITUDE, np.arange(n), {
                     'pitch': np.zeros(n), 'yaw': np.zeros(n), 'pitch_rate': np.zeros(n),
-                    'yaw_rate': np.zeros(n)})
+                    'yaw_rate': np.zeros(n), 'age': np.zeros(n)})
             # sample 0 alone (it registers the channel), then the first group
             assert len(done) == 1 + writer._GROUP
             w._writer.add_message = inner  # type: ignore[method-assign]
@@ -416,7 +420,7 @@ def test_columns_read_back_what_the_messages_hold(tmp_path: Path) -> None:
     rng = np.random.default_rng(11)
     n = 300
     stamps = np.sort(rng.integers(0, 10**12, n)).astype(np.int64)
-    att = {k: rng.normal(size=n) for k in ('pitch', 'yaw', 'pitch_rate', 'yaw_rate')}
+    att = {k: rng.normal(size=n) for k in ('pitch', 'yaw', 'pitch_rate', 'yaw_rate', 'age')}
     with BagWriter(tmp_path / 'c.mcap') as w:
         w.write_blocks(stamps, [
             columns.Block(m.ATTITUDE, m.SHIELD_ATTITUDE, att),

@@ -26,7 +26,7 @@ EXPECTED_FIELDS = {
     'ZoneSetpoint': [('uint8', 'zone_id'), ('float64', 'speed'), ('float64', 'pressure')],
     'ZoneCommand': [('uint8', 'zone_id'), ('float64', 'pfcv_input'), ('float64', 'pprv_input')],
     'ShieldAttitude': [('float64', 'pitch'), ('float64', 'yaw'), ('float64', 'pitch_rate'),
-                       ('float64', 'yaw_rate')],
+                       ('float64', 'yaw_rate'), ('float64', 'age')],
     'AttitudeSetpoint': [('float64', 'pitch'), ('float64', 'yaw')],
     'ControllerState': [('uint8', 'zone_id'), ('string', 'controller'),
                         ('float64[]', 'sliding_surface'), ('float64[]', 'estimates'),
