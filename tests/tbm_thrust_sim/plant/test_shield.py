@@ -14,6 +14,7 @@ from tbm_thrust_sim.plant.attitude import AttitudeParams, zone_moments
 
 CONTRACT = {'/tbm/attitude': 'tbm_thrust_msgs/msg/ShieldAttitude',
             '/tbm/attitude/measured': 'tbm_thrust_msgs/msg/ShieldAttitude',
+            '/tbm/attitude/estimate': 'tbm_thrust_msgs/msg/ShieldAttitude',
             '/tbm/attitude/setpoint': 'tbm_thrust_msgs/msg/AttitudeSetpoint',
             '/tbm/attitude/controller_state': 'tbm_thrust_msgs/msg/ControllerState'}
 for _i in range(4):
