@@ -53,8 +53,11 @@ def state(p: ZoneParams | None = None, **values: float) -> ZoneState:
     return ZoneState.of(**{**base, **values})
 
 
+P_ATM = 101325.0  # Pa: the gauge's zero; the oil cavitates near 0 bar absolute
+
+
 @pytest.mark.parametrize(('values', 'kind', 'limit'), [
-    ({'P': -2 * BAR}, 'cavitation', -0.05 * BAR),
+    ({'P': -2 * BAR}, 'cavitation', -P_ATM),
     ({'P': 330 * BAR}, 'relief-rating', 325 * BAR + 0.05 * BAR),
     ({'P': 360 * BAR}, 'cylinder-rating', 350 * BAR + 0.05 * BAR),
     ({'stroke': -0.01}, 'stroke-range', 0.0),
@@ -97,8 +100,55 @@ def test_each_invariant_is_reported_with_time_value_and_limit(
 def test_strict_raises_at_the_first_violation() -> None:
     mon, _ = monitor(strict=True)
     with pytest.raises(HealthViolationError) as err:
-        mon.after_step(0.0, state(), state(P=-1 * BAR), 0.3, 0.25, Ground())
+        mon.after_step(0.0, state(), state(P=-2 * BAR), 0.3, 0.25, Ground())
     assert err.value.entry['kind'] == 'cavitation'
+
+
+def test_cavitation_is_at_the_vapour_pressure_not_at_zero_gauge() -> None:
+    """Oil cavitates near 0 bar absolute (its vapour pressure), i.e. at -(p_atm - p_vapour)
+    gauge; -0.5 bar gauge is 0.51 bar absolute: no cavitation (but a jack that pulls)."""
+    mon, _ = monitor()
+    ok = state()
+    mon.after_step(0.0, ok, state(P=-0.5 * BAR), 0.3, 0.25, Ground())
+    kinds = {v['kind'] for v in mon.summary()['violations']}
+    assert 'cavitation' not in kinds
+    assert kinds == {'jack-pulls'}
+    # the onset follows the parameters: 0.3 bar absolute (gaseous cavitation) flags it
+    mon, _ = monitor(params=HealthParams(p_vapour=0.3 * BAR))
+    mon.after_step(0.0, ok, state(P=-0.8 * BAR), 0.3, 0.25, Ground())
+    first = {v['kind']: v for v in mon.summary()['violations']}
+    assert first['cavitation']['limit'] == pytest.approx(-(P_ATM - 0.3 * BAR))
+    mon, _ = monitor(params=HealthParams(p_vapour=0.3 * BAR))
+    mon.after_step(0.0, ok, state(P=-0.6 * BAR), 0.3, 0.25, Ground())
+    assert 'cavitation' not in {v['kind'] for v in mon.summary()['violations']}
+
+
+def test_a_jack_pulling_on_the_ring_is_reported_with_its_force() -> None:
+    """F = A P - F_f < 0 on the ring is a pull the shoe cannot exert: 'jack-pulls', value
+    and limit in N (the limit -A p_tol); off the ring (at its end stop) the jack pushes
+    nothing, and a pressure within the tolerance is no pull."""
+    p = ZoneParams(F_f=5e3)
+    hp = HealthParams()
+    mon, sunk = monitor(p)
+    ok = state(p)
+    mon.after_step(0.0, ok, state(p, P=0.9 * p.F_f / p.A), 0.3, 0.25, Ground())
+    first = {v['kind']: v for v in mon.summary()['violations']}
+    assert set(first) == {'jack-pulls'}
+    v = first['jack-pulls']
+    assert v['unit'] == 'N'
+    assert v['value'] == pytest.approx(-0.1 * p.F_f)
+    assert v['limit'] == pytest.approx(-p.A * hp.p_tol)
+    assert any('jack force' in s[2]['status'][0]['message'] for s in sunk)
+    # within the tolerance: no pull
+    mon, _ = monitor()
+    mon.after_step(0.0, state(), state(P=-0.5 * hp.p_tol), 0.3, 0.25, Ground())
+    assert mon.summary()['violations'] == []
+    # the shoe off the ring: nothing to pull on
+    off = state(P=-0.5 * BAR)
+    off = dataclasses.replace(off, contact=np.zeros_like(off.contact))
+    mon, _ = monitor()
+    mon.after_step(0.0, state(), off, 0.3, 0.25, Ground())
+    assert mon.summary()['violations'] == []
 
 
 def test_step_doubling_flags_an_integrator_that_cannot_follow() -> None:
@@ -245,6 +295,7 @@ def test_zone_bank_monitor_as_the_plant_node_uses_it() -> None:
     assert mon.summary()['violations'] == []
     assert mon.max_error > 0.0
     X = x.x.copy()
-    X[1, 4] = -1 * BAR
+    X[1, 4] = -2 * BAR
     mon.after_step(0.2, x, dataclasses.replace(x, x=X), u1, u2, grounds)
-    assert [(v['kind'], v['zone']) for v in mon.summary()['violations']] == [('cavitation', 1)]
+    assert [(v['kind'], v['zone']) for v in mon.summary()['violations']] == [
+        ('cavitation', 1), ('jack-pulls', 1)]

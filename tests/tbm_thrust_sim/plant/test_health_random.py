@@ -42,6 +42,7 @@ def seen(states: list[dict], p: ZoneParams, hp: HealthParams) -> set[str]:
     """Kinds violated by the published samples, computed here from the ratings (not by the
     monitor's code)."""
     pressure = np.array([s['pressure'] for s in states])
+    stroke = np.array([s['stroke'] for s in states])
     speed = np.array([s['speed'] for s in states])
     flow = np.array([s['pfcv_flow'] for s in states])
     setting = np.array([s['pprv_pressure'] for s in states])
@@ -50,10 +51,12 @@ def seen(states: list[dict], p: ZoneParams, hp: HealthParams) -> set[str]:
               & np.isfinite(setting))
     if not finite.all():
         kinds.add('non-finite')
-    pressure, speed = pressure[finite], speed[finite]
+    pressure, speed, stroke = pressure[finite], speed[finite], stroke[finite]
     flow, setting = flow[finite], setting[finite]
-    if np.any(pressure < -hp.p_tol):
+    if np.any(pressure < -(hp.p_atm - hp.p_vapour)):
         kinds.add('cavitation')
+    if np.any((pressure < p.F_f / p.A - hp.p_tol) & (stroke < p.s_max * (1 - 1e-9))):
+        kinds.add('jack-pulls')  # a jack on the ring (short of its end stop) pulling
     if np.any(pressure > p.K_sp + p.K_sv / p.K_r + hp.p_tol):
         kinds.add('relief-rating')
     if np.any(pressure > p.P_rated + hp.p_tol):

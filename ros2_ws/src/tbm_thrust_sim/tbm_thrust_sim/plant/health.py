@@ -3,9 +3,14 @@
 Per zone, after each step (docs/MODEL.md, "Health monitor"):
 
 - every state finite;
-- chamber pressure P >= 0 (gauge; below it the oil cavitates: the model is outside its
-  validity), P <= the relief rating K_sp + K_sv/K_r (the pressure at which the relief at its
-  full setting passes the PFCV's rated flow) and P <= the cylinder's rating P_rated;
+- chamber pressure P >= -(p_atm - p_vapour) (gauge: the absolute pressure at or above the
+  oil's vapour pressure; below it the oil cavitates and the linear chamber model, which
+  lets P fall without limit, is outside its validity), P <= the relief rating
+  K_sp + K_sv/K_r (the pressure at which the relief at its full setting passes the PFCV's
+  rated flow) and P <= the cylinder's rating P_rated;
+- a jack on the ring pushes: its force A P - F_f >= -A p_tol (the model's F_i = A P - F_f
+  goes negative below F_f/A, i.e. at P < 0 with F_f = 0: a jack pulling on the ring, which a
+  shoe that only bears on the segment cannot do — ``jack-pulls``);
 - stroke within [0, s_max] (a jack on the ring; one at its end stop is an event, not this);
 - piston speed within the machine's capacity K_sv/A (the PFCV's rated flow into the piston);
 - valve states within their ratings: PFCV flow q1 and PPRV setting P1 within
@@ -47,8 +52,16 @@ class HealthParams:
     """Tolerances of the health monitor (``--set health.<name>=...``)."""
 
     p_tol: float = param(0.05 * BAR, 'Pa', 0.0, 1e6,
-                         'pressure below 0 or above a rating tolerated (the shield scenarios '
-                         'start with -0.009 bar while the first rotation pulls the jacks)')
+                         'pressure above a rating tolerated, and below F_f/A (a jack pulling '
+                         'on the ring; the shield scenarios start with -0.009 bar while the '
+                         'first rotation pulls the jacks)')
+    p_atm: float = param(101325.0, 'Pa', 0.5e5, 1.1e5,
+                         'atmospheric pressure, the zero of the gauge pressures (101325 Pa at '
+                         'sea level)')
+    p_vapour: float = param(0.0, 'Pa', 0.0, 0.5e5,
+                            'absolute pressure at which the oil cavitates: its vapour pressure, '
+                            '~0 for a mineral oil (well below 1 kPa); ~0.3 bar flags gaseous '
+                            'cavitation (dissolved air coming out of solution) instead')
     valve_margin: float = param(0.1, '1', 0.0, 10.0,
                                 'valve outputs may exceed their rating by this fraction (a '
                                 'full step overshoots 4.6 % at the default damping 0.7)')
@@ -83,10 +96,11 @@ KINDS = (('non-finite', 'state', '', 1.0),
          ('speed-capacity', 'piston speed', 'mm/s', 1e-3),
          ('pfcv-rating', 'PFCV flow', 'L/min', 1e-3 / 60),
          ('pprv-rating', 'PPRV setting', 'bar', BAR),
+         ('jack-pulls', 'jack force', 'kN', 1e3),
          ('integrator-error', 'step-doubling pressure error', 'bar', BAR))
 INTEGRATOR = len(KINDS) - 1
 
-# columns of the limits array (N, 11)
+# columns of the limits array (N, 14)
 LIMITS = Slots('', '''
     q1_lo
     q1_hi
@@ -99,18 +113,24 @@ LIMITS = Slots('', '''
     v_hi
     s_lo
     s_hi
+    p_pull
+    area
+    f_f
 ''')
-Q1_LO, Q1_HI, P1_LO, P1_HI, P_LO, P_RELIEF, P_RATED, V_LO, V_HI, S_LO, S_HI = LIMITS
+(Q1_LO, Q1_HI, P1_LO, P1_HI, P_LO, P_RELIEF, P_RATED, V_LO, V_HI, S_LO, S_HI, P_PULL, AREA,
+ F_F) = LIMITS
 
 
 def limits(p: ZoneParams, hp: HealthParams) -> np.ndarray:
-    """The 11 limits of one zone (columns Q1_LO ... S_HI), SI."""
+    """The limits of one zone (columns Q1_LO ... S_HI, P_PULL; AREA and F_F to report the
+    jack's force), SI."""
     mq, mv = hp.valve_margin, hp.speed_margin
     v_cap = p.K_sv / p.A
     return LIMITS.pack(q1_lo=-mq * p.K_sv, q1_hi=(1 + mq) * p.K_sv, p1_lo=-mq * p.K_sp,
-                       p1_hi=(1 + mq) * p.K_sp, p_lo=-hp.p_tol,
+                       p1_hi=(1 + mq) * p.K_sp, p_lo=-(hp.p_atm - hp.p_vapour),
                        p_relief=p.K_sp + p.K_sv / p.K_r + hp.p_tol, p_rated=p.P_rated + hp.p_tol,
-                       v_lo=-(1 + mv) * v_cap, v_hi=(1 + mv) * v_cap, s_lo=0.0, s_hi=p.s_max)
+                       v_lo=-(1 + mv) * v_cap, v_hi=(1 + mv) * v_cap, s_lo=0.0, s_hi=p.s_max,
+                       p_pull=p.F_f / p.A - hp.p_tol, area=p.A, f_f=p.F_f)
 
 
 @njit(cache=True)
@@ -138,6 +158,8 @@ def _check(q1: np.ndarray, P1: np.ndarray, P: np.ndarray, v: np.ndarray, s: np.n
             bits |= 64
         if not (L[2] <= P1[i] <= L[3]):
             bits |= 128
+        if on_ring[i] > 0.0 and P[i] < L[11]:
+            bits |= 256
     return bits
 
 
@@ -161,6 +183,10 @@ def _detail(kind: int, i: int, arrays: Arrays, lim: np.ndarray) -> tuple[float, 
         3: [(P[i], -math.inf, L[P_RATED])], 4: [(s[i], L[S_LO], L[S_HI])],
         5: [(v[i], L[V_LO], L[V_HI])], 6: [(q1[i], L[Q1_LO], L[Q1_HI])],
         7: [(P1[i], L[P1_LO], L[P1_HI])]}
+    if kind == 8:  # the jack's force against -A p_tol, on the ring only
+        if not (arrays[5][i] > 0.0 and P[i] < L[P_PULL]):
+            return None
+        return (float(L[AREA] * P[i] - L[F_F]), float(L[AREA] * L[P_PULL] - L[F_F]))
     for x, lo, hi in pairs[kind]:
         if kind == 0:
             if not math.isfinite(x):
@@ -359,4 +385,4 @@ class HealthMonitor:
                 'max_integrator_error_pa': self.max_error}
 
 
-_SI = {'': '', 'bar': 'Pa', 'm': 'm', 'mm/s': 'm/s', 'L/min': 'm^3/s'}
+_SI = {'': '', 'bar': 'Pa', 'm': 'm', 'mm/s': 'm/s', 'L/min': 'm^3/s', 'kN': 'N'}
