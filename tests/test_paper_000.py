@@ -62,3 +62,26 @@ def test_asmc_default_not_dominated_on_disturbed_load(tmp_path: Path) -> None:
             v, p = ripple(ctrl, [f'controller.speed_kp={d.speed_kp * factor}',
                                  f'controller.speed_ki={d.speed_ki * factor}'])
             assert not (v < asmc_v and p < asmc_p), (ctrl, factor, v, p, asmc_v, asmc_p)
+
+
+def test_report_and_analyze_give_one_pressure_overshoot(
+        recorded_run: Callable[[str, str], Path]) -> None:
+    """`tbm-sim analyze` and `tbm-sim report paper-000` read the same overshoot off the same
+    run (the review found 0.34 vs 0.00 bar for load-step's down-step). The down-step's chamber
+    falls onto the load line 0.34 bar below its set point: an offset, not an overshoot."""
+    metrics_by = {(scen, 'asmc'): metrics(recorded_run(scen, 'asmc'))
+                  for scen in ('speed-regulation', 'load-step')}
+    targets = {t.text.split(' (')[0]: t for t in report_paper000.targets(metrics_by, None)}
+    down = metrics_by['load-step', 'asmc']['pressure'][2]
+    assert targets['load-step: pressure overshoot after load change 2'].measured == (
+        down['overshoot'] * 1e-5)
+    for scen, label, segs in (('speed-regulation', 'pressure overshoot, segment {}', (0, 1, 2)),
+                              ('load-step', 'pressure overshoot after load change {}', (1, 2))):
+        for i in segs:
+            seg = metrics_by[scen, 'asmc']['pressure'][i]
+            t = targets[f'{scen}: {label.format(i)}']
+            assert t.measured == seg['overshoot'] * 1e-5
+            assert f'offset {seg["settled_offset"] * 1e-5:+.2f} bar' in t.text
+    assert down['step'] < 0.0
+    assert down['settled_offset'] < -0.3 * BAR  # settles on the load line below the set point
+    assert down['overshoot'] < 0.01 * BAR  # and never passes that settled value

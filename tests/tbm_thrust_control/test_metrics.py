@@ -116,7 +116,9 @@ def test_underdamped_second_order_step(zeta: float) -> None:
 
 def test_down_step_overshoot_is_below_new_setpoint() -> None:
     r_hi, r_lo, t_step, zeta, wn = 9.6e6, 6.4e6, 5.0, 0.3, 1.5  # Pa, Pa, s, -, rad/s
-    t = time_grid(30.0)
+    # long enough that the ringing is gone from the steady-state window (e^-20 at its start):
+    # the settled value is then the set point and the overshoot the analytic one
+    t = time_grid(60.0)
     r = np.where(t < t_step, r_hi, r_lo)
     tau = np.clip(t - t_step, 0.0, None)
     y = np.where(t < t_step, r_hi, r_lo + (r_lo - r_hi) * second_order_error(tau, zeta, wn))
@@ -280,7 +282,8 @@ def test_segment_bounds_validates_input() -> None:
 def test_recovery_overshoot_of_a_disturbance_and_offset_of_a_settled_signal() -> None:
     """A load-step-like dip of 0.15 below the set point, then 0.02 above on the way back:
     overshoot (peak deviation) 0.15, recovery overshoot 0.02. A down-step that settles 0.3
-    below its set point after undershooting it by 0.5: offset -0.3, recovery overshoot 0.2."""
+    below its set point after undershooting it by 0.5: offset -0.3, overshoot 0.2 (beyond
+    the settled value: the one definition, that of ``tbm-sim analyze`` and the report)."""
     t = np.linspace(0.0, 10.0, 1001)
     y = np.where(t < 1.0, 1.0, 1.0 - 0.15 * np.exp(-3.0 * (t - 1.0)))
     y = y + 0.02 * np.exp(-(t - 6.0) ** 2)
@@ -292,5 +295,29 @@ def test_recovery_overshoot_of_a_disturbance_and_offset_of_a_settled_signal() ->
     r2 = np.where(t2 < 1.0, 2.0, 1.0)
     m2 = segment_metrics(t2, y2, r2)[1]
     assert m2.settled_offset == pytest.approx(-0.3, abs=1e-9)
-    assert m2.overshoot == pytest.approx(0.5, rel=1e-3)
-    assert m2.recovery_overshoot == pytest.approx(0.2, rel=1e-3)
+    assert m2.overshoot == pytest.approx(0.2, rel=1e-3)
+    assert m2.overshoot_pct == pytest.approx(20.0, rel=1e-3)
+    assert m2.recovery_overshoot == m2.overshoot
+
+
+def test_a_step_that_settles_off_its_set_point_has_an_offset_not_an_overshoot() -> None:
+    """The review's case (load-step's down-step of the pressure set point): the chamber falls
+    monotonically onto the load line 0.34 bar below the new set point. Overshoot 0 (it never
+    passes its settled value), offset -0.34 bar; an up-step settling 0.3 bar below its set
+    point after passing its settled value by 0.1 bar: overshoot 0.1 bar, though it never
+    reached the set point."""
+    bar = 1e5
+    t = np.linspace(0.0, 60.0, 6001)
+    r = np.where(t < 10.0, 74 * bar, 64 * bar)
+    y = np.where(t < 10.0, 73.7 * bar, 63.66 * bar + 10.04 * bar * np.exp(-(t - 10.0) / 2.0))
+    down = segment_metrics(t, y, r)[1]
+    assert down.settled_offset == pytest.approx(-0.34 * bar, rel=1e-6)
+    assert down.overshoot == 0.0
+    assert down.overshoot_pct == 0.0
+    r_up = np.where(t < 10.0, 64 * bar, 74 * bar)
+    y_up = np.where(t < 10.0, 63.7 * bar,
+                    73.7 * bar + 0.1 * bar * np.exp(-((t - 15.0) / 1.0) ** 2)
+                    - 10.0 * bar * np.exp(-(t - 10.0) / 0.2))
+    up = segment_metrics(t, y_up, r_up)[1]
+    assert up.settled_offset == pytest.approx(-0.3 * bar, rel=1e-6)
+    assert up.overshoot == pytest.approx(0.1 * bar, rel=1e-3)

@@ -13,9 +13,20 @@ counted anywhere. Metrics are sample-exact (no interpolation between samples):
 - ``initial``: the previous segment's set point; for the first segment, ``y[0]``.
 - ``step = setpoint - initial``. It is "~0" when ``|step| <= 1e-9 * scale`` with
   ``scale = max(|setpoint|, |initial|, max |y|)`` over the segment (same test for ``setpoint``).
-- ``overshoot`` (signal unit, >= 0): ``max(0, max(sign(step) * (y - setpoint)))``, the peak
-  excursion beyond the new set point in the step's direction; for a ~0 step (constant set point,
-  a disturbance segment) ``max |y - setpoint|``.
+- ``settled_offset`` (signal unit, signed): the mean of ``y - r`` over the steady-state window
+  (the last ``ss_fraction`` of the segment, the window of ``rms_ss``); ``setpoint +
+  settled_offset`` is the *settled value* (e.g. a chamber pressure settling on the load line
+  below its set point).
+- ``overshoot`` (signal unit, >= 0): for a step, ``max(0, max(sign(step) * (y - setpoint -
+  settled_offset)))`` over the transient (the samples before the steady-state window; all of
+  them if the window is the whole segment), the peak excursion beyond the settled value in the
+  step's direction: the classical overshoot, against the final value (a monotone approach has
+  none, exactly; it is the excursion beyond the set point when the signal settles on it).
+  A signal that settles off its set point has an offset, not an
+  overshoot: a down-step of the pressure set point whose chamber settles 0.34 bar below it on
+  the load line shows ``settled_offset`` -0.34 bar and the overshoot of its transient only.
+  For a ~0 step (constant set point, a disturbance segment): ``max |y - setpoint|``, the peak
+  deviation.
 - ``overshoot_pct`` (%): ``100 * overshoot / |step|``; ``None`` for a ~0 step.
 - ``settling_time`` (s, from ``t[i0]``): inside the band means ``|y - setpoint| <= w`` with
   ``w = band * |setpoint|`` (``w = abs_band`` when the set point is ~0). If every sample is
@@ -29,14 +40,10 @@ counted anywhere. Metrics are sample-exact (no interpolation between samples):
   t_start)``, ``sqrt(∫ e² dt / (t_end - t_w))`` (trapezoid; ``t_w`` = first window sample); the
   plain ``|e|`` when the window holds a single sample.
 - ``peak_error`` (signal unit): ``max |y - r|`` over the segment.
-- ``settled_offset`` (signal unit, signed): the mean of ``y - r`` over the steady-state window
-  (e.g. a chamber pressure settling on the load line below its set point).
 - ``recovery_overshoot`` (signal unit, >= 0): for a ~0 step (a disturbance), the largest
   excursion beyond the set point on the side opposite to the peak error, after the peak — the
   overshoot of the recovery (a load step dips the speed, the controller may overshoot on the
-  way back); for a step, the overshoot beyond the settled value ``setpoint +
-  settled_offset`` in the step's direction (what an "overshoot" of a signal that settles off
-  its set point means).
+  way back); for a step, ``overshoot`` (the one definition).
 """
 
 from __future__ import annotations
@@ -168,9 +175,10 @@ def _one_segment(
         k = int(np.argmax(abs_error))
         recovery = max(0.0, float(np.max(-np.sign(error[k]) * error[k:])))
     else:
-        overshoot = max(0.0, float(np.max(np.sign(step) * error)))
+        transient = ~window if np.any(~window) else window
+        overshoot = max(0.0, float(np.max(np.sign(step) * (error[transient] - offset))))
         overshoot_pct = 100.0 * overshoot / abs(step)
-        recovery = max(0.0, float(np.max(np.sign(step) * (error - offset))))
+        recovery = overshoot
 
     if _is_negligible(setpoint, scale):
         if abs_band is None:

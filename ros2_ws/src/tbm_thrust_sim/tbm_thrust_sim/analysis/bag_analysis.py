@@ -258,9 +258,11 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append(f'note: {result["note"]}')
     if result.get('run'):
         lines.append(f'run: {result["run"]["status"]}')
-    lines.append('settle: time to stay within ±2 % of the set point for the last 20 % of the '
-                 'segment; IAE: integral of |error| (unit·s); RMS ss: RMS error over the last '
-                 '20 % (unit)')
+    lines.append('overshoot: peak of the transient beyond the settled value (set point + '
+                 'offset) in the step\'s direction, the peak deviation for a constant set point; '
+                 'offset: mean error over the last 20 % of the segment; settle: time to stay '
+                 'within ±2 % of the set point for the last 20 % of the segment; IAE: integral '
+                 'of |error| (unit·s); RMS ss: RMS error over the last 20 % (unit)')
     units = {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')}
     runs = result.get('runs') or [{'zones': result['zones']}]
     for k, run in enumerate(runs):
@@ -276,7 +278,7 @@ def _zone_tables(lines: list[str], zones: dict[str, Any],
             scale, unit = units[signal]
             lines.append(f'{prefix}zone {zid} {signal} ({unit})')
             lines.append(f'  {"segment s":>13} {"set":>8} {"step":>8} {"overshoot":>9} '
-                         f'{"os %":>6} {"settle s":>8} {unit + "·s IAE":>12} '
+                         f'{"os %":>6} {"offset":>8} {"settle s":>8} {unit + "·s IAE":>12} '
                          f'{"RMS ss":>9}')
             for r in rows:
                 lines.append(
@@ -284,6 +286,7 @@ def _zone_tables(lines: list[str], zones: dict[str, Any],
                     f' {_fmt(r["setpoint"], scale, ".3f"):>8}'
                     f' {_fmt(r["step"], scale, ".3f"):>8} {_fmt(r["overshoot"], scale, ".4f"):>9}'
                     f' {_fmt(r["overshoot_pct"], 1.0, ".1f"):>6}'
+                    f' {_fmt(r.get("settled_offset"), scale, "+.4f"):>8}'
                     f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'
                     f' {_fmt(r["iae"], scale, ".4g"):>12} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
 

@@ -231,14 +231,11 @@ def _effort(bag_path: Path) -> dict[str, Any]:
 
 
 def _pressure_target(seg: dict[str, Any], text: str) -> Target:
-    """Pressure overshoot of a step; for a down-step the chamber settles on the load line
-    below its set point, so the overshoot counts beyond the settled value (the offset is
-    reported beside it)."""
-    if seg['step'] < 0.0:
-        return Target(f'{text} (beyond the settled value; offset '
-                      f'{seg["settled_offset"] * 1e-5:+.2f} bar on the load line)',
-                      seg['recovery_overshoot'] * 1e-5, 1.0, 'bar')
-    return Target(text, seg['overshoot'] * 1e-5, 1.0, 'bar')
+    """Pressure overshoot of a step: the metrics' one definition (beyond the settled value,
+    tbm_thrust_control.metrics, as `tbm-sim analyze` prints it); the chamber settles on the
+    load line off its set point, and that offset is shown beside it, not counted in it."""
+    return Target(f'{text} (offset {seg["settled_offset"] * 1e-5:+.2f} bar on the load line)',
+                  seg['overshoot'] * 1e-5, 1.0, 'bar')
 
 
 def targets(metrics: dict[tuple[str, str], dict[str, Any]],
@@ -325,9 +322,12 @@ def render(metrics: dict[tuple[str, str], dict[str, Any]], bags: dict[tuple[str,
     dip_bound = (g[1].ground.b - g[0].ground.b) / g[0].ground.a
     lines = ['# Seed 000 reproduction: ASMC vs PID (Xing et al. 2025, Machines 13:213)', '',
              'All numbers are computed from the bags under `runs/` (`tbm-sim analyze` gives the '
-             'same). Overshoot: peak beyond the new set point (for a load change with constant '
-             'set point: the immediate dip, the peak deviation; the overshoot on the way back '
-             'is given beside it under "Physics"); settling: until the signal stays within '
+             'same). Overshoot: peak of the transient beyond the settled value, in the step\'s '
+             'direction (a signal settling off its set point, as the chamber pressure does on '
+             'the load line, has an offset, shown with the targets, not an overshoot; for a '
+             'load change with constant set point: the immediate dip, the peak deviation; the '
+             'overshoot on the way back is given beside it under "Physics"; docs/INTERFACE.md, '
+             '"Metrics"); settling: until the signal stays within '
              '±2 % of the set point; pressure is the chamber pressure against the pressure set '
              'point. The controllers read the ideal sensors here (exact pressure and stroke '
              'every step); the realistic sensors follow at the end.', '',
