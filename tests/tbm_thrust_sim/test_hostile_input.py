@@ -101,7 +101,7 @@ def test_an_interrupted_sub_run_interrupts_the_report(monkeypatch: pytest.Monkey
     def interrupted(*args: object, **kw: object) -> api.RunResult:
         return api.RunResult(bag=tmp_path / 'x.mcap', run_json=tmp_path / 'run.json',
                              status='interrupted')
-    monkeypatch.setattr(api, 'run_scenario', interrupted)
+    monkeypatch.setattr(report_paper000.session, 'run_scenario', interrupted)
     with pytest.raises(KeyboardInterrupt):
         report_paper000._run(tmp_path, 'load-step', 'pid')
 
