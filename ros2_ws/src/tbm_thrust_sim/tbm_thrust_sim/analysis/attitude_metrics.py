@@ -12,8 +12,12 @@ publish rate, so the step metrics of :mod:`tbm_thrust_control.metrics` do not ap
 - ``frequency`` (Hz) and ``amplitude``: the strongest spectral line of e after the
   transient above 0.05 Hz (Hann-windowed FFT, mean removed; slower content is drift), i.e.
   the oscillation if there is one —
-  reported with ``explained`` true when it lies within 5 % of a frequency the caller says the
-  disturbance has (seed 001: w = 20 sin(10 t), 1.59 Hz).
+  reported with ``explained`` true when it lies within 5 % of a frequency at which the
+  scenario forces the shield, and ``forcing`` naming it: ``'disturbance'`` (seed 001:
+  w = 20 sin(10 t) kN m, 1.59 Hz) or ``'parameter variation'`` (seed 001's soil stiffness
+  Delta k sin(0.6 pi t), 0.30 Hz, acting on the absolute attitude: a moment Delta k_theta
+  theta, ~0.8 kN m at theta = 10 mm/m, the shield's forced response, docs/MODEL.md);
+  ``''`` and ``explained`` false for a line no forcing explains (the loop's own).
 """
 
 from __future__ import annotations
@@ -41,8 +45,9 @@ class PlaneMetrics:
     frequency: float
     amplitude: float
     explained: bool
+    forcing: str = ''
 
-    def to_dict(self) -> dict[str, float | bool]:
+    def to_dict(self) -> dict[str, float | bool | str]:
         """JSON-ready."""
         return dataclasses.asdict(self)
 
@@ -75,15 +80,27 @@ def dominant_line(t: np.ndarray, e: np.ndarray) -> tuple[float, float]:
     return float(freqs[k]), float(spec[k])
 
 
-def plane_metrics(t: np.ndarray, error: np.ndarray,
-                  disturbance_hz: Sequence[float] = ()) -> PlaneMetrics:
-    """Metrics of one plane's error (any unit; the result is in the same unit)."""
+def forcing_of(f: float, disturbance_hz: Sequence[float] = (),
+               variation_hz: Sequence[float] = ()) -> str:
+    """The forcing a line at f (Hz) is within 5 % of: 'disturbance', 'parameter variation'
+    or '' (none)."""
+    for name, freqs in (('disturbance', disturbance_hz), ('parameter variation', variation_hz)):
+        if any(abs(f - fd) <= 0.05 * fd for fd in freqs if fd > 0):
+            return name
+    return ''
+
+
+def plane_metrics(t: np.ndarray, error: np.ndarray, disturbance_hz: Sequence[float] = (),
+                  variation_hz: Sequence[float] = ()) -> PlaneMetrics:
+    """Metrics of one plane's error (any unit; the result is in the same unit);
+    ``disturbance_hz``, ``variation_hz``: the frequencies of the scenario's disturbance
+    moment and of its parameter variations (Hz)."""
     i = settle_index(t, error)
     after = error[i:]
     f, amp = dominant_line(t[i:], after)
-    explained = any(abs(f - fd) <= 0.05 * fd for fd in disturbance_hz if fd > 0)
+    forcing = forcing_of(f, disturbance_hz, variation_hz)
     return PlaneMetrics(transient=float(t[i] - t[0]), low=float(after.min()),
                         high=float(after.max()), peak_to_peak=float(np.ptp(after)),
                         rms=float(np.sqrt(np.mean(after**2))),
                         peak_initial=float(np.max(np.abs(error[:i + 1]))), frequency=f,
-                        amplitude=amp, explained=explained)
+                        amplitude=amp, explained=bool(forcing), forcing=forcing)

@@ -15,6 +15,7 @@ its own (``runs`` in the result) and the result says so.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import re
 from collections.abc import Sequence
@@ -23,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.metrics import segment_metrics
 from tbm_thrust_sim.analysis.attitude_metrics import plane_metrics
 from tbm_thrust_sim.bags import bag
@@ -382,17 +384,44 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
     return records, dropped
 
 
+def forcing_frequencies(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(disturbance, parameter variation) frequencies (Hz) at which the run forces the
+    shield: from the attitude parameters in the run.json beside the bag (a forcing of zero
+    amplitude, or a scenario without the uncertainty, has none), else seed 001's defaults
+    (w: 10 rad/s = 1.59 Hz; Delta k, Delta zeta: 0.6 pi rad/s = 0.30 Hz)."""
+    p = dataclasses.asdict(AttitudeParams())
+    uncertain = True
+    info_path = bag.bag_file(path).parent / 'run.json'
+    try:
+        info = json.loads(info_path.read_text())
+        p.update(info['parameters']['attitude'])
+        uncertain = bool(info.get('scenario_data', {}).get('uncertain', True))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, bag.BagError):
+        pass  # a bag recorded elsewhere: seed 001's values
+    if not uncertain:
+        return (), ()
+    w = (p['w_omega'] / (2 * np.pi),) if p['w_amp'] > 0 else ()
+    var = ((p['uncertainty_omega'] / (2 * np.pi),)
+           if p['dk_amp'] > 0 or p['dzeta_amp'] > 0 else ())
+    return w, var
+
+
 def analyze_shield(path: Path, *, allow_truncated: bool = False,
-                   disturbance_hz: Sequence[float] = (10.0 / (2 * np.pi),)) -> dict[str, Any]:
+                   disturbance_hz: Sequence[float] | None = None,
+                   variation_hz: Sequence[float] | None = None) -> dict[str, Any]:
     """Attitude tracking per plane (:mod:`tbm_thrust_sim.analysis.attitude_metrics`, rad) and a
     summary per zone (pressure and stroke, SI; over the whole bag) of a shield bag. A bag
     with several runs: ``attitude`` and ``duration`` of the last, ``runs`` of each, and
-    ``note`` says so."""
+    ``note`` says so. The forcing frequencies (Hz) a spectral line is matched against:
+    given, or :func:`forcing_frequencies` of the bag."""
     records, dropped = load_attitude_runs(path, allow_truncated=allow_truncated)
+    known_w, known_var = forcing_frequencies(path)
+    w_hz = known_w if disturbance_hz is None else tuple(disturbance_hz)
+    var_hz = known_var if variation_hz is None else tuple(variation_hz)
 
     def planes_of(a: AttitudeRecord) -> dict[str, Any]:
         return {plane: plane_metrics(a.t, getattr(a, f'{plane}_sp') - getattr(a, plane),
-                                     disturbance_hz).to_dict() for plane in ('pitch', 'yaw')}
+                                     w_hz, var_hz).to_dict() for plane in ('pitch', 'yaw')}
     runs = [{'duration': float(a.t[-1]), 'attitude': planes_of(a)} for a in records]
     a = records[-1]
     planes = runs[-1]['attitude']
@@ -450,7 +479,11 @@ def format_shield(result: dict[str, Any]) -> str:
                      f'{m["high"] * mm:+8.4f} {m["peak_to_peak"] * mm:8.4f} {m["rms"] * mm:8.4f} '
                      f'{m["peak_initial"] * mm:9.4f} {m["frequency"]:8.3f} '
                      f'{m["amplitude"] * mm:8.4f}'
-                     + ('  (the disturbance)' if m['explained'] else '  (NOT the disturbance)'))
+                     + {'disturbance': '  (the disturbance w)',
+                        'parameter variation': '  (the parameter variation: Δk(t) on the '
+                                               'absolute attitude)'}.get(
+                            m.get('forcing', 'disturbance' if m['explained'] else ''),
+                            '  (NOT a forcing: the loop\'s own)'))
     lines.append('zones: pressure (bar) mean / min / max, stroke (m) start -> end, relief open')
     for zid, z in result['zones'].items():
         lines.append(f'  zone {zid}: {z["pressure_mean"] / 1e5:7.2f} / '

@@ -4,13 +4,15 @@ Runs ``attitude-rectification`` (ideal-moment actuators: the paper's setting) wi
 attitude controller, and ``attitude-rectification-zones`` (moments from the four hydraulic
 zones) for every (zone controller x attitude controller) pair, 60 min each, two at a time,
 and sets the tracking-error bands beside the paper's (pitch -0.03...+0.02 mm/m, yaw
--0.013...+0.012 mm/m) and beside the open-loop bound of the disturbance w/(J omega^2).
+-0.013...+0.012 mm/m) and beside the disturbance's response with no attitude feedback,
+w/(J omega^2): a reference the loop divides by |S(10 rad/s)|, not a bound.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -18,10 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from tbm_thrust_sim.analysis import bag_analysis as analysis
-from tbm_thrust_sim.analysis.attitude_metrics import PAPER_BAND
+from tbm_thrust_sim.analysis.attitude_metrics import PAPER_BAND, forcing_of
 from tbm_thrust_sim.analysis.plots import AttitudeSeries, plot_attitude
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.running import run_record, session
+from tbm_thrust_sim.scenarios import catalog
 
 MM_PER_M = 1e-3  # rad
 PAIRS = (('pid', 'smc'), ('pid', 'pid'), ('asmc', 'smc'), ('asmc', 'pid'))
@@ -67,9 +70,42 @@ def _run(args: tuple[Run, str, float | None]) -> str:
     return str(result.bag)
 
 
-def open_loop_bound(p: AttitudeParams) -> float:
-    """Amplitude (mm/m) of the disturbance's response with no control: w / (J omega^2)."""
+def open_loop_response(p: AttitudeParams) -> float:
+    """Amplitude (mm/m) of the disturbance's response with no attitude feedback:
+    w / (J omega^2) (a reference, not a bound)."""
     return p.w_amp / (p.J * p.w_omega**2) / MM_PER_M
+
+
+def variation_response(p: AttitudeParams, theta: float) -> float:
+    """Amplitude (mm/m) of the bare shield's forced response to seed 001's stiffness
+    variation acting on the absolute attitude theta (rad): the moment dk_theta theta
+    sin(Omega t) through 1 / |K0 - J Omega^2 + j Omega C0|."""
+    w = p.uncertainty_omega
+    return p.dk_theta * abs(theta) / abs(complex(p.k_theta - p.J * w**2, w * p.c_theta)) \
+        / MM_PER_M
+
+
+ZONES_AT_VARIATION = 0.79
+"""The shield's response at 0.3 Hz with the zones in pressure control and no attitude feedback,
+as a fraction of the bare shield's: the relief conductance behind the 30 rad/s pressure loops
+damps the rotation (the linear pitch plane of docs/CONTROL.md, 0.79-0.80 over the ring;
+docs/MODEL.md). The 0.2 rad/s loop of the realistic preset adds nothing there."""
+
+
+def _mean_attitude(scenario: str = 'attitude-rectification-zones') -> dict[str, float]:
+    """The mean |set point| (rad) of each plane over the scenario's ramps."""
+    sc = catalog.SHIELD_SCENARIOS[scenario]
+    return {'pitch': abs(sum(sc.pitch)) / 2, 'yaw': abs(sum(sc.yaw)) / 2}
+
+
+def _forcing(m: dict[str, Any]) -> str:
+    """The forcing of a plane's line: recorded by the analysis, or (results written before
+    it recorded one) matched by frequency against seed 001's."""
+    if 'forcing' in m:
+        return str(m['forcing'])
+    p = AttitudeParams()
+    return forcing_of(m['frequency'], (p.w_omega / (2 * math.pi),),
+                      (p.uncertainty_omega / (2 * math.pi),))
 
 
 def build(out: Path, duration: float | None = None, log: Callable[[str], None] = print,
@@ -109,27 +145,66 @@ def build(out: Path, duration: float | None = None, log: Callable[[str], None] =
                       band=PAPER_BAND[plane])
     (out / 'results.json').write_text(json.dumps(results, indent=2) + '\n')
     report = out / 'report.md'
-    report.write_text(render(results, open_loop_bound(AttitudeParams())))
+    report.write_text(render(results, open_loop_response(AttitudeParams())))
     return report
 
 
+_FORCING_WORDS = {'disturbance': 'the disturbance w',
+                  'parameter variation': 'the stiffness variation Δk(t)',
+                  '': 'no forcing: the loop\'s own'}
+
+
 def _realistic_lines(results: dict[str, Any]) -> list[str]:
-    """What the realistic-sensor runs' spectra show, in words."""
+    """What the realistic-sensor runs' spectra show, in words, with the forced response
+    to seed 001's stiffness variation beside a line at its frequency."""
+    p = AttitudeParams()
+    theta = _mean_attitude()
     out = []
     for label, r in results.items():
         if r.get('sensors', 'ideal') == 'ideal':
             continue
+        planes = r['attitude']
         lines = ', '.join(f'{plane} {m["frequency"]:.2f} Hz ({m["amplitude"] / MM_PER_M:.3f} '
-                          f'mm/m{"" if m["explained"] else ", not the disturbance"})'
-                          for plane, m in r['attitude'].items())
-        out.append(f'- {label}: strongest spectral lines {lines}. A line that is not the '
-                   'disturbance is the loop\'s own, from the 1 Hz, 1 s late fixes (not '
-                   'investigated further); the band is mostly the guidance noise and that line.')
+                          f'mm/m, {_FORCING_WORDS[_forcing(m)]})'
+                          for plane, m in planes.items())
+        text = f'- {label}: strongest spectral lines {lines}.'
+        forced = [plane for plane, m in planes.items() if _forcing(m) == 'parameter variation']
+        if forced:
+            bare = {plane: variation_response(p, theta[plane]) for plane in forced}
+            text += (
+                ' A line at 0.30 Hz is the forced response to seed 001\'s soil stiffness '
+                f'variation Δk = {p.dk_amp / 1e3:g} sin(0.6πt) kN/m acting on the absolute '
+                'attitude, not the loop\'s own dynamics: K(t)θ holds the moment '
+                'Δk_θ θ sin(0.6πt), Δk_θ = Δk l² = '
+                f'{p.dk_theta / 1e3:.1f} kN·m/rad, '
+                + ', '.join(f'{p.dk_theta * theta[pl] / 1e3:.2f} kN·m in {pl} (mean θ '
+                            f'{theta[pl] / MM_PER_M:.2f} mm/m)' for pl in forced)
+                + '. Through the bare shield, 1/|K0 − J Ω² + jΩ C0| at Ω = 0.6π rad/s, that is '
+                + ', '.join(f'{bare[pl]:.4f} mm/m ({pl})' for pl in forced)
+                + f'; with the zones in pressure control ×{ZONES_AT_VARIATION:.2f} '
+                '(docs/MODEL.md) it is '
+                + ', '.join(f'{ZONES_AT_VARIATION * bare[pl]:.4f}' for pl in forced)
+                + ' mm/m, measured '
+                + ', '.join(f'{planes[pl]["amplitude"] / MM_PER_M:.4f}' for pl in forced)
+                + ': the 0.2 rad/s loop of the 1 Hz, 1 s late fixes does not reject it; the '
+                '16 rad/s loop of the ideal sensors leaves 0.09× of it (smc), under the '
+                'disturbance\'s line. With the variation off (`--set attitude.dk_amp=0`) the '
+                'line is gone. The band is mostly the guidance noise and that line.')
+        if any(_forcing(m) == '' for m in planes.values()):
+            text += ' A line no forcing explains is the loop\'s own (not investigated).'
+        out.append(text)
     return out
 
 
+def _tag(m: dict[str, Any]) -> str:
+    """The table's mark of a line: none for the disturbance, else what forces it."""
+    return {'disturbance': '', 'parameter variation': ' (Δk, not w)'}.get(
+        _forcing(m), ' (not w)')
+
+
 def render(results: dict[str, Any], bound: float) -> str:
-    """The Markdown report (bands in mm/m); ``bound``: the open-loop amplitude w/(J w^2)."""
+    """The Markdown report (bands in mm/m); ``bound``: the amplitude w/(J w^2) of the
+    disturbance's response with no attitude feedback (the reference of "÷ open loop")."""
     duration = max(r['duration'] for r in results.values())
     lines = ['# Seed 001 reproduction on the coupled machine (Yue et al. 2011)', '',
              f"Pitch 35′ → 30′ and yaw 48′ → 43′ over {duration / 60:.1f} min, parameter "
@@ -152,21 +227,22 @@ def render(results: dict[str, Any], bound: float) -> str:
                 worst[plane] = max(worst.get(plane, 0.0), ratio)
                 inside[plane] = inside.get(plane, True) and (
                     lo <= m['low'] / MM_PER_M and m['high'] / MM_PER_M <= hi)
-                explained = explained and bool(m['explained'])
+                explained = explained and _forcing(m) == 'disturbance'
             lines.append(
                 f'| {label} | {plane} | {m["low"] / MM_PER_M:+.4f} … {m["high"] / MM_PER_M:+.4f}'
                 f' | {m["peak_to_peak"] / MM_PER_M:.4f} | {ratio:.2f}× | '
                 f'{m["peak_to_peak"] / MM_PER_M / (2 * bound):.2f} | {m["rms"] / MM_PER_M:.4f}'
                 f' | {m["transient"]:.1f} | {m["peak_initial"] / MM_PER_M:.3f} | '
-                f'{m["frequency"]:.2f}{"" if m["explained"] else " (not w)"} | '
+                f'{m["frequency"]:.2f}{_tag(m)} | '
                 f'{len(r["events"])} |')
     short = duration < FULL_DURATION - 1.0  # the last sample is one publish period early
     lines += ['', f'Paper bands: pitch {PAPER_BAND["pitch"][0]:+.3f} … '
               f'{PAPER_BAND["pitch"][1]:+.3f} (width 0.050), yaw {PAPER_BAND["yaw"][0]:+.3f}'
               f' … {PAPER_BAND["yaw"][1]:+.3f} (width 0.025) mm/m. "÷ open loop": the '
-              'peak to peak against the disturbance\'s response with no control about the tail '
-              f'pivot, w/(J ω²) = {bound:.4f} mm/m amplitude ({2 * bound:.4f} mm/m peak to '
-              'peak).', '', '## Reading', '']
+              'peak to peak against the shield\'s response to w with no attitude feedback, '
+              f'about the tail pivot, w/(J ω²) = {bound:.4f} mm/m amplitude ({2 * bound:.4f} '
+              'mm/m peak to peak; the zones\' pressure loops alone, with their reliefs open, '
+              'leave 0.80–0.90× of it): a reference, not a bound.', '', '## Reading', '']
     if short:
         lines.append(f'- **No verdict**: these runs last {duration:g} s, shorter than seed '
                      f"001's {FULL_DURATION / 60:g} min; the bands above are not comparable "
@@ -179,17 +255,21 @@ def render(results: dict[str, Any], bound: float) -> str:
                 + '; inside the paper\'s band itself: '
                 + ('yes.' if inside[plane] else '**no**.'))
     lines += [
-        '- With the ideal sensors no limit cycle: after the transient the one spectral line '
-        'of every error is the '
+        '- With the ideal sensors no limit cycle: after the transient the strongest spectral '
+        'line of every error is the '
         'disturbance\'s 10 rad/s (1.59 Hz)' + ('' if explained else ' — **except where marked '
-                                                 '"not w"**') + '. Its peak to peak is above '
-        'the paper\'s yaw band width: that is the physics bound, not a cycle. The shield '
-        'answers w(t) with 0.064 mm/m peak to peak with no control; the attitude loop through '
-        'the zones can only be as fast as the modulus-margin limit allows (16 rad/s, max|S| ≤ '
-        '1.84 over the ring behind the 30 rad/s pressure loops), where |S(10 rad/s)| is '
+                                                 '"not w"**') + '; seed 001\'s stiffness '
+        'variation adds a weaker one at 0.30 Hz (below). Its peak to peak is above the '
+        'paper\'s yaw band width. That is not a physical bound: w/(J ω²), 0.064 mm/m peak to '
+        'peak, is the response of the shield with no attitude feedback, which the loop divides '
+        'by |S(10 rad/s)|. The design keeps the modulus margin ≥ 0.5 (max|S| ≤ 1.84 at '
+        '16 rad/s over the ring behind the 30 rad/s pressure loops), where |S(10 rad/s)| is '
         '0.57–0.65 (smc) and 0.73–0.85 (pid) on the linear design (docs/CONTROL.md) — the '
-        'measured ratios above. Going lower needs a faster pressure loop (faster PPRVs) or an '
-        'internal model of the 10 rad/s tone (not built).',
+        'measured ratios above. That is a robustness choice, not a limit: at 20 and 28 rad/s '
+        'the loop ran stable (300 s at the start of the ring; the linear pitch plane stays '
+        'stable over the whole ring up to ~40 rad/s) and left 0.57–0.58× and 0.40–0.42× of it, '
+        'with max|S| 2.2 and 3.7. A faster pressure loop (faster PPRVs) or an internal model of '
+        'the 10 rad/s tone would lower it without giving up margin (not built).',
         '- Zone controllers `pid` and `asmc` give the same bands: in the machine mode both '
         'feed the PFCV and close the same chamber-pressure loop; they differ only in how the '
         'PPRV is driven to its setting.',

@@ -157,9 +157,10 @@ def run_member(sw: ShieldSweep, k: int) -> dict[str, Any]:
     t = a[:, 0] * 1e-9
     err = {plane: s[:, i + 1] - a[:, i + 1] for i, plane in enumerate(PLANES)}
     w_hz = (attitude.w_omega / (2 * math.pi),)
+    var_hz = (attitude.uncertainty_omega / (2 * math.pi),)
     every = max(1, round(setup.run.publish_rate / TRACE_RATE))
     return {'member': k, 'seed': sw.seeds[k],
-            **{plane: plane_metrics(t, err[plane], w_hz).to_dict() for plane in PLANES},
+            **{plane: plane_metrics(t, err[plane], w_hz, var_hz).to_dict() for plane in PLANES},
             'violations': len(final['violations']),
             'allocation_saturated_steps': final['allocation_saturated_steps'],
             'strokes_end': final['strokes'],
