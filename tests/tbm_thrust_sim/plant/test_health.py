@@ -299,3 +299,18 @@ def test_zone_bank_monitor_as_the_plant_node_uses_it() -> None:
     mon.after_step(0.2, x, dataclasses.replace(x, x=X), u1, u2, grounds)
     assert [(v['kind'], v['zone']) for v in mon.summary()['violations']] == [
         ('cavitation', 1), ('jack-pulls', 1)]
+
+
+@pytest.mark.parametrize('scenario', ['speed-regulation', 'attitude-rectification-zones'])
+def test_the_compiled_runs_report_a_pulling_jack(tmp_path: Path, scenario: str) -> None:
+    """Seal friction F_f > A P at the start from rest: the model's jack force A P - F_f is a
+    pull on the ring; the bench's and the shield's compiled loops hand it to the monitor."""
+    out = tmp_path / 'ff'
+    assert main(['run', scenario, '--out', str(out), '--quiet', '--set', 'run.duration=0.5',
+                 '--set', 'plant.F_f=10000']) == 0
+    info = json.loads((out / 'run.json').read_text())
+    first = {v['kind']: v for v in info['violations']}
+    assert 'jack-pulls' in first
+    assert first['jack-pulls']['value'] < first['jack-pulls']['limit'] < 0.0
+    assert first['jack-pulls']['unit'] == 'N'
+    assert 'cavitation' not in first
