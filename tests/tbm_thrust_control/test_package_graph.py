@@ -83,9 +83,12 @@ def test_ros_free_modules_import_with_the_simulator_refused() -> None:
 
 
 def test_the_block_refuses_the_simulator() -> None:
-    """The import hook of the tests above does what it says."""
-    res = subprocess.run([sys.executable, '-c', BLOCK + 'import tbm_thrust_control.messages\n'],
+    """The import hook of the tests above does what it says: the controller package still
+    imports under it, the simulator does not."""
+    res = subprocess.run([sys.executable, '-c', BLOCK + 'import tbm_thrust_control.messages\n'
+                          'print("control ok", flush=True)\nimport tbm_thrust_sim.plant.shield\n'],
                          capture_output=True, text=True, check=False)
+    assert res.stdout.strip() == 'control ok'
     assert res.returncode != 0
     assert 'imported from tbm_thrust_control' in res.stderr
 
