@@ -23,7 +23,7 @@ publish rate, so the step metrics of :mod:`tbm_thrust_control.metrics` do not ap
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -78,6 +78,20 @@ def dominant_line(t: np.ndarray, e: np.ndarray) -> tuple[float, float]:
         return 0.0, 0.0
     k = int(np.flatnonzero(band)[np.argmax(spec[band])])
     return float(freqs[k]), float(spec[k])
+
+
+def forcing_hz(attitude: Mapping[str, float],
+               uncertain: bool = True) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(disturbance, parameter variation) frequencies (Hz) of a run with these attitude
+    parameters (tbm_thrust_control.attitude_params names): w_omega / 2 pi, uncertainty_omega /
+    2 pi (seed 001: 1.59 Hz, 0.30 Hz); none of a forcing with zero amplitude, none at all
+    without the uncertainty."""
+    if not uncertain:
+        return (), ()
+    w = (attitude['w_omega'] / (2 * np.pi),) if attitude['w_amp'] > 0 else ()
+    var = ((attitude['uncertainty_omega'] / (2 * np.pi),)
+           if attitude['dk_amp'] > 0 or attitude['dzeta_amp'] > 0 else ())
+    return w, var
 
 
 def forcing_of(f: float, disturbance_hz: Sequence[float] = (),

@@ -26,7 +26,7 @@ import numpy as np
 
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.metrics import segment_metrics
-from tbm_thrust_sim.analysis.attitude_metrics import plane_metrics
+from tbm_thrust_sim.analysis.attitude_metrics import forcing_hz, plane_metrics
 from tbm_thrust_sim.bags import bag
 
 _ZONE_TOPIC = re.compile(r'/zone_(\d+)/(state|setpoint)$')
@@ -386,24 +386,16 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
 
 def forcing_frequencies(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(disturbance, parameter variation) frequencies (Hz) at which the run forces the
-    shield: from the attitude parameters in the run.json beside the bag (a forcing of zero
-    amplitude, or a scenario without the uncertainty, has none), else seed 001's defaults
-    (w: 10 rad/s = 1.59 Hz; Delta k, Delta zeta: 0.6 pi rad/s = 0.30 Hz)."""
-    p = dataclasses.asdict(AttitudeParams())
-    uncertain = True
-    info_path = bag.bag_file(path).parent / 'run.json'
+    shield (:func:`forcing_hz`): from the attitude parameters in the run.json beside the bag,
+    else seed 001's defaults."""
+    p, uncertain = dataclasses.asdict(AttitudeParams()), True
     try:
-        info = json.loads(info_path.read_text())
+        info = json.loads((bag.bag_file(path).parent / 'run.json').read_text())
         p.update(info['parameters']['attitude'])
         uncertain = bool(info.get('scenario_data', {}).get('uncertain', True))
     except (OSError, ValueError, KeyError, TypeError, AttributeError, bag.BagError):
         pass  # a bag recorded elsewhere: seed 001's values
-    if not uncertain:
-        return (), ()
-    w = (p['w_omega'] / (2 * np.pi),) if p['w_amp'] > 0 else ()
-    var = ((p['uncertainty_omega'] / (2 * np.pi),)
-           if p['dk_amp'] > 0 or p['dzeta_amp'] > 0 else ())
-    return w, var
+    return forcing_hz(p, uncertain)
 
 
 def analyze_shield(path: Path, *, allow_truncated: bool = False,
