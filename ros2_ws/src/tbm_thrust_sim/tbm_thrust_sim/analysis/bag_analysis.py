@@ -15,6 +15,7 @@ its own (``runs`` in the result) and the result says so.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import re
 from collections.abc import Sequence
@@ -23,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.metrics import segment_metrics
-from tbm_thrust_sim.analysis.attitude_metrics import plane_metrics
+from tbm_thrust_sim.analysis.attitude_metrics import forcing_hz, plane_metrics
 from tbm_thrust_sim.bags import bag
 
 _ZONE_TOPIC = re.compile(r'/zone_(\d+)/(state|setpoint)$')
@@ -258,9 +260,11 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append(f'note: {result["note"]}')
     if result.get('run'):
         lines.append(f'run: {result["run"]["status"]}')
-    lines.append('settle: time to stay within ±2 % of the set point for the last 20 % of the '
-                 'segment; IAE: integral of |error| (unit·s); RMS ss: RMS error over the last '
-                 '20 % (unit)')
+    lines.append('overshoot: peak of the transient beyond the settled value (set point + '
+                 'offset) in the step\'s direction, the peak deviation for a constant set point; '
+                 'offset: mean error over the last 20 % of the segment; settle: time to stay '
+                 'within ±2 % of the set point for the last 20 % of the segment; IAE: integral '
+                 'of |error| (unit·s); RMS ss: RMS error over the last 20 % (unit)')
     units = {'speed': (1e3, 'mm/s'), 'pressure': (1e-5, 'bar')}
     runs = result.get('runs') or [{'zones': result['zones']}]
     for k, run in enumerate(runs):
@@ -276,7 +280,7 @@ def _zone_tables(lines: list[str], zones: dict[str, Any],
             scale, unit = units[signal]
             lines.append(f'{prefix}zone {zid} {signal} ({unit})')
             lines.append(f'  {"segment s":>13} {"set":>8} {"step":>8} {"overshoot":>9} '
-                         f'{"os %":>6} {"settle s":>8} {unit + "·s IAE":>12} '
+                         f'{"os %":>6} {"offset":>8} {"settle s":>8} {unit + "·s IAE":>12} '
                          f'{"RMS ss":>9}')
             for r in rows:
                 lines.append(
@@ -284,6 +288,7 @@ def _zone_tables(lines: list[str], zones: dict[str, Any],
                     f' {_fmt(r["setpoint"], scale, ".3f"):>8}'
                     f' {_fmt(r["step"], scale, ".3f"):>8} {_fmt(r["overshoot"], scale, ".4f"):>9}'
                     f' {_fmt(r["overshoot_pct"], 1.0, ".1f"):>6}'
+                    f' {_fmt(r.get("settled_offset"), scale, "+.4f"):>8}'
                     f' {_fmt(r["settling_time"], 1.0, ".2f"):>8}'
                     f' {_fmt(r["iae"], scale, ".4g"):>12} {_fmt(r["rms_ss"], scale, ".2e"):>9}')
 
@@ -379,17 +384,36 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
     return records, dropped
 
 
+def forcing_frequencies(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(disturbance, parameter variation) frequencies (Hz) at which the run forces the
+    shield (:func:`forcing_hz`): from the attitude parameters in the run.json beside the bag,
+    else seed 001's defaults."""
+    p, uncertain = dataclasses.asdict(AttitudeParams()), True
+    try:
+        info = json.loads((bag.bag_file(path).parent / 'run.json').read_text())
+        p.update(info['parameters']['attitude'])
+        uncertain = bool(info.get('scenario_data', {}).get('uncertain', True))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, bag.BagError):
+        pass  # a bag recorded elsewhere: seed 001's values
+    return forcing_hz(p, uncertain)
+
+
 def analyze_shield(path: Path, *, allow_truncated: bool = False,
-                   disturbance_hz: Sequence[float] = (10.0 / (2 * np.pi),)) -> dict[str, Any]:
+                   disturbance_hz: Sequence[float] | None = None,
+                   variation_hz: Sequence[float] | None = None) -> dict[str, Any]:
     """Attitude tracking per plane (:mod:`tbm_thrust_sim.analysis.attitude_metrics`, rad) and a
     summary per zone (pressure and stroke, SI; over the whole bag) of a shield bag. A bag
     with several runs: ``attitude`` and ``duration`` of the last, ``runs`` of each, and
-    ``note`` says so."""
+    ``note`` says so. The forcing frequencies (Hz) a spectral line is matched against:
+    given, or :func:`forcing_frequencies` of the bag."""
     records, dropped = load_attitude_runs(path, allow_truncated=allow_truncated)
+    known_w, known_var = forcing_frequencies(path)
+    w_hz = known_w if disturbance_hz is None else tuple(disturbance_hz)
+    var_hz = known_var if variation_hz is None else tuple(variation_hz)
 
     def planes_of(a: AttitudeRecord) -> dict[str, Any]:
         return {plane: plane_metrics(a.t, getattr(a, f'{plane}_sp') - getattr(a, plane),
-                                     disturbance_hz).to_dict() for plane in ('pitch', 'yaw')}
+                                     w_hz, var_hz).to_dict() for plane in ('pitch', 'yaw')}
     runs = [{'duration': float(a.t[-1]), 'attitude': planes_of(a)} for a in records]
     a = records[-1]
     planes = runs[-1]['attitude']
@@ -447,7 +471,11 @@ def format_shield(result: dict[str, Any]) -> str:
                      f'{m["high"] * mm:+8.4f} {m["peak_to_peak"] * mm:8.4f} {m["rms"] * mm:8.4f} '
                      f'{m["peak_initial"] * mm:9.4f} {m["frequency"]:8.3f} '
                      f'{m["amplitude"] * mm:8.4f}'
-                     + ('  (the disturbance)' if m['explained'] else '  (NOT the disturbance)'))
+                     + {'disturbance': '  (the disturbance w)',
+                        'parameter variation': '  (the parameter variation: Δk(t) on the '
+                                               'absolute attitude)'}.get(
+                            m.get('forcing', 'disturbance' if m['explained'] else ''),
+                            '  (NOT a forcing: the loop\'s own)'))
     lines.append('zones: pressure (bar) mean / min / max, stroke (m) start -> end, relief open')
     for zid, z in result['zones'].items():
         lines.append(f'  zone {zid}: {z["pressure_mean"] / 1e5:7.2f} / '
