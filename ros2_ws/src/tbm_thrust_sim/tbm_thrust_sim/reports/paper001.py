@@ -47,12 +47,13 @@ SENSOR_SEED = 7
 
 
 def runs() -> list[Run]:
-    """The ideal-moment run, the four zones-mode pairs, and pid+smc with the realistic
-    sensors (a 1 Hz guidance fix, 1 s late: its own slow attitude loop, docs/MODEL.md)."""
+    """The ideal-moment run, the four zones-mode pairs with the papers' ideal sensors, and
+    the same four pairs with the realistic sensors (a 1 Hz guidance fix, 1 s late, fused with
+    the jacks' strokes; docs/MODEL.md, docs/CONTROL.md)."""
     out = [Run('ideal-moment smc', 'attitude-rectification', *IDEAL)]
     out += [Run(f'zones {z}+{a}', 'attitude-rectification-zones', z, a) for z, a in PAIRS]
-    out.append(Run('realistic sensors, zones pid+smc', 'attitude-rectification-zones',
-                   'pid', 'smc', 'realistic'))
+    out += [Run(f'realistic zones {z}+{a}', 'attitude-rectification-zones', z, a, 'realistic')
+            for z, a in PAIRS]
     return out
 
 
@@ -89,7 +90,7 @@ ZONES_AT_VARIATION = 0.79
 """The shield's response at 0.3 Hz with the zones in pressure control and no attitude feedback,
 as a fraction of the bare shield's: the relief conductance behind the 30 rad/s pressure loops
 damps the rotation (the linear pitch plane of docs/CONTROL.md, 0.79-0.80 over the ring;
-docs/MODEL.md). The 0.2 rad/s loop of the realistic preset adds nothing there."""
+docs/MODEL.md)."""
 
 
 def _mean_attitude(scenario: str = 'attitude-rectification-zones') -> dict[str, float]:
@@ -186,10 +187,9 @@ def _realistic_lines(results: dict[str, Any]) -> list[str]:
                 + ', '.join(f'{ZONES_AT_VARIATION * bare[pl]:.4f}' for pl in forced)
                 + ' mm/m, measured '
                 + ', '.join(f'{planes[pl]["amplitude"] / MM_PER_M:.4f}' for pl in forced)
-                + ': the 0.2 rad/s loop of the 1 Hz, 1 s late fixes does not reject it; the '
-                '16 rad/s loop of the ideal sensors leaves 0.09× of it (smc), under the '
-                'disturbance\'s line. With the variation off (`--set attitude.dk_amp=0`) the '
-                'line is gone. The band is mostly the guidance noise and that line.')
+                + ': the 16 rad/s loop on the fused attitude leaves a fraction of it (its '
+                '|S| at 0.3 Hz); with the variation off (`--set attitude.dk_amp=0`) the line '
+                'is gone. On a real machine its frequency is not known: it is not modelled.')
         if any(_forcing(m) == '' for m in planes.values()):
             text += ' A line no forcing explains is the loop\'s own (not investigated).'
         out.append(text)
@@ -217,12 +217,15 @@ def render(results: dict[str, Any], bound: float) -> str:
              'RMS (mm/m) | transient (s) | peak in transient | line (Hz) | events |',
              '|---|---|---|---|---|---|---|---|---|---|---|']
     worst: dict[str, float] = {}
+    worst_real: dict[str, float] = {}
     inside: dict[str, bool] = {}
     explained = True
     for label, r in results.items():
         for plane, m in r['attitude'].items():
             lo, hi = PAPER_BAND[plane]
             ratio = m['peak_to_peak'] / MM_PER_M / (hi - lo)
+            if label.startswith('realistic zones'):
+                worst_real[plane] = max(worst_real.get(plane, 0.0), ratio)
             if label.startswith('zones'):
                 worst[plane] = max(worst.get(plane, 0.0), ratio)
                 inside[plane] = inside.get(plane, True) and (
@@ -250,35 +253,35 @@ def render(results: dict[str, Any], bound: float) -> str:
     for plane in ('pitch', 'yaw'):
         if plane in worst and not short:
             lines.append(
-                f'- zones, {plane}: worst pair {worst[plane]:.2f}× the paper\'s band width — '
-                'goal ≤ 2×: ' + ('**met**' if worst[plane] <= 2.0 else '**not met**')
+                f'- zones, ideal sensors, {plane}: worst pair {worst[plane]:.2f}× the paper\'s '
+                'band width — goal ≤ 1×: ' + ('**met**' if worst[plane] <= 1.0 else
+                                               '**not met**')
                 + '; inside the paper\'s band itself: '
                 + ('yes.' if inside[plane] else '**no**.'))
+        if plane in worst_real and not short:
+            lines.append(
+                f'- zones, realistic sensors, {plane}: worst pair {worst_real[plane]:.2f}× the '
+                'paper\'s band width — goal ≤ 1×: '
+                + ('**met**.' if worst_real[plane] <= 1.0 else '**not met**.'))
     lines += [
-        '- With the ideal sensors no limit cycle: after the transient the strongest spectral '
-        'line of every error is the '
-        'disturbance\'s 10 rad/s (1.59 Hz)' + ('' if explained else ' — **except where marked '
-                                                 '"not w"**') + '; seed 001\'s stiffness '
-        'variation adds a weaker one at 0.30 Hz (below). Its peak to peak is above the '
-        'paper\'s yaw band width. That is not a physical bound: w/(J ω²), 0.064 mm/m peak to '
-        'peak, is the response of the shield with no attitude feedback, which the loop divides '
-        'by |S(10 rad/s)|. The design keeps the modulus margin ≥ 0.5 (max|S| ≤ 1.84 at '
-        '16 rad/s over the ring behind the 30 rad/s pressure loops), where |S(10 rad/s)| is '
-        '0.57–0.65 (smc) and 0.73–0.85 (pid) on the linear design (docs/CONTROL.md) — the '
-        'measured ratios above. That is a robustness choice, not a limit: at 20 and 28 rad/s '
-        'the loop ran stable (300 s at the start of the ring; the linear pitch plane stays '
-        'stable over the whole ring up to ~40 rad/s) and left 0.57–0.58× and 0.40–0.42× of it, '
-        'with max|S| 2.2 and 3.7. A faster pressure loop (faster PPRVs) or an internal model of '
-        'the 10 rad/s tone would lower it without giving up margin (not built).',
+        '- No limit cycle. The disturbance\'s 10 rad/s (1.59 Hz) moment is rejected by the '
+        'attitude controller\'s internal model (a resonant term at 10 rad/s, k_r 3e8 N·m/'
+        '(rad·s), phase −107.5°; docs/CONTROL.md): in the linearised loop |S(10 rad/s)| '
+        'falls from 0.57–0.85 to 0.024 with the sensitivity peak kept at 1.84 over the ring. '
+        'The strongest line left is the 0.30 Hz forced response to seed 001\'s stiffness '
+        'variation (below)' + ('' if explained else ' — lines marked otherwise are named in '
+                                'the table') + '. w/(J ω²), 0.064 mm/m peak to peak, is the '
+        'response of the shield with no attitude feedback: a reference, not a bound.',
         '- Zone controllers `pid` and `asmc` give the same bands: in the machine mode both '
         'feed the PFCV and close the same chamber-pressure loop; they differ only in how the '
         'PPRV is driven to its setting.',
         *_realistic_lines(results),
         '- With the realistic sensors (the guidance system\'s pitch and yaw once a second, '
-        'a second late, σ 0.05 mm/m; docs/MODEL.md) no attitude loop can run at 16 rad/s: '
-        'the preset\'s loop runs at 0.2 rad/s (c = 0.05, ε = 0.1 1/s, rate observer '
-        '0.5 rad/s) and leaves the disturbance to the shield\'s open-loop response; its '
-        'bands are those of a real machine\'s sensing, not comparable with the paper\'s.',
+        'a second late, σ 0.05 mm/m; strokes σ 1 µm; docs/MODEL.md) the attitude controller '
+        'reads the fused attitude (the four strokes every step, the fixes delay-compensated '
+        'into a Kalman filter on the slow offset, τ = 300 s; docs/CONTROL.md) and keeps the '
+        'ideal design\'s 16 rad/s loop; its bands differ from the ideal sensors\' by the '
+        'estimate\'s error (RMS a few µrad) and the first minutes\' convergence.',
         '- ideal-moment uses seed 001\'s own gains (δ = 0.02 / 0.01 mm/m/s): the moments act '
         'at once, so the paper\'s ~260 rad/s loop is possible there.', '',
         '![pitch](pitch.png)', '', '![yaw](yaw.png)', '']
