@@ -133,3 +133,22 @@ def test_compiled_loop_with_the_fused_attitude_is_the_python_loop(
     assert len(py) == len(cc)
     assert py == cc
     assert as_bits(f_py['pitch']) == as_bits(f_cc['pitch'])
+
+
+def test_a_start_at_long_stroke_from_zero_pressure_does_not_wind_up(tmp_path: Path) -> None:
+    """The internal model waits for every jack on the ring, then takes the error in over its
+    ramp: a push from 1.7 m of stroke with the chambers at 0 bar (1.5-3 s to pressurise)
+    with the pid attitude controller — which limit-cycled at 10 rad/s (0.4-0.5 mm/m) when
+    the model integrated the start's transient — settles inside 0.05 mm/m p-p (the paper's
+    pitch band width) with no health event."""
+    from tbm_thrust_sim.analysis import bag_analysis as analysis
+    res = api.run_scenario('attitude-rectification-zones', 'pid', tmp_path,
+                           attitude_controller='pid', sensors='realistic', seed=7,
+                           sets=['run.duration=60', 'plant.stroke_init=1.7'], progress=False)
+    assert res.status == 'complete', res.violations
+    records, _ = analysis.load_attitude_runs(res.bag)
+    for plane in ('pitch', 'yaw'):
+        rec = records[0]
+        err = getattr(rec, f'{plane}_sp') - getattr(rec, plane)
+        tail = err[rec.t > 30.0]
+        assert tail.max() - tail.min() < 0.05e-3, plane

@@ -184,12 +184,16 @@ def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
     share it by construction.
     """
     if fusion is not None:
-        if zones is None:
-            raise ValueError('the fused attitude needs the four zones\' sensor readings')
-        r = readings or AttitudeReadings(pitch, yaw)
+        if zones is None or readings is None:
+            raise ValueError('the fused attitude needs the four zones\' sensor readings and '
+                             'the guidance reading with its age and freshness')
+        r = readings
         pitch, yaw = fusion.step(
             [z.stroke for z in zones], bearing_flags(zones, fusion.params), r.pitch, r.yaw,
             r.age, r.fresh, r.inclinometer, r.inclinometer_fresh)
+        hold = getattr(getattr(att_ctrl, 'active', att_ctrl), 'hold_internal_model', None)
+        if hold is not None:  # the internal model waits for every jack on the ring
+            hold(not fusion.all_jacks())
     moments = att_ctrl.update(t, pitch_d, yaw_d, pitch, yaw)
     saturated = False
     setpoints = None

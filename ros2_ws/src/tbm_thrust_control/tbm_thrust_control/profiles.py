@@ -28,8 +28,9 @@ ZONES_ATTITUDE_DEFAULTS: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), (
 """Attitude controller parameters the zones-mode scenarios default: a loop designed for the
 zones' lag, with an internal model of seed 001's 10 rad/s moment w(t) (k_r 3e8 N m/(rad s),
 phase -107.5 deg: in the linearised loop the sensitivity peak stays at 1.84 over the ring and
-|S| at 10 rad/s is 0.024; the simulated SMC loop goes unstable at 3e9, so 3e8 keeps a gain
-margin of 10; docs/CONTROL.md)."""
+|S| at 10 rad/s is 0.024; its poles leave the unit circle at 2.2e9 (smc) / 4.7e9 (pid), the
+simulated loops lose stability between 2e9 and 3e9 (smc) and near 5e9 (pid): gain margins ~7
+and ~15; docs/CONTROL.md)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -199,6 +199,10 @@ class AttitudeFusion:
         fk.fusion_reset(self.cfg, self.st, self._strokes, self._bearing, float(pitch),
                         float(yaw), s * s)
 
+    def all_jacks(self) -> bool:
+        """Whether the last step used all four jacks (every one bearing and debounced)."""
+        return int(self.st[fk.S_MASK]) == 15
+
     @property
     def estimate(self) -> tuple[float, float]:
         """The last estimate (pitch, yaw), rad."""

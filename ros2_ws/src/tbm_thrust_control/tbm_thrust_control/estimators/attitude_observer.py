@@ -34,6 +34,10 @@ class AttitudeObserverParams:
         10.0, 'rad/s', 0.01, 1e3,
         "the periodic moment's angular frequency (on a machine: from the cutterhead's speed; "
         "seed 001's w(t): 10 rad/s)")
+    internal_model_ramp: float = param(
+        10.0, 's', 0.0, 1e4,
+        'once every jack bears on the ring, the internal model takes the error in over this '
+        'time (0: at once): it does not wind up on the start-up transient')
     internal_model_phase: float = param(
         -1.876, 'rad', -math.pi, math.pi,
         "phase phi of the resonant term: the sensitivity-weighted plant's at that frequency "
@@ -48,7 +52,8 @@ def internal_model_arrays(p: AttitudeObserverParams, dt: float) -> dict[str, Any
     c, s = math.cos(w0 * dt), math.sin(w0 * dt)
     return {'im_k': p.internal_model_gain, 'im_a': (c, s / w0, -w0 * s, c),
             'im_b': ((1.0 - c) / w0**2, s / w0),
-            'im_c': (w0 * math.sin(phi), math.cos(phi))}
+            'im_c': (w0 * math.sin(phi), math.cos(phi)),
+            'im_up': 1.0 if p.internal_model_ramp == 0.0 else dt / p.internal_model_ramp}
 
 
 HANDOVER_TAU = 1.0
@@ -146,6 +151,18 @@ class MeasuredAttitudeController:
         """The law's status."""
         return self.law.status()
 
+    def internal_model_output(self, i: int) -> float:
+        """Plane i's internal-model moment (N m) of its current state, without stepping it."""
+        c, st = self.cfg, self.st
+        if c[ak.MC_IM_K] == 0.0 or st[ak.MS_IM_HOLD] != 0.0:
+            return 0.0
+        j = ak.MS_IM + 2 * i
+        return float(c[ak.MC_IM_K] * (c[ak.MC_IM_C] * st[j] + c[ak.MC_IM_C + 1] * st[j + 1]))
+
+    def hold_internal_model(self, hold: bool) -> None:
+        """Hold the internal model at zero for the next step (module kernel's MS_IM_HOLD)."""
+        self.st[ak.MS_IM_HOLD] = 1.0 if hold else 0.0
+
     def initialize(self, t: float, pitch_d: float, yaw_d: float, pitch: float, yaw: float,
                    moments: tuple[float, float], previous: object | None = None) -> None:
         """Bumpless hand-over at a step boundary: ``moments`` were applied over [t, t + dt)
@@ -161,15 +178,15 @@ class MeasuredAttitudeController:
             x_hat = [float(o.x if o.x is not None else x)
                      for o, x in zip(self.observers, (pitch, yaw), strict=True)]
             rates = [float(o.rate) for o in self.observers]
-            self.st[ak.MS_IM:ak.MS_IM + 4] = previous.st[ak.MS_IM:ak.MS_IM + 4]
+            self.st[ak.MS_IM:ak.MS_IM_W + 1] = previous.st[ak.MS_IM:ak.MS_IM_W + 1]
         else:
             rates = [float(o.update(x)) for o, x in zip(self.observers, (pitch, yaw),
                                                          strict=True)]
             x_hat = [float(o.x) for o in self.observers]
-        # the internal model carries on (its state taken over): the law makes the rest
-        im = [ak.internal_model(self.cfg, self.st, i, d - x)
-              for i, (d, x) in enumerate(zip((pitch_d, yaw_d), x_hat, strict=True))]
-        moments = (moments[0] - im[0], moments[1] - im[1])
+        # the internal model carries on (its state taken over, its output of this step as
+        # the outgoing one's: not stepped again here): the law makes the rest
+        moments = (moments[0] - self.internal_model_output(0),
+                   moments[1] - self.internal_model_output(1))
         law = self.law
         if not hasattr(law, 'integral'):
             out = law.update(t, pitch_d, yaw_d, x_hat[0], x_hat[1], rates[0], rates[1])

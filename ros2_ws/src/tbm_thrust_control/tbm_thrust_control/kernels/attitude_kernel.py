@@ -86,8 +86,9 @@ MC = Slots('MC_', '''
     im_a:4  its exact zero-order-hold transition (a11, a12, a21, a22) over dt
     im_b:2  its input vector
     im_c:2  its output row (w0 sin phi, cos phi)
+    im_up   per step, the rise of its input weight once released (dt / ramp time)
 ''')
-MC_DT, MC_ALPHA, MC_BETA, MC_DECAY, MC_IM_K, MC_IM_A, MC_IM_B, MC_IM_C = MC
+MC_DT, MC_ALPHA, MC_BETA, MC_DECAY, MC_IM_K, MC_IM_A, MC_IM_B, MC_IM_C, MC_IM_UP = MC
 MC_N = MC.size
 # measured attitude state, per plane (SLOT + plane)
 MS = Slots('MS_', '''
@@ -96,8 +97,12 @@ MS = Slots('MS_', '''
     x_set:2  1.0 once the observer has its first sample
     bias:2   N m, a hand-over's remaining output offset
     im:4     the internal model's state per plane (z1, z2 at MS_IM + 2 plane)
+    im_hold  1.0: the internal model held at zero (not every jack bearing on the ring: the
+             caller sets it each step; it would wind up on the start's transient)
+    im_w     its input weight, 0 .. 1: ramped up once released, so that it starts on a
+             loop that has settled
 ''')
-MS_X, MS_RATE, MS_X_SET, MS_BIAS, MS_IM = MS
+MS_X, MS_RATE, MS_X_SET, MS_BIAS, MS_IM, MS_IM_HOLD, MS_IM_W = MS
 MS_N = MS.size
 
 
@@ -210,15 +215,26 @@ def internal_model(mcfg: np.ndarray, mst: np.ndarray, i: int, e: float) -> float
     whose gain is unbounded at w0, so that a moment at w0 is rejected whatever the loop's
     bandwidth; phi turns its phase so that near w0 it acts as negative feedback through the
     loop's sensitivity-weighted plant (docs/CONTROL.md). Exact for e held over dt: z+ = A z +
-    b e, M_r = k_r c . z (the output taken before the update: a held command)."""
+    b w e, M_r = k_r c . z (the output taken before the update: a held command). Held at zero
+    while ``mst[MS_IM_HOLD]`` is set (the caller: not every jack bears on the ring yet); once
+    released its input weight w rises from 0 to 1 over the ramp, so that it does not wind
+    up on the start-up transient."""
     k = mcfg[MC_IM_K]
     if k == 0.0:
         return 0.0
     j = MS_IM + 2 * i
+    if mst[MS_IM_HOLD] != 0.0:  # held: no output, no integration (no wind-up)
+        mst[j] = 0.0
+        mst[j + 1] = 0.0
+        mst[MS_IM_W] = 0.0
+        return 0.0
+    if i == 0:  # the weight rises once a step (plane 0 steps first)
+        mst[MS_IM_W] = min(mst[MS_IM_W] + mcfg[MC_IM_UP], 1.0)
     z1, z2 = mst[j], mst[j + 1]
+    we = mst[MS_IM_W] * e
     out = k * (mcfg[MC_IM_C] * z1 + mcfg[MC_IM_C + 1] * z2)
-    mst[j] = mcfg[MC_IM_A] * z1 + mcfg[MC_IM_A + 1] * z2 + mcfg[MC_IM_B] * e
-    mst[j + 1] = mcfg[MC_IM_A + 2] * z1 + mcfg[MC_IM_A + 3] * z2 + mcfg[MC_IM_B + 1] * e
+    mst[j] = mcfg[MC_IM_A] * z1 + mcfg[MC_IM_A + 1] * z2 + mcfg[MC_IM_B] * we
+    mst[j + 1] = mcfg[MC_IM_A + 2] * z1 + mcfg[MC_IM_A + 3] * z2 + mcfg[MC_IM_B + 1] * we
     return out
 
 

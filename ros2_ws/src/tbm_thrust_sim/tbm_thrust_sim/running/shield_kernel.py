@@ -249,6 +249,8 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
                 fcfg, fst, strokes, bearing, sout[kg], sout[kg + 1], float(age_g),
                 1.0 if fresh_g else 0.0, sout[ki] if incl else math.nan,
                 1.0 if fresh_i else 0.0)
+            # the internal model waits for every jack on the ring (AttitudeFusion.all_jacks)
+            mst[atk.MS_IM_HOLD] = 0.0 if int(fst[fk.S_MASK]) == 15 else 1.0
         pitch_d, yaw_d = _setpoint(sc, t)
         m_pitch, m_yaw = atk.measured_step(mcfg, mst, acfg, ast, pitch_d, yaw_d, pitch_m,
                                            yaw_m)
