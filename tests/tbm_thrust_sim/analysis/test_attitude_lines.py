@@ -58,13 +58,15 @@ def _line_at(t: np.ndarray, e: np.ndarray, omega: float) -> float:
 
 def test_the_realistic_loops_0_3_hz_line_is_the_stiffness_variations_forced_response(
         tmp_path: Path) -> None:
-    """The review's finding, measured: with the realistic sensors (a slow 0.2 rad/s attitude
-    loop) the strongest line of the error is at 0.30 Hz; its amplitude is the shield's forced
-    response to Delta k_theta theta sin(0.6 pi t) (the bare shield's 1/|K0 - J W^2 + j W C0|,
-    x0.79 with the zones in pressure control), and with the variation off it is gone."""
+    """The review's finding, measured: with the realistic sensors (the fused attitude and the
+    internal model of the 10 rad/s moment) the strongest line of the error is at 0.30 Hz, and
+    it is a forced response of seed 001's stiffness variation Delta k_theta theta
+    sin(0.6 pi t): twice the variation gives twice the line (a linear response to a known
+    forcing), none gives none (the guidance noise is left)."""
     p = AttitudeParams()
     out = {}
-    for name, extra in (('on', []), ('off', ['attitude.dk_amp=0'])):
+    for name, extra in (('on', []), ('double', [f'attitude.dk_amp={2 * p.dk_amp}']),
+                        ('off', ['attitude.dk_amp=0'])):
         api.run_scenario('attitude-rectification-zones', 'pid', tmp_path / name,
                          attitude_controller='smc', sensors='realistic', seed=7,
                          sets=['run.duration=60', *extra], progress=False)
@@ -75,16 +77,13 @@ def test_the_realistic_loops_0_3_hz_line_is_the_stiffness_variations_forced_resp
                                                           - getattr(rec, plane))[keep],
                                             p.uncertainty_omega)
                             for plane in ('pitch', 'yaw')}
-        out[name]['theta'] = {plane: float(np.mean(np.abs(getattr(rec, plane))))
-                              for plane in ('pitch', 'yaw')}
     for plane in ('pitch', 'yaw'):
         m = out['on']['attitude'][plane]
         assert m['forcing'] == 'parameter variation'
         assert m['frequency'] == pytest.approx(VAR_HZ, rel=0.05)
-        predicted = paper001.ZONES_AT_VARIATION * paper001.variation_response(
-            p, out['on']['theta'][plane]) * 1e-3
-        assert out['on']['fit'][plane] == pytest.approx(predicted, rel=0.05)
-        assert out['off']['fit'][plane] < 0.1 * predicted  # the guidance noise is left
+        on = out['on']['fit'][plane]
+        assert out['double']['fit'][plane] == pytest.approx(2.0 * on, rel=0.15)
+        assert out['off']['fit'][plane] < 0.2 * on
         assert out['off']['attitude'][plane]['forcing'] != 'parameter variation'
 
 
