@@ -245,6 +245,40 @@ def shield_runs() -> None:
                      '>= 1000x', rtf >= 1000)
 
 
+def fusion_cost() -> None:
+    """The fused attitude estimator's step inside a compiled loop (what the compiled shield
+    loop calls every 1 ms step): a shield rotating slowly with the 10 rad/s tone, 1 Hz fixes
+    1 s late, over 600 s; per step. The internal model adds a few multiplications to the
+    attitude kernel (not separated)."""
+    from numba import njit
+
+    from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion, FusionParams
+    from tbm_thrust_control.kernels import fusion_kernel as fk
+
+    @njit(cache=False)
+    def loop(cfg: np.ndarray, st: np.ndarray, n: int) -> float:
+        s = np.empty(4)
+        b = np.ones(4)
+        acc = 0.0
+        for k in range(n):
+            th = 1e-3 * np.sin(1e-3 * k * 1e-3) + 3e-5 * np.sin(10.0 * k * 1e-3)
+            s[0], s[2] = 0.5 + 2.835 * th, 0.5 - 2.835 * th
+            s[1], s[3] = 0.5, 0.5
+            fresh = 1.0 if k % 1000 == 0 and k >= 1000 else 0.0
+            p, _ = fk.fusion_step(cfg, st, s, b, th, 0.0, 1000.0, fresh, np.nan, 0.0)
+            acc += p
+        return acc
+
+    f = AttitudeFusion(FusionParams(), 1e-3, 0.9 * 3.15)
+    loop(f.cfg, f.st.copy(), 10)  # compile
+    n = 600_000
+    wall = timed(loop, f.cfg, f.st.copy(), n)
+    print(f'{"fused attitude estimator step (compiled loop)":52} {wall / n * 1e9:9.1f} ns/step'
+          '  goal <= 500 ns')
+    goal('fused attitude estimator, per 1 ms step in a compiled loop',
+         f'{wall / n * 1e9:.0f} ns', '<= 500 ns', wall / n <= 0.5e-6)
+
+
 def shield_recorded(long: bool) -> None:
     """The 60-min attitude-rectification-zones run through ``tbm-sim run`` (bag at 20 Hz):
     its first SHIELD_SECONDS, the hour extrapolated (the loop's cost per step is constant),
@@ -394,6 +428,7 @@ def main() -> int:
     recording_columns()
     zone_recorded()
     shield_runs()
+    fusion_cost()
     shield_recorded(args.long)
     batch()
     shield_montecarlo()
