@@ -73,6 +73,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         for key, default, unit, doc in describe(RunParams, 'run.'):
             print(f'    {key:28} {default:<12g} {unit:28} {doc}')
         from tbm_thrust_control.allocation import AllocationParams
+        from tbm_thrust_control.estimators.attitude_fusion import FusionParams
         from tbm_thrust_sim.plant.attitude import AttitudeParams
         from tbm_thrust_sim.running.shield_runner import LoadEstimateParams
         groups = (('shield body and soil (shield scenarios; --set attitude.<name>=...)',
@@ -80,6 +81,9 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
                   ('allocation (--set allocation.<name>=...)', AllocationParams, 'allocation.'),
                   ('load estimate (--set allocation.<name>=...)', LoadEstimateParams,
                    'allocation.'),
+                  ('fused attitude estimator (zones-mode shield scenarios and drives; the '
+                   "sensor preset's defaults beneath; --set fusion.<name>=...)", FusionParams,
+                   'fusion.'),
                   ('stratified ground (shield scenarios; --set ground.<name>=...)',
                    scenarios.GroundParams, 'ground.'),
                   ('health monitor tolerances (--set health.<name>=...)', HealthParams,
