@@ -133,15 +133,19 @@ def test_full_feedforward_would_break_the_margin() -> None:
     assert np.max(np.abs(1.0 / (1.0 + L))) > 2.0
 
 
-def _resonant(w: np.ndarray, k: float, phi: float, w0: float) -> np.ndarray:
+def _resonant(w: np.ndarray, k: float, phi: float, w0: float,
+              washout: float = 0.0) -> np.ndarray:
     """The internal model's discrete transfer function k R(z) (exact zero-order hold, as
-    kernels.attitude_kernel.internal_model steps it)."""
+    kernels.attitude_kernel.internal_model steps it), behind its input washout
+    a (1 - 1/z) / (1 - a/z), a = exp(-w_w h)."""
     c, s = math.cos(w0 * H), math.sin(w0 * H)
     A = np.array([[c, s / w0], [-w0 * s, c]])
     B = np.array([(1 - c) / w0**2, s / w0])
     C = np.array([w0 * math.sin(phi), math.cos(phi)])
-    return np.array([k * C @ np.linalg.solve(z * np.eye(2) - A, B)
-                     for z in np.exp(1j * w * H)])
+    a = math.exp(-washout * H) if washout > 0.0 else 0.0
+    hp = [a * (1 - 1 / z) / (1 - a / z) if washout > 0.0 else 1.0 for z in np.exp(1j * w * H)]
+    return np.array([k * (C @ np.linalg.solve(z * np.eye(2) - A, B)) * f
+                     for z, f in zip(np.exp(1j * w * H), hp, strict=True)])
 
 
 @pytest.mark.parametrize('gains', [smc_gains, pid_gains], ids=['smc', 'pid'])
@@ -152,7 +156,8 @@ def test_the_internal_model_keeps_the_margin_and_rejects_its_frequency(gains: ob
     from tbm_thrust_control.profiles import ZONES_ATTITUDE_DEFAULTS
     k = dict(ZONES_ATTITUDE_DEFAULTS)['internal_model_gain']
     p = AttitudeObserverParams()
-    R = _resonant(W, k, p.internal_model_phase, p.internal_model_omega)
+    R = _resonant(W, k, p.internal_model_phase, p.internal_model_omega,
+                  p.internal_model_washout)
     zp = PidParams()
     i10 = int(np.argmin(np.abs(W - 10.0)))
     for stroke in (0.1, 0.5, 1.0, 1.5, 1.9):

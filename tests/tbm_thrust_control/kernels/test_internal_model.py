@@ -28,7 +28,8 @@ def _arrays(k: float, phi: float, w0: float = W0) -> tuple[np.ndarray, np.ndarra
 @pytest.mark.parametrize('phi', [0.0, -1.876])
 def test_the_response_to_a_sinusoid_is_the_transfer_functions(w: float, phi: float) -> None:
     """Away from w0 the steady-state output to e = sin(w t) has the gain and phase of
-    R(jw) = (w0 sin phi + jw cos phi) / (w0^2 - w^2), to the half step of the hold."""
+    R(jw) = (w0 sin phi + jw cos phi) / (w0^2 - w^2), to the half step of the hold, behind
+    the input washout a (1 - 1/z) / (1 - a/z), a = exp(-w_w h)."""
     cfg, st = _arrays(1.0, phi)
     n = round(60.0 / H)
     t = np.arange(n) * H
@@ -42,6 +43,8 @@ def test_the_response_to_a_sinusoid_is_the_transfer_functions(w: float, phi: flo
     got = complex(a, b)  # a sin + b cos = Im((a + jb) e^{jwt})
     expected = (W0 * math.sin(phi) + 1j * w * math.cos(phi)) / (W0**2 - w**2)
     expected *= np.exp(-1j * w * H / 2)  # the hold: half a step late
+    a, zi = cfg[ak.MC_IM_HP], np.exp(-1j * w * H)  # the washout a (1 - 1/z) / (1 - a/z)
+    expected *= a * (1 - zi) / (1 - a * zi)
     assert abs(got - expected) <= 0.01 * abs(expected)
 
 
@@ -84,3 +87,11 @@ def test_a_periodic_moment_is_rejected_in_a_closed_loop() -> None:
     alone = run(0.0)
     assert alone == pytest.approx(w / abs(-J * W0**2 + kp + 1j * kd * W0), rel=0.05)
     assert run(3e8) < alone / 100
+
+
+def test_the_washout_leaves_no_stiffness_at_dc() -> None:
+    """A constant error gives no lasting moment (the resonant term alone would settle at
+    k_r sin(phi)/w0 e, a negative stiffness)."""
+    cfg, st = _arrays(1.0, -1.876)
+    out = [ak.internal_model(cfg, st, 0, 1e-3) for _ in range(round(20.0 / H))]
+    assert abs(np.mean(out[-round(2 * math.pi / W0 / H):])) < 1e-3 * 1e-3 / W0

@@ -38,6 +38,10 @@ class AttitudeObserverParams:
         10.0, 's', 0.0, 1e4,
         'once every jack bears on the ring, the internal model takes the error in over this '
         'time (0: at once): it does not wind up on the start-up transient')
+    internal_model_washout: float = param(
+        3.0, 'rad/s', 0.0, 1e3,
+        "the internal model's input washout s/(s + w_w): no stiffness at DC, which "
+        'destabilised a slow mode after a ground change (0: none)')
     internal_model_phase: float = param(
         -1.876, 'rad', -math.pi, math.pi,
         "phase phi of the resonant term: the sensitivity-weighted plant's at that frequency "
@@ -53,7 +57,9 @@ def internal_model_arrays(p: AttitudeObserverParams, dt: float) -> dict[str, Any
     return {'im_k': p.internal_model_gain, 'im_a': (c, s / w0, -w0 * s, c),
             'im_b': ((1.0 - c) / w0**2, s / w0),
             'im_c': (w0 * math.sin(phi), math.cos(phi)),
-            'im_up': 1.0 if p.internal_model_ramp == 0.0 else dt / p.internal_model_ramp}
+            'im_up': 1.0 if p.internal_model_ramp == 0.0 else dt / p.internal_model_ramp,
+            'im_hp': (math.exp(-p.internal_model_washout * dt)
+                      if p.internal_model_washout > 0.0 else 0.0)}
 
 
 HANDOVER_TAU = 1.0
@@ -178,7 +184,7 @@ class MeasuredAttitudeController:
             x_hat = [float(o.x if o.x is not None else x)
                      for o, x in zip(self.observers, (pitch, yaw), strict=True)]
             rates = [float(o.rate) for o in self.observers]
-            self.st[ak.MS_IM:ak.MS_IM_W + 1] = previous.st[ak.MS_IM:ak.MS_IM_W + 1]
+            self.st[ak.MS_IM:ak.MS_IM_E + 2] = previous.st[ak.MS_IM:ak.MS_IM_E + 2]
         else:
             rates = [float(o.update(x)) for o, x in zip(self.observers, (pitch, yaw),
                                                          strict=True)]

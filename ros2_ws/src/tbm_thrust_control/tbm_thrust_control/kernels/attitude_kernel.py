@@ -87,8 +87,9 @@ MC = Slots('MC_', '''
     im_b:2  its input vector
     im_c:2  its output row (w0 sin phi, cos phi)
     im_up   per step, the rise of its input weight once released (dt / ramp time)
+    im_hp   its input washout's pole per step, exp(-w_w dt) (0: no washout)
 ''')
-MC_DT, MC_ALPHA, MC_BETA, MC_DECAY, MC_IM_K, MC_IM_A, MC_IM_B, MC_IM_C, MC_IM_UP = MC
+MC_DT, MC_ALPHA, MC_BETA, MC_DECAY, MC_IM_K, MC_IM_A, MC_IM_B, MC_IM_C, MC_IM_UP, MC_IM_HP = MC
 MC_N = MC.size
 # measured attitude state, per plane (SLOT + plane)
 MS = Slots('MS_', '''
@@ -101,8 +102,10 @@ MS = Slots('MS_', '''
              caller sets it each step; it would wind up on the start's transient)
     im_w     its input weight, 0 .. 1: ramped up once released, so that it starts on a
              loop that has settled
+    im_hp:2  per plane the washout's output (the error without its slow part)
+    im_e:2   per plane the error of the step before (the washout's input)
 ''')
-MS_X, MS_RATE, MS_X_SET, MS_BIAS, MS_IM, MS_IM_HOLD, MS_IM_W = MS
+MS_X, MS_RATE, MS_X_SET, MS_BIAS, MS_IM, MS_IM_HOLD, MS_IM_W, MS_IM_HP, MS_IM_E = MS
 MS_N = MS.size
 
 
@@ -227,11 +230,19 @@ def internal_model(mcfg: np.ndarray, mst: np.ndarray, i: int, e: float) -> float
         mst[j] = 0.0
         mst[j + 1] = 0.0
         mst[MS_IM_W] = 0.0
+        mst[MS_IM_HP + i] = 0.0
+        mst[MS_IM_E + i] = e
         return 0.0
     if i == 0:  # the weight rises once a step (plane 0 steps first)
         mst[MS_IM_W] = min(mst[MS_IM_W] + mcfg[MC_IM_UP], 1.0)
+    # the washout s/(s + w_w) on the error: no stiffness at DC (the resonant term alone has
+    # k_r sin(phi)/w0 there, a negative one several times the soil's)
+    hp = mcfg[MC_IM_HP] * (mst[MS_IM_HP + i] + e - mst[MS_IM_E + i]) if mcfg[MC_IM_HP] > 0.0 \
+        else e
+    mst[MS_IM_HP + i] = hp
+    mst[MS_IM_E + i] = e
     z1, z2 = mst[j], mst[j + 1]
-    we = mst[MS_IM_W] * e
+    we = mst[MS_IM_W] * hp
     out = k * (mcfg[MC_IM_C] * z1 + mcfg[MC_IM_C + 1] * z2)
     mst[j] = mcfg[MC_IM_A] * z1 + mcfg[MC_IM_A + 1] * z2 + mcfg[MC_IM_B] * we
     mst[j + 1] = mcfg[MC_IM_A + 2] * z1 + mcfg[MC_IM_A + 3] * z2 + mcfg[MC_IM_B + 1] * we
