@@ -129,3 +129,32 @@ def test_none_holds_and_registry() -> None:
         steering.make('lookahead', {'lookahead': 0.0})
     with pytest.raises(InputError, match='has no parameters'):
         steering.make('none', {'lookahead': 1.0})
+
+
+def _ramp_filter(attitude_given: bool, predict: float = 1.0) -> tuple[float, float]:
+    """A straight DTA, the shield's attitude 4 mm/m off the design in both planes: the mean
+    deviation is the ramp e(s) = e0 - 4e-3 s exactly; (e_f - e) in each plane after 3 m."""
+    from tbm_thrust_control.laws import steering as st
+    ctrl = st.make('lookahead', {'max_correction': 0.0, 'predict': predict})
+    ctrl.reset(0.0, 0.0)
+    off = 4e-3
+    e0, ds = 0.010, 1.2e-3
+    for k in range(2500):
+        s = k * ds
+        e = e0 - off * s
+        g = st.GuidanceData(station=s, dev_h_head=e, dev_v_head=e, dev_h_tail=e, dev_v_tail=e,
+                            trend_h=0.0, trend_v=0.0, design_pitch=0.0, design_yaw=0.0)
+        ctrl.update(g, False, (off, off) if attitude_given else None)
+    assert isinstance(ctrl, st.LookaheadSteering)
+    e_end = e0 - off * 2499 * ds
+    return ctrl.e_f[0] - e_end, ctrl.e_f[1] - e_end  # type: ignore[operator]
+
+
+def test_the_attitude_estimate_removes_the_deviation_filters_lag() -> None:
+    """de/ds = -(a - a_d): predicted with the estimate the low-pass has no lag behind the
+    ramp; without it (or with steering.predict = 0) it trails by (a - a_d) L_f = 2 mm."""
+    lag_v, lag_h = _ramp_filter(True)
+    assert abs(lag_v) < 1e-12 and abs(lag_h) < 1e-12
+    for lag in (_ramp_filter(False), _ramp_filter(True, predict=0.0)):
+        assert lag[0] == pytest.approx(4e-3 * 0.5, rel=0.01)  # m: slope x L_f
+        assert lag[1] == pytest.approx(4e-3 * 0.5, rel=0.01)

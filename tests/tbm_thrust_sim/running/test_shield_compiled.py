@@ -135,6 +135,25 @@ def test_compiled_loop_with_the_fused_attitude_is_the_python_loop(
     assert as_bits(f_py['pitch']) == as_bits(f_cc['pitch'])
 
 
+def test_the_bore_following_the_shield_steps_alike_in_both_loops(
+        as_bits: Callable[[Any], Any]) -> None:
+    """attitude.bore_memory > 0 (the drives' soil reaction): the bore's direction is updated
+    after each step in both loops alike, and it has moved towards the shield's attitude."""
+    extra = ('attitude.bore_memory=0.002',)  # a short memory: the bore moves within 3 s
+    py, f_py = _fused(as_bits, 0, 'pid', 'smc', 'ideal', extra)
+    cc, f_cc = _fused(as_bits, 1, 'pid', 'smc', 'ideal', extra)
+    base, f_base = _fused(as_bits, 1, 'pid', 'smc', 'ideal')
+    assert py == cc
+    assert as_bits(f_py['bore']) == as_bits(f_cc['bore'])
+    sc = get_any('attitude-rectification-zones')
+    assert isinstance(sc, ShieldScenario)
+    start = (sc.pitch[0], sc.yaw[0])
+    moved = [abs(b - a) for a, b in zip(start, f_cc['bore'], strict=True)]
+    assert max(moved) > 1e-4  # rad: it followed the shield ...
+    assert f_base['bore'] == start  # ... which it does not with bore_memory = 0
+    assert cc != base  # and the shield felt it
+
+
 def test_a_start_at_long_stroke_from_zero_pressure_does_not_wind_up(tmp_path: Path) -> None:
     """The internal model waits for every jack on the ring, then takes the error in over its
     ramp: a push from 1.7 m of stroke with the chambers at 0 bar (1.5-3 s to pressurise)

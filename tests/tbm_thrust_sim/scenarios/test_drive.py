@@ -190,3 +190,24 @@ def test_each_ring_reads_its_own_sensor_noise() -> None:
     assert len(set(seeds)) == 4
     assert seeds == [ring_seed(7, k) for k in range(4)]
     assert all(0 <= s < 2**63 for s in seeds)
+
+
+@pytest.mark.parametrize('sensors', ['ideal', 'realistic'])
+def test_a_drive_on_the_compiled_loop_writes_the_python_loops_bag(tmp_path: Path,
+                                                                  sensors: str) -> None:
+    """Two rings (a ring build, the pose carried, the fused estimate and the steering
+    across it; realistic: delayed, noisy 1 Hz fixes): the same bag bytes either way."""
+    short = ['drive.rings=2', 'drive.ring_length=0.1', 'drive.speed=0.002',
+             'guidance.rate=2']
+    bags = []
+    for compiled in (1, 0):
+        result = api.run_scenario('drive-s-curve', 'pid', tmp_path / str(compiled),
+                                  progress=False, sensors=sensors, seed=2,
+                                  sets=[*short, f'run.compiled={compiled}'])
+        assert result.status == 'complete'
+        bags.append(result.bag.read_bytes())
+    assert len(bags[0]) > 100_000
+    assert bags[0] == bags[1]
+    poses = [m for m in bag.read_messages(tmp_path / '1' / 'drive-s-curve.mcap',
+                                          [gd.POSE_TOPIC])]
+    assert len(poses) == 1000  # 10 Hz over 2 rings of 50 s

@@ -35,6 +35,11 @@ class AttitudeParams:
     pivot: float = param(4.25, 'm', 0.0, 15.0,
                          'pivot behind the centre of gravity (4.25 m = L/2: the shield tail, '
                          "held by the lining's last ring; seed 001's origin; 0 = centre)")
+    bore_memory: float = param(0.0, 'm', 0.0, 1000.0,
+                               "advance over which the bore's direction follows the shield's "
+                               "(the soil's rotational reaction acts on the rotation relative "
+                               "to the bore); 0: about the fixed axis theta = psi = 0 (seed "
+                               "001's setting)")
 
     def __post_init__(self) -> None:
         validate(self, 'attitude.')

@@ -7,6 +7,7 @@ attitude controller (smc, pid; unchanged, the inner loop) -> moments -> allocati
 ``lookahead`` (the default for drives), per guidance reading, in each plane:
 
     e      = (dev_head + dev_tail) / 2                mean deviation of the shield (m)
+    e_f   <- e_f - (a - a_d) ds                       predicted with the attitude estimate a
     e_f   <- e_f + ds / (L_f + ds) (e - e_f)          low-pass over L_f of advance (noise)
     c*     = clip(e_f / D + I, -c_max, c_max)         aim at the DTA a look-ahead D ahead
     I     <- I + e_f ds / (D T_i)                     unless c* is clipped, or the rate
@@ -16,11 +17,19 @@ attitude controller (smc, pid; unchanged, the inner loop) -> moments -> allocati
 
 Signs (REP-103; deviations positive right / up): a shield right of the axis needs yaw to the
 left (positive), one above it needs nose down (positive pitch), so c = +e/D in both planes.
-With the shield's centre moving along its axis, de/ds = (attitude - design attitude) = c once
-the inner loop tracks: e'' + e'/D + e/(D T_i) = 0, critically damped for T_i = 4 D, a
-correction curve back to the axis over a few D. The design attitude (the mean of the DTA's
-directions at the head's and the tail's stations) is the feed-forward of the curvature and
-of its change; the integral I takes what is left (the inner loop's steady errors).
+With the shield's centre moving along its axis, de/ds = -(attitude - design attitude) = -c
+once the inner loop tracks: e'' + e'/D + e/(D T_i) = 0, critically damped for T_i = 4 D, a
+correction curve back to the axis over a few D.
+
+The attitude estimate a (the attitude controller's fused estimate from the jacks' strokes
+and the guidance, given to :meth:`LookaheadSteering.update`) predicts the deviation between
+readings, de/ds = -(a - a_d): the low-pass then only averages the guidance's noise, with no
+lag behind a deviation that changes (without it the filter trails a ramp of slope a - a_d by
+(a - a_d) L_f: 2 mm at 4 mm/m). Without an estimate (None) the filter is the plain low-pass.
+
+The design attitude (the mean of the DTA's directions at the head's and the tail's
+stations) is the feed-forward of the curvature and of its change; the integral I takes what is
+left (the inner loop's steady errors).
 r = 1.2 mm/m per m (1.8 mm/m per 1.5 m segment) keeps the commanded change inside seed 001's
 limit of 2 mm/m per segment with a margin for the inner loop's own excursions. A guidance
 system's noise (~2 mm per reading, one reading per ~1 mm of advance) moves e/D by far more
@@ -33,8 +42,8 @@ binds), c is frozen: no new attitude change is demanded that the zones cannot pr
 ``none``: no steering; the drive's initial attitude set point is held (the scenario's own
 set points, as the attitude scenarios have).
 
-Only measured quantities enter: the guidance reading (station, deviations, design attitude)
-and the controller's own allocation's saturation flag.
+Only measured quantities enter: the guidance reading (station, deviations, design attitude),
+the attitude controller's estimate and its allocation's saturation flag.
 """
 
 from __future__ import annotations
@@ -75,9 +84,11 @@ class SteeringController(Protocol):
     def reset(self, pitch: float, yaw: float) -> None:
         """Start holding the set point (pitch, yaw) (rad) until the first reading."""
 
-    def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
+    def update(self, g: GuidanceData | None, saturated: bool,
+               attitude: tuple[float, float] | None = None) -> tuple[float, float]:
         """Set points after the reading ``g`` (None: no new reading); ``saturated``: the
-        allocation bound in its last step."""
+        allocation bound in its last step; ``attitude``: the attitude estimate (pitch,
+        yaw; rad) now, if the steering may use it."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,9 +108,14 @@ class LookaheadParams:
                               'largest change of the correction per m of advance (1.8 mm/m '
                               'per 1.5 m segment: seed 001\'s 2 mm/m less a margin for the '
                               'inner loop)')
+    predict: float = param(1.0, '1', 0.0, 1.0,
+                           '1: predict the deviation between readings from the attitude '
+                           'estimate (de/ds = -(a - a_d)); 0: the plain low-pass')
 
     def __post_init__(self) -> None:
         validate(self, 'steering.')
+        if self.predict not in (0.0, 1.0):
+            raise InputError(f'steering.predict = {self.predict:g}; allowed: 0 or 1')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,7 +136,8 @@ class HoldSteering:
         """Hold (pitch, yaw)."""
         self.sp = (pitch, yaw)
 
-    def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
+    def update(self, g: GuidanceData | None, saturated: bool,
+               attitude: tuple[float, float] | None = None) -> tuple[float, float]:
         """The held set point."""
         return self.sp
 
@@ -158,17 +175,22 @@ class LookaheadSteering:
             integral += e * ds / (p.lookahead * p.integral_distance)  # conditional
         return c + step, integral
 
-    def _filtered(self, i: int, e: float, ds: float) -> float:
-        """The deviation low-passed over ``filter_distance`` of advance (plane i)."""
+    def _filtered(self, i: int, e: float, ds: float, drift: float | None) -> float:
+        """The deviation low-passed over ``filter_distance`` of advance (plane i), predicted
+        over ds with de/ds = -``drift`` (the estimated attitude less the design's) if given."""
         lf = self.params.filter_distance
         if self.e_f[i] is None or lf <= 0.0:
             self.e_f[i] = e
         elif ds > 0.0:
+            if drift is not None:
+                self.e_f[i] -= drift * ds  # type: ignore[operator]
             self.e_f[i] += ds / (lf + ds) * (e - self.e_f[i])  # type: ignore[operator]
         return float(self.e_f[i])  # type: ignore[arg-type]
 
-    def update(self, g: GuidanceData | None, saturated: bool) -> tuple[float, float]:
-        """Set points after reading ``g`` (module docstring)."""
+    def update(self, g: GuidanceData | None, saturated: bool,
+               attitude: tuple[float, float] | None = None) -> tuple[float, float]:
+        """Set points after reading ``g`` with the attitude estimate ``attitude`` (pitch,
+        yaw; rad) or None (module docstring)."""
         if g is None:
             return self.sp
         if self.station is None:  # the first reading: start from the held set point
@@ -179,8 +201,11 @@ class LookaheadSteering:
         self.station = max(self.station, g.station)
         self.limited = False
         self.frozen = saturated
-        e_v = self._filtered(0, 0.5 * (g.dev_v_head + g.dev_v_tail), ds)
-        e_h = self._filtered(1, 0.5 * (g.dev_h_head + g.dev_h_tail), ds)
+        drift_v = drift_h = None
+        if attitude is not None and self.params.predict:
+            drift_v, drift_h = attitude[0] - g.design_pitch, attitude[1] - g.design_yaw
+        e_v = self._filtered(0, 0.5 * (g.dev_v_head + g.dev_v_tail), ds, drift_v)
+        e_h = self._filtered(1, 0.5 * (g.dev_h_head + g.dev_h_tail), ds, drift_h)
         if not saturated:
             self.c_v, self.i_v = self._step(self.c_v, self.i_v, e_v, ds)
             self.c_h, self.i_h = self._step(self.c_h, self.i_h, e_h, ds)

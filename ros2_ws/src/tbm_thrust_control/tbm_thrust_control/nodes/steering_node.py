@@ -5,9 +5,11 @@ against the DTA) it steps the steering controller chosen by ``steering``
 (:data:`tbm_thrust_control.laws.steering.STEERING`) and publishes ``attitude/setpoint``
 (AttitudeSetpoint, stamped like the reading) for the attitude controller, the inner loop.
 ``attitude/controller_state`` tells it when the allocation saturates (its ``saturated``
-flag): the correction is then frozen. Until the first reading it publishes nothing; the
-held set point of ``none`` and the start of ``lookahead`` are ``initial_pitch``,
-``initial_yaw`` (rad). The steering and its gains (``<steering>.<name>``) are read-only: the
+flag): the correction is then frozen. ``attitude/estimate`` (ShieldAttitude, the attitude
+controller's fused estimate) predicts the deviation between readings (``lookahead.predict``);
+until one arrives the deviation filter is the plain low-pass. Until the first reading it
+publishes nothing; the held set point of ``none`` and the start of ``lookahead`` are
+``initial_pitch``, ``initial_yaw`` (rad). The steering and its gains (``<steering>.<name>``) are read-only: the
 correction's state would restart.
 """
 
@@ -17,7 +19,7 @@ from typing import Any
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from tbm_thrust_msgs.msg import AttitudeSetpoint, ControllerState, ShieldGuidance
+from tbm_thrust_msgs.msg import AttitudeSetpoint, ControllerState, ShieldAttitude, ShieldGuidance
 
 from tbm_thrust_control import messages as m
 from tbm_thrust_control.laws import steering
@@ -69,14 +71,20 @@ class SteeringNode(Node):
             ShieldGuidance, c.relative(GUIDANCE), self._on_guidance, qos)
         self.state_sub = self.create_subscription(
             ControllerState, c.relative(m.ATTITUDE_CONTROLLER_STATE), self._on_state, qos)
+        self.estimate: tuple[float, float] | None = None
+        self.estimate_sub = self.create_subscription(
+            ShieldAttitude, c.relative(m.ATTITUDE_ESTIMATE), self._on_estimate, qos)
         self.last_setpoint: tuple[float, float] | None = None
         self.get_logger().info(f'steering {self.steering_name}')
 
     def _on_state(self, msg: Any) -> None:
         self.saturated = bool(msg.saturated)
 
+    def _on_estimate(self, msg: Any) -> None:
+        self.estimate = (float(msg.pitch), float(msg.yaw))
+
     def _on_guidance(self, msg: Any) -> None:
-        pitch, yaw = self.controller.update(guidance_from(msg), self.saturated)
+        pitch, yaw = self.controller.update(guidance_from(msg), self.saturated, self.estimate)
         stamp = c.stamp_ns(msg.header)
         self.setpoint_pub.publish(c.fill(AttitudeSetpoint, m.attitude_setpoint(stamp, pitch,
                                                                                  yaw)))

@@ -11,8 +11,20 @@ pivot O (docs/MODEL.md, "The machine": the shield tail by default, seed 001's or
     jack force        F_i = contact_i (A_i P_i - F_f,i)  (contact: the shoe bears on the ring)
     sector ground     F_g,i = a_i x' + b_i + dF_i(t)  (seed 000 eq. 58 per sector)
     axial balance     0 = sum F_i - sum F_g,i  with  x' >= 0      (quasi-static, see below)
-    pitch             J theta'' = sum z_i (F_i - F_g,i) - C(t) theta' - K(t) theta + M_g + w(t)
-    yaw               J psi''   = -sum y_i (F_i - F_g,i) - C(t) psi' - K(t) psi + w(t)
+    pitch             J theta'' = sum z_i (F_i - F_g,i) - C(t) theta' - K(t) (theta - theta_b)
+                                  + M_g + w(t)
+    yaw               J psi''   = -sum y_i (F_i - F_g,i) - C(t) psi' - K(t) (psi - psi_b) + w(t)
+    bore direction    d theta_b / dx = (theta - theta_b) / L_b   (the same for psi_b)
+
+The soil's rotational reaction acts on the shield's rotation relative to its bore (theta_b,
+psi_b). With ``attitude.bore_memory`` L_b = 0 (seed 001's setting, the attitude scenarios) it
+acts about the fixed axis theta = psi = 0 (theta_b = psi_b = 0 in effect); with L_b > 0 (the
+drives: the shield lies in the bore its cutterhead cut over the last shield length, whose
+mean lag is ~L/2) the bore follows the shield's attitude over L_b of advance — the soil
+resists turning the shield, not being turned, so a drive round a curve is not pulled back
+towards the bearing of its start. The bore moves ~1e-7 of its lag per control step; it is
+updated once per step after
+the implicit stages (machine_kernel.bore_follow), not inside them.
 
 Stroke s_i = e_i within [0, s_max]. At e_i >= s_max the piston sits on its end stop: the shoe
 lifts off the ring, the jack pushes nothing (contact_i = 0) and its piston stands still
@@ -79,12 +91,15 @@ def valve_pack(p: ZoneParams, hs: float) -> Array:
 
 
 def body_pack(b: AttitudeParams | None, uncertain: bool, mode: int) -> Array:
-    """The kernel's 12 body floats (machine_kernel docstring); None: a locked dummy."""
+    """The kernel's 15 body floats (machine_kernel docstring); None: a locked dummy. The
+    bore's direction (entries 12, 13) starts at 0; :meth:`MachineModel.set_bore` sets it."""
     if b is None or mode == ROTATION_LOCKED:
-        return np.array([1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, ROTATION_LOCKED], dtype=float)
+        return np.array([1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, ROTATION_LOCKED, 0, 0, 0],
+                        dtype=float)
     return np.array([b.J, b.k_theta, math.sqrt(b.k_theta * b.J), b.zeta0, b.dzeta_amp,
                      b.dk_theta, b.uncertainty_omega, b.w_amp, b.w_omega,
-                     b.m0 * GRAVITY * b.e_g, 1.0 if uncertain else 0.0, float(mode)])
+                     b.m0 * GRAVITY * b.e_g, 1.0 if uncertain else 0.0, float(mode),
+                     0.0, 0.0, 1.0 / b.bore_memory if b.bore_memory > 0.0 else 0.0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,6 +171,18 @@ class MachineModel:
         contact = (e < self.zp[:, 6]).astype(float)
         return MachineState(Z=Z, S=S, contact=contact, u1=np.zeros(n), u2=np.zeros(n),
                             rejected=np.zeros(n, dtype=np.int64), events=np.array(0))
+
+    def set_bore(self, pitch: float, yaw: float) -> None:
+        """The bore's direction (rad) the soil's rotational reaction acts against (with
+        ``attitude.bore_memory`` > 0; machine_kernel.bore_follow moves it after each step)."""
+        self.body_vec[kernel.B_BORE_PITCH] = pitch
+        self.body_vec[kernel.B_BORE_YAW] = yaw
+
+    @property
+    def bore(self) -> tuple[float, float]:
+        """The bore's direction now (pitch, yaw), rad."""
+        return (float(self.body_vec[kernel.B_BORE_PITCH]),
+                float(self.body_vec[kernel.B_BORE_YAW]))
 
     def extension(self, S: Array) -> Array:
         """Kinematic extension e_i = s0_i + x + z_i theta - y_i psi of each jack, m."""

@@ -17,9 +17,11 @@ Packed arguments (built by :mod:`tbm_thrust_sim.plant.machine`):
 - ``gr`` (N, 5): sector ground (a, b, dF amplitude, dF frequency Hz, dF phase rad);
 - ``geo`` (N, 3): jack position (y_i, z_i) on the thrust ring and s0_i, its stroke at
   x = theta = psi = 0;
-- ``body`` (12,): (J, K0, root = sqrt(K0 J), zeta0, dzeta amplitude, dK amplitude N m/rad,
+- ``body`` (15,): (J, K0, root = sqrt(K0 J), zeta0, dzeta amplitude, dK amplitude N m/rad,
   Omega of the variations, w amplitude N m, w omega, gravity moment m0 g e_g, uncertain
-  flag, rotation mode 0 locked / 1 moments of the zones / 2 ideal moments);
+  flag, rotation mode 0 locked / 1 moments of the zones / 2 ideal moments, the bore's pitch
+  and yaw theta_b, psi_b (rad; a slow state, :func:`bore_follow`), 1 / L_b (1/m; 0: the
+  bore does not follow, seed 001's setting));
 - ``m_ideal`` (2,): the moments (pitch, yaw) applied in rotation mode 2.
 """
 
@@ -40,6 +42,8 @@ EVENT_NEWTON = 4
 """Bit: a stage's active set did not settle within MAX_NEWTON iterations."""
 EVENT_CONTACT = 8
 """Bit: a jack's shoe came back onto the ring."""
+B_BORE_PITCH, B_BORE_YAW, B_BORE_INV = 12, 13, 14
+"""``body`` entries of the bore's direction (rad) and of 1 / bore_memory (1/m)."""
 
 
 @njit(cache=True)
@@ -305,9 +309,22 @@ def _body_terms(body: np.ndarray, t: float, theta: float, unc: bool, mode: int,
     K[0] = K[1] = kk
     mext[0] = body[9] * math.cos(theta) + w
     mext[1] = w
+    if body[B_BORE_INV] > 0.0:  # K (theta - theta_b): the bore's part as an external moment
+        mext[0] += kk * body[B_BORE_PITCH]
+        mext[1] += kk * body[B_BORE_YAW]
     if mode == 2:
         mext[0] += m_ideal[0]
         mext[1] += m_ideal[1]
+
+
+@njit(cache=True)
+def bore_follow(body: np.ndarray, dx: float, theta: float, psi: float) -> None:
+    """d theta_b / dx = (theta - theta_b) / L_b over an advance dx (m) of one control step
+    (explicit: dx / L_b ~ 1e-7 per step); nothing with L_b = 0 (machine docstring)."""
+    f = dx * body[B_BORE_INV]
+    if f > 0.0:
+        body[B_BORE_PITCH] += f * (theta - body[B_BORE_PITCH])
+        body[B_BORE_YAW] += f * (psi - body[B_BORE_YAW])
 
 
 @njit(cache=True)

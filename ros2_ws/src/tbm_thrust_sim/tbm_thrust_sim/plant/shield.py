@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from tbm_thrust_control.params import ZoneParams
+from tbm_thrust_sim.plant import machine_kernel as mk
 from tbm_thrust_sim.plant.attitude import AttitudeParams, AttitudeState
 from tbm_thrust_sim.plant.machine import (
     RING,
@@ -72,7 +73,8 @@ class ShieldModel:
     def __init__(self, zone_params: ZoneParams | Sequence[ZoneParams],
                  attitude: AttitudeParams, h: float, uncertain: bool = True,
                  actuators: str = 'zones', stroke_init: float = 0.1,
-                 initial_attitude: tuple[float, float] = (0.0, 0.0)) -> None:
+                 initial_attitude: tuple[float, float] = (0.0, 0.0),
+                 bore: tuple[float, float] | None = None) -> None:
         if actuators not in ACTUATORS:
             raise ValueError(f'actuators {actuators!r}; allowed: {", ".join(ACTUATORS)}')
         plist = _zone_list(zone_params)
@@ -88,6 +90,9 @@ class ShieldModel:
         s0 = [p.initial_stroke(stroke_init) - z * th0 + y * ps0
               for p, (y, z) in zip(plist, positions, strict=True)]
         self.machine = MachineModel(plist, positions, s0, h, attitude, mode, uncertain)
+        # the bore's direction (used with attitude.bore_memory > 0): the shield starts in its
+        # bore unless ``bore`` says where the bore points (a drive's next ring)
+        self.machine.set_bore(*(bore if bore is not None else (th0, ps0)))
         self.area = self.machine.area
         self.h = h
         self.stroke_init = stroke_init
@@ -136,6 +141,8 @@ class ShieldModel:
         """Advance by h with the valve commands held; ``moments`` (N m): the ideal actuators'
         demand, used in the ideal-moment mode only."""
         new, ev = self.machine.step(x.machine, u1, u2, grounds, t, moments)
+        mk.bore_follow(self.machine.body_vec, float(new.S[0] - x.machine.S[0]),
+                       float(new.S[2]), float(new.S[4]))
         return ShieldState(machine=new, last_events=ev)
 
 

@@ -14,10 +14,9 @@ import numpy as np
 from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.laws import steering as steering_mod
 from tbm_thrust_control.params import check_period
-from tbm_thrust_control.spec import InputError, with_overrides
+from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.bags import bag, runinfo
 from tbm_thrust_sim.plant import sensors as sensor_models
-from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.health import HealthMonitor, HealthViolationError
 from tbm_thrust_sim.running import run_record, runsetup
 from tbm_thrust_sim.running.shield_runner import (
@@ -60,7 +59,7 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
         groups, sensors, RunParams(publish_rate=scenario.publish_rate))
     if groups['run'].get('duration'):
         raise InputError('--set run.duration: not for drives (set drive.rings)')
-    attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
+    attitude = drive.drive_attitude(groups['attitude'])
     drive.check_range(dta, scenario.params, attitude.length)
     if groups['ground']:
         raise InputError('--set ground.*: not for drives (their ground is part of the drive)')
@@ -103,7 +102,7 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
     status = 'complete'
     violations: list[dict[str, Any]] = []
     with bag.BagWriter(bag_path, qos={gd.DTA_TOPIC: DTA_QOS}) as writer:
-        beat = runinfo.Heartbeat(run_json, info, writer.write)
+        beat = runinfo.Heartbeat(run_json, info, writer.write, blocks=writer.write_blocks)
 
         def build_ring(scn: Any) -> Any:
             zcs, _ = shield_controllers(scn, controller_name, attitude_controller, nominal,
@@ -121,7 +120,7 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
             res = simulate_shield(scn, zcs, att_ctrl, plant, attitude, allocation, run,
                                   beat.sink, prog, health=monitor, sensors=sensor_p,
                                   seed=ring_seed(seed, ring_no[0]), t0=t0, reference=loop,
-                                  fusion=fusion)
+                                  fusion=fusion, blocks=beat)
             ring_no[0] += 1
             violations.extend(res.get('violations', []))
             return res

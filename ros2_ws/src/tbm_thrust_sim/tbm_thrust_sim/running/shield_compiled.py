@@ -17,6 +17,7 @@ from tbm_thrust_control.attitude_loop import AllocationEstimator
 from tbm_thrust_control.base import GuardedController
 from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.estimators.attitude_observer import MeasuredAttitudeController
+from tbm_thrust_sim.bags.columns import Block
 from tbm_thrust_sim.plant.events import EventLog
 from tbm_thrust_sim.plant.health import HealthMonitor
 from tbm_thrust_sim.plant.machine import MachineState
@@ -33,6 +34,7 @@ from tbm_thrust_sim.running.record_blocks import (
     record,
     zone_blocks,
 )
+from tbm_thrust_sim.scenarios import guidance as gd
 from tbm_thrust_sim.scenarios.catalog import ShieldScenario
 
 N = sl.N
@@ -54,18 +56,18 @@ def compilable(zone_ctrls: Sequence[object], att_ctrl: object) -> bool:
 
 class CompiledShieldRun:
     """One run of :func:`tbm_thrust_sim.running.shield_runner.simulate_shield` through the compiled
-    loop (no observer, no steering reference, from t = 0)."""
+    loop (no observer), from ``t0`` (a drive's ring), with or without a drive's reference."""
 
     def __init__(self, scenario: ShieldScenario, zone_ctrls: Sequence[GuardedController],
                  att_ctrl: MeasuredAttitudeController, estimator: AllocationEstimator,
                  alloc_cfg: np.ndarray, model: ShieldModel, x: ShieldState,
                  bank: SensorBank, effort: EffortMeter, monitor: HealthMonitor,
                  events: EventLog, h: float, dec: int,
-                 fusion: AttitudeFusion | None = None) -> None:
+                 fusion: AttitudeFusion | None = None, t0: float = 0.0) -> None:
         self.scenario, self.zcs, self.att = scenario, list(zone_ctrls), att_ctrl
         self.estimator, self.alloc_cfg, self.model = estimator, alloc_cfg, model
         self.bank, self.effort, self.monitor, self.events = bank, effort, monitor, events
-        self.h, self.dec = h, dec
+        self.h, self.dec, self.t0 = h, dec, t0
         self.zones_mode = scenario.actuators == 'zones'
         mx, st = model.machine, x.machine
         self.Z, self.S, self.contact = st.Z.copy(), st.S.copy(), st.contact.copy()
@@ -97,7 +99,8 @@ class CompiledShieldRun:
         self.eff = effort.state_array()
         hp = monitor.hp
         self.hp = np.array([hp.err_p, hp.err_rel, hp.err_stroke, monitor.max_error])
-        self.counters = np.zeros(1)
+        self.counters = np.zeros(sl.COUNTERS_SIZE)
+        self.pose = np.zeros(sl.POSE_SIZE)
         self.rows = np.zeros((BLOCK // dec + 2, sl.ROW))
         self.before = np.zeros(N * 6 + 6 + sl.HELD_SIZE)
         self._dummy_noise = np.zeros((1, bank.n_ch))
@@ -126,39 +129,103 @@ class CompiledShieldRun:
                            last_events=int(self.held[sl.H_LAST]))
 
     def run(self, n_steps: int, publish: Callable[[np.ndarray], None],
-            progress: Callable[[float], None] | None = None) -> tuple[ShieldState, int]:
+            progress: Callable[[float], None] | None = None,
+            reference: Any = None) -> tuple[ShieldState, int]:
         """Steps 0 .. n_steps - 1; returns the final state and the allocation's saturated
-        step count."""
-        bank, n = self.bank, 0
-        mx = self.model.machine
+        step count. ``reference``: a drive's loop (scenarios.drive.DriveLoop): its Python
+        runs at the steps it names (``next_event``), the kernel integrates its pose between
+        them and holds its set point; the rows of a noise block are gathered and published
+        before anything the drive loop writes (the Python loop's order)."""
+        self._publish, self._pending = publish, 0
+        n, pose_first = 0, True
+        inner_sink = None
+        if reference is not None:
+            inner_sink = reference.sink
+
+            def sink(*args: Any) -> None:
+                self._flush()
+                inner_sink(*args)
+
+            reference.sink = sink
+        try:
+            while n < n_steps:
+                n = self._block(n, n_steps, reference, pose_first, progress)
+                pose_first = True
+            self._flush()
+        finally:
+            if reference is not None:
+                reference.sink = inner_sink
+        return self.state(), int(self.counters[sl.K_SATURATIONS])
+
+    def _flush(self) -> None:
+        """Publish the rows gathered so far."""
+        if self._pending:
+            rows, self._pending = self.rows[:self._pending], 0
+            self._publish(rows)
+
+    def _block(self, n: int, n_steps: int, reference: Any, pose_first: bool,
+               progress: Callable[[float], None] | None) -> int:
+        """One call of the kernel from step n: to the end of the noise block, the drive
+        loop's next event or a step the health monitor or the event log must see; returns
+        the step after the last one done."""
+        bank, mx = self.bank, self.model.machine
         att, law = self.att, self.att.law
-        while n < n_steps:
-            if bank.ideal:
-                noise = self._dummy_noise
-            else:
-                bank._noise(n)
-                noise = bank.noise
-            end = min(n_steps, (n // BLOCK + 1) * BLOCK)
-            done, n_rows, why = sl.run_block(
-                n, end, self.dec, self.h, self.sc, self.Z, self.S, self.contact, self.held,
-                mx.hs, mx.substeps, mx.zp, mx.maps, self.maps_half, mx.geo, mx.body_vec,
-                self.m_ideal, self.seg_t, self.seg_gr, bank.ideal, bank.period, bank.delay,
-                bank.sigma, bank.res, noise, bank.history, bank.held, bank.out,
-                bank.out_rate, att.cfg, att.st, law.cfg, law.st, self.estimator.cfg,
-                self.estimator.st, self.alloc_cfg, np.zeros(12), self.guard, self.ecfg,
-                self.est, self.eout, self.law, self.lcfg, self.lst, self.ccfg, self.cst,
-                self.eff, self.monitor.lim, self.hp, self.counters, self.rows, self.before,
-                self.fu, self.fcfg, self.fst)
-            bank._n = done - 1
-            self._write_back(done)
-            if n_rows:
-                publish(self.rows[:n_rows])
-            if why:
-                self._flagged(done - 1, why)
-            if progress is not None:
-                progress((done - 1) * self.h)
-            n = done
-        return self.state(), int(self.counters[0])
+        if bank.ideal:
+            noise = self._dummy_noise
+        else:
+            bank._noise(n)
+            noise = bank.noise
+        end = min(n_steps, (n // BLOCK + 1) * BLOCK)
+        if reference is not None:
+            if reference.next_event(n, self.t0, self.h, self.dec) == n:
+                self._reference_step(reference, n)
+                pose_first = False  # the drive loop moved the pose to this step
+            end = min(end, max(n + 1, reference.next_event(n + 1, self.t0, self.h, self.dec)))
+        done, n_rows, why = sl.run_block(
+            n, end, self.dec, self.h, self.sc, self.Z, self.S, self.contact, self.held,
+            mx.hs, mx.substeps, mx.zp, mx.maps, self.maps_half, mx.geo, mx.body_vec,
+            self.m_ideal, self.seg_t, self.seg_gr, bank.ideal, bank.period, bank.delay,
+            bank.sigma, bank.res, noise, bank.history, bank.held, bank.out,
+            bank.out_rate, att.cfg, att.st, law.cfg, law.st, self.estimator.cfg,
+            self.estimator.st, self.alloc_cfg, np.zeros(12), self.guard, self.ecfg,
+            self.est, self.eout, self.law, self.lcfg, self.lst, self.ccfg, self.cst,
+            self.eff, self.monitor.lim, self.hp, self.counters, self.rows[self._pending:],
+            self.before, self.fu, self.fcfg, self.fst, self.t0, self.pose, pose_first)
+        self._pending += n_rows
+        if reference is not None:
+            self._pose_back(reference)
+            c = self.counters
+            reference.feedback(bool(c[sl.K_LAST_SATURATED]),
+                               (float(c[sl.K_LAST_PITCH]), float(c[sl.K_LAST_YAW])))
+        bank._n = done - 1
+        self._write_back(done)
+        if reference is None or why or done % BLOCK == 0:
+            self._flush()
+        if why:
+            self._flagged(done - 1, why)
+        if progress is not None:
+            progress(self.t0 + (done - 1) * self.h)
+        return done
+
+    def _reference_step(self, reference: Any, n: int) -> None:
+        """The drive loop's Python at step n (DriveLoop.setpoint, as the Python loop calls
+        it): its set point held by the kernel from this step on; its pose handed over."""
+        # the pose is published with the row of this step (A_POSE), not by the drive loop
+        pitch_d, yaw_d = reference.setpoint_of(n, self.t0 + n * self.h, self.S, False)
+        self.sc[sl.SC_PITCH0] = self.sc[sl.SC_PITCH1] = pitch_d
+        self.sc[sl.SC_YAW0] = self.sc[sl.SC_YAW1] = yaw_d
+        prev = reference.prev or (0.0, 0.0, 0.0)
+        self.pose[:] = sl.POSE.pack(
+            {'on': 1.0, 'yaw_ref': reference.pose.yaw_ref, 'have': reference.prev is not None,
+             'adv': prev[0], 'pitch': prev[1], 'yaw': prev[2]},
+            centre=reference.pose.centre)
+
+    def _pose_back(self, reference: Any) -> None:
+        """The pose the kernel integrated, into the drive loop's objects."""
+        reference.pose.centre[:] = self.pose[sl.P_CENTRE:sl.P_CENTRE + 3]
+        if self.pose[sl.P_HAVE] != 0.0:
+            reference.prev = (float(self.pose[sl.P_ADV]), float(self.pose[sl.P_PITCH]),
+                              float(self.pose[sl.P_YAW]))
 
     def _write_back(self, done: int) -> None:
         """The objects' state after step ``done`` - 1."""
@@ -175,7 +242,7 @@ class CompiledShieldRun:
         self.model.machine._m_ideal[:] = self.m_ideal
         m = self.monitor
         m.max_error = float(self.hp[zl.H_MAX])
-        m.t_checked = (done - 1) * self.h + m.h
+        m.t_checked = self.t0 + (done - 1) * self.h + m.h
 
     def _flagged(self, n: int, why: int) -> None:
         """The health report (why & 1) and the events (why & 2) of step n, from the state
@@ -188,7 +255,7 @@ class CompiledShieldRun:
         before = ShieldState(machine=self.machine_state(Zb, Sb, cb, hb),
                              last_events=int(hb[sl.H_LAST]))
         after = self.state()
-        t = n * self.h
+        t = self.t0 + n * self.h
         grounds = self.scenario.segment_at(t).grounds
         u1 = [float(g[zl.G_U1]) for g in self.guard]
         u2 = [float(g[zl.G_U2]) for g in self.guard]
@@ -204,11 +271,20 @@ class CompiledShieldRun:
 
 def record_rows(sink: BlockWriter | Sink, rows: np.ndarray, h_ns: int, law: int,
                 names: Sequence[str], att_name: str, att_surfaces: int,
-                inclinometer: bool = False) -> None:
+                inclinometer: bool = False, t0_ns: int = 0, pose: bool = False) -> None:
     """The four zones' topics and the attitude topics of a block of rows, in the order the
-    Python loop publishes them sample by sample (``inclinometer``: one is fitted)."""
-    stamps = rows[:, sl.A_N].astype(np.int64) * h_ns
+    Python loop publishes them sample by sample (``inclinometer``: one is fitted; ``t0_ns``:
+    the stamp of step 0; ``pose``: a drive's /tbm/shield/pose first, as its loop's set-point
+    hook publishes it before the step's other topics)."""
+    stamps = t0_ns + rows[:, sl.A_N].astype(np.int64) * h_ns
     blocks = []
+    if pose:
+        p, q = rows[:, sl.A_POSE:sl.A_POSE + 3], rows[:, sl.A_QUAT:sl.A_QUAT + 4]
+        blocks.append(Block(gd.POSE_TOPIC, gd.POSE_STAMPED, {
+            'pose.position.x': p[:, 0], 'pose.position.y': p[:, 1],
+            'pose.position.z': p[:, 2], 'pose.orientation.x': q[:, 0],
+            'pose.orientation.y': q[:, 1], 'pose.orientation.z': q[:, 2],
+            'pose.orientation.w': q[:, 3]}, frame_id=gd.FRAME))
     for i in range(N):
         cols = rows[:, i * sl.ZONE_COLS:(i + 1) * sl.ZONE_COLS]
         blocks += zone_blocks(i, names[i], *cr.zone_columns(cols, law))

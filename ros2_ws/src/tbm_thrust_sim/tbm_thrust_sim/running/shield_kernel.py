@@ -62,10 +62,13 @@ ATTITUDE = Slots('A_', '''
     e_yaw
     e_pitch_rate    rad/s, the attitude observer's rates
     e_yaw_rate
+    pose:3          m, a drive's /tbm/shield/pose: the centre (DriveLoop.setpoint)
+    quat:4          its orientation (x, y, z, w; guidance.quaternion)
 ''', A0)
 (A_N, A_PITCH, A_YAW, A_PITCH_RATE, A_YAW_RATE, A_M_PITCH, A_M_YAW, A_M_PITCH_RATE, A_M_YAW_RATE,
  A_SP_PITCH, A_SP_YAW, A_SURF, A_SURF2, A_EST, A_EST2, A_MOMENT, A_MOMENT2, A_SAT, A_M_AGE,
- A_INCL, A_INCL_RATE, A_INCL_AGE, A_E_PITCH, A_E_YAW, A_E_PITCH_RATE, A_E_YAW_RATE) = ATTITUDE
+ A_INCL, A_INCL_RATE, A_INCL_AGE, A_E_PITCH, A_E_YAW, A_E_PITCH_RATE, A_E_YAW_RATE, A_POSE,
+ A_QUAT) = ATTITUDE
 ROW = ATTITUDE.stop
 
 # scenario slots: advance speed and pressure set points, pitch (start, end), yaw (start,
@@ -81,11 +84,28 @@ SCENARIO = Slots('SC_', '''
     zones
 ''')
 SC_SPEED, SC_PRESSURE, SC_PITCH0, SC_PITCH1, SC_YAW0, SC_YAW1, SC_RAMP, SC_ZONES = SCENARIO
-# counters: allocation saturated steps
+# counters: allocation saturated steps; what the last step left for a drive's steering
 COUNTERS = Slots('K_', '''
-    saturations
+    saturations     allocation saturated steps
+    last_saturated  1.0: the allocation saturated in the last step done
+    last_pitch      rad, the attitude the controller read in it (the fused estimate)
+    last_yaw        rad
 ''')
-(K_SATURATIONS,) = COUNTERS
+K_SATURATIONS, K_LAST_SATURATED, K_LAST_PITCH, K_LAST_YAW = COUNTERS
+COUNTERS_SIZE = COUNTERS.size
+# a drive's pose (scenarios.drive.DriveLoop, guidance.ShieldPose.advance), integrated at the
+# start of every step as the drive loop's set-point hook does in the Python loop
+POSE = Slots('P_', '''
+    on        1.0: integrate the pose (a drive)
+    centre:3  m, the shield's centre in the tunnel frame
+    yaw_ref   rad, the heading reference (ShieldPose.yaw_ref)
+    have      1.0: the previous step's (advance, pitch, yaw) below are set
+    adv       m, the advance at the previous step
+    pitch     rad
+    yaw       rad
+''')
+P_ON, P_CENTRE, P_YAW_REF, P_HAVE, P_ADV, P_PITCH, P_YAW = POSE
+POSE_SIZE = POSE.size
 # plant held values: per zone u1, u2, rejected; events; the last step's events
 HELD = Slots('H_', '''
     u1:4    per zone
@@ -150,6 +170,34 @@ def _machine_step(Z: np.ndarray, S: np.ndarray, contact: np.ndarray, held: np.nd
 
 
 @njit(cache=True)
+def pose_advance(pose: np.ndarray, S: np.ndarray) -> None:
+    """DriveLoop.setpoint's pose step: the centre moved by the advance since the previous
+    step along the axis at the mean (pitch, yaw) (guidance.ShieldPose.advance, axis)."""
+    adv, pitch, yaw = S[0], S[2], S[4]
+    if pose[P_HAVE] != 0.0:
+        dx = adv - pose[P_ADV]
+        pm = 0.5 * (pitch + pose[P_PITCH])
+        heading = pose[P_YAW_REF] + 0.5 * (yaw + pose[P_YAW])
+        ct = math.cos(pm)
+        pose[P_CENTRE] += dx * (ct * math.cos(heading))
+        pose[P_CENTRE + 1] += dx * (ct * math.sin(heading))
+        pose[P_CENTRE + 2] += dx * -math.sin(pm)
+    pose[P_ADV], pose[P_PITCH], pose[P_YAW], pose[P_HAVE] = adv, pitch, yaw, 1.0
+
+
+@njit(cache=True)
+def pose_row(pose: np.ndarray, S: np.ndarray, r: np.ndarray) -> None:
+    """guidance.pose of the centre at (pitch, yaw_ref + yaw) into the row's A_POSE, A_QUAT
+    (guidance.quaternion: Rz(heading) Ry(pitch))."""
+    for k in range(3):
+        r[A_POSE + k] = pose[P_CENTRE + k]
+    heading = pose[P_YAW_REF] + S[4]
+    cy, sy = math.cos(heading / 2), math.sin(heading / 2)
+    cp, sp = math.cos(S[2] / 2), math.sin(S[2] / 2)
+    r[A_QUAT], r[A_QUAT + 1], r[A_QUAT + 2], r[A_QUAT + 3] = -sy * sp, cy * sp, sy * cp, cy * cp
+
+
+@njit(cache=True)
 def attitude_status(acfg: np.ndarray, ast: np.ndarray, row: np.ndarray) -> None:
     """The attitude law's status (AttitudeSmc: sliding surfaces and gains K(t);
     AttitudePid: the integrators) into the row's A_SURF, A_EST columns."""
@@ -177,13 +225,17 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
               cst: np.ndarray, eff: np.ndarray, lim: np.ndarray, hp: np.ndarray,
               counters: np.ndarray, rows: np.ndarray,
               before: np.ndarray, fu: np.ndarray, fcfg: np.ndarray,
-              fst: np.ndarray) -> tuple[int, int, int]:
+              fst: np.ndarray, t0: float, pose: np.ndarray,
+              pose_first: bool) -> tuple[int, int, int]:
     """Steps n0 .. n1 - 1 (module docstring); per zone i the arrays' row i (guard, ecfg,
     est, eout, lcfg, lst, ccfg, cst; eff has 2 N channels). Returns (the step after the
     last one done, rows written, why it stopped: 0 the end of the block, 1 the health
     monitor must report the last step, 2 it raised plant events (3 both)); ``before``
     holds the state before that step: Z (N*5), S (6), contact (N), held. ``fu`` (FUSE
-    layout), ``fcfg``, ``fst``: the fused attitude estimator's settings and arrays."""
+    layout), ``fcfg``, ``fst``: the fused attitude estimator's settings and arrays. ``t0``
+    (s): the time of step 0 (a drive's ring); ``pose`` (POSE layout): a drive's pose,
+    integrated at the start of each step (not of step n0 unless ``pose_first``: the drive
+    loop did it there, in Python)."""
     n_rows = 0
     e_ext = np.empty(N)
     v_jack = np.empty(N)
@@ -209,7 +261,7 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
     nseg = seg_t.shape[0]
     zones_mode = sc[SC_ZONES] != 0.0
     for n in range(n0, n1):
-        t = n * h
+        t = t0 + n * h
         seg = 0
         while seg + 1 < nseg and t >= seg_t[seg + 1] - 1e-9:
             seg += 1
@@ -251,6 +303,8 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
                 1.0 if fresh_i else 0.0)
             # the internal model waits for every jack on the ring (AttitudeFusion.all_jacks)
             mst[atk.MS_IM_HOLD] = 0.0 if int(fst[fk.S_MASK]) == 15 else 1.0
+        if pose[P_ON] != 0.0 and (n > n0 or pose_first):
+            pose_advance(pose, S)
         pitch_d, yaw_d = _setpoint(sc, t)
         m_pitch, m_yaw = atk.measured_step(mcfg, mst, acfg, ast, pitch_d, yaw_d, pitch_m,
                                            yaw_m)
@@ -269,6 +323,8 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
                 sp[i, 0], sp[i, 1] = sc[SC_SPEED], sc[SC_PRESSURE]
         if saturated:
             counters[K_SATURATIONS] += 1.0
+        counters[K_LAST_SATURATED] = 1.0 if saturated else 0.0
+        counters[K_LAST_PITCH], counters[K_LAST_YAW] = pitch_m, yaw_m
         # the four zone controllers (GuardedController over EstimatingController)
         for i in range(N):
             g = guard[i]
@@ -328,6 +384,8 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
             r[A_E_PITCH], r[A_E_YAW] = pitch_m, yaw_m
             r[A_E_PITCH_RATE] = mst[atk.MS_RATE]
             r[A_E_YAW_RATE] = mst[atk.MS_RATE + 1]
+            if pose[P_ON] != 0.0:
+                pose_row(pose, S, r)
         # the plant step; the health check; the events
         if not zones_mode:  # the ideal actuators apply the demanded moments
             m_ideal[0], m_ideal[1] = m_pitch, m_yaw
@@ -338,6 +396,7 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
         fheld[:] = held
         ev = _machine_step(Z, S, contact, held, u1, u2, t, hs, n_sub, zp, maps, gr, geo,
                            body, m_ideal, ua, ub)
+        mk.bore_follow(body, S[0] - before[N * 5], S[2], S[4])  # ShieldModel.step
         _kinematics(S, contact, geo, e_ext, v_jack)
         report = _check(Z[:, 0], Z[:, 2], Z[:, 4], v_jack, e_ext, contact, lim) != 0
         if tick:  # step doubling: the step as two half steps

@@ -98,7 +98,8 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     ``t0`` (s): simulation time of the first step (a drive's later rings; stamps follow it).
     ``reference``, if given, replaces the scenario's attitude set points: each step
     ``reference.setpoint(n, t, state, publish)`` -> (pitch_d, yaw_d), then
-    ``reference.feedback(saturated)`` (the steering outer loop, tbm_thrust_sim.scenarios.drive).
+    ``reference.feedback(saturated, attitude)`` (the steering outer loop,
+    tbm_thrust_sim.scenarios.drive; the allocation's saturation and the attitude estimate).
     ``blocks``: where the compiled loop (``run.compiled``; without observer, reference and
     t0) writes its samples a block at a time (the same bytes as one message at a time).
     ``fusion``: the attitude side's fused estimator (strokes and guidance fixes,
@@ -120,22 +121,24 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     n_steps = round(duration / h)
     dec = run.decimation
     events = EventLog(sink, list(range(N_ZONES)))
-    if (run.compiled and observer is None and reference is None and t0 == 0.0
-            and shield_compiled.compilable(zcs, att_ctrl)):
+    if (run.compiled and observer is None and shield_compiled.compilable(zcs, att_ctrl)
+            and (reference is None or hasattr(reference, 'next_event'))):
         guarded = [c for c in zcs if isinstance(c, GuardedController)]
         loop = shield_compiled.CompiledShieldRun(
             scenario, guarded, att_ctrl, estimator, alloc_p.cfg, model, x, bank, effort,
-            monitor, events, h, dec, fusion)
+            monitor, events, h, dec, fusion, t0)
         names = [c.name for c in zcs]
         surfaces = shield_compiled.attitude_surfaces(att_ctrl)
 
         def publish(rows: np.ndarray) -> None:
             shield_compiled.record_rows(blocks if blocks is not None else sink, rows, h_ns,
                                         loop.law, names, att_ctrl.name, surfaces,
-                                        bank.inclinometer)
+                                        bank.inclinometer, round(t0 * 1e9),
+                                        pose=reference is not None)
 
         x, saturations = loop.run(n_steps, publish,
-                                  progress.update if progress is not None else None)
+                                  progress.update if progress is not None else None,
+                                  reference)
     else:
         x, saturations = _python_loop(scenario, zcs, att_ctrl, fusion, alloc_p, estimator,
                                       model, x,
@@ -144,7 +147,7 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     if progress is not None:
         progress.done()
     a = x.attitude
-    return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw,
+    return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw, 'bore': model.machine.bore,
             'strokes': [float(s) for s in model.machine.strokes(x.machine)],
             'allocation_saturated_steps': saturations,
             'rejected_commands': [int(r) for r in x.rejected], 'valve_effort': effort.summary(),
@@ -198,7 +201,7 @@ def _python_loop(scenario: ShieldScenario, zcs: Sequence[ZoneController], att_ct
                                                  pressure=scenario.pressure)] * N_ZONES
         saturations += res.status.saturated
         if reference is not None:
-            reference.feedback(res.status.saturated)
+            reference.feedback(res.status.saturated, res.attitude)
         cmds = [c.update(t, sp, y) for c, sp, y in zip(zcs, sps, sensed, strict=True)]
         effort.add(cmds)
         if n % dec == 0:
@@ -241,4 +244,4 @@ def shield_model(scenario: ShieldScenario, plant: ZoneParams, attitude: Attitude
     """The plant model :func:`simulate_shield` steps."""
     return ShieldModel(plant, attitude, run.control_period, scenario.uncertain,
                        scenario.actuators, scenario.stroke_init,
-                       (scenario.pitch[0], scenario.yaw[0]))
+                       (scenario.pitch[0], scenario.yaw[0]), scenario.bore)

@@ -136,6 +136,10 @@ class ShieldScenario:
     stroke_init: float = 0.1
     """Initial stroke (m) of every jack unless ``plant.stroke_init`` is set: the start of a
     ring (0.5 mm/s for 60 min advances 1.8 m, inside the 2 m stroke)."""
+    bore: tuple[float, float] | None = None
+    """The bore's direction (pitch, yaw; rad) at the start, which the soil's rotational
+    reaction acts against with ``attitude.bore_memory`` > 0; None: the initial attitude (the
+    shield lies in its bore). A drive's next ring continues the last ring's bore."""
 
     def attitude_setpoint(self, t: float) -> tuple[float, float]:
         """(pitch, yaw) set point at t: linear ramps, then held (rad)."""

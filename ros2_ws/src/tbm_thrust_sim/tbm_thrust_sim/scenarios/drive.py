@@ -32,6 +32,7 @@ import numpy as np
 from tbm_thrust_control import messages as m
 from tbm_thrust_control.laws import steering as steering_mod
 from tbm_thrust_control.spec import InputError, param, validate
+from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.shield import ShieldState
 from tbm_thrust_sim.plant.zone import Ground
 from tbm_thrust_sim.scenarios import guidance as gd
@@ -126,6 +127,17 @@ def check_range(dta: Alignment, p: DriveParams, length: float) -> None:
                          f'{dta.end:g} m')
 
 
+def drive_attitude(overrides: Mapping[str, float]) -> AttitudeParams:
+    """The shield of a drive (``--set attitude.*``): unless ``attitude.bore_memory`` is set,
+    the bore follows the shield over half its length (the mean lag of the bore its
+    cutterhead cut over the last shield length; docs/MODEL.md)."""
+    from tbm_thrust_control.spec import with_overrides
+    att = with_overrides(AttitudeParams(), overrides, 'attitude.')
+    if 'bore_memory' not in overrides:
+        att = dataclasses.replace(att, bore_memory=0.5 * att.length)
+    return att
+
+
 def design_attitude(dta: Alignment, station: float, length: float,
                     yaw_ref: float) -> tuple[float, float]:
     """The design attitude (pitch, yaw) (rad; :mod:`tbm_thrust_sim.scenarios.guidance`) of a shield
@@ -143,6 +155,7 @@ class DriveLoop:
         self.dta, self.pose, self.sensor, self.monitor = dta, pose, sensor, monitor
         self.steer, self.sink = steer, sink
         self.saturated = False
+        self.estimate: tuple[float, float] | None = None
         self.prev: tuple[float, float, float] | None = None
         self.station: float | None = None
         self.last: steering_mod.GuidanceData | None = None
@@ -159,7 +172,38 @@ class DriveLoop:
 
     def setpoint(self, n: int, t: float, x: ShieldState, publish: bool) -> tuple[float, float]:
         """Integrate the pose to t, read the guidance, steer (simulate_shield's hook)."""
-        S = x.machine.S
+        return self.setpoint_of(n, t, x.machine.S, publish)
+
+    def next_event(self, n: int, t0: float, h: float, dec: int) -> int:
+        """The first step m >= n (at t = t0 + m h) where :meth:`setpoint` does more than
+        integrate the pose and hold the set point: a publish tick (m % dec == 0), a guidance
+        fix due, or one becoming available (the compiled loop runs the steps between)."""
+        m = -(-n // dec) * dec
+        m = self._first(n, m, t0, h, lambda t: t >= self.sensor.next_t - 1e-9,
+                        self.sensor.next_t)
+        if self.sensor.queue:
+            q = self.sensor.queue[0][0]
+            m = self._first(n, m, t0, h, lambda t: q <= t + 1e-9, q)
+        return m
+
+    @staticmethod
+    def _first(n: int, m: int, t0: float, h: float, due: Callable[[float], bool],
+               t_due: float) -> int:
+        """min(m, the first step k >= n with due(t0 + k h)); ``due`` grows true from
+        about ``t_due`` on (the predicate itself decides, as the Python loop's does)."""
+        k = max(n, int((t_due - t0) / h) - 2)
+        if k >= m:
+            return m
+        while k > n and due(t0 + (k - 1) * h):
+            k -= 1
+        while k < m and not due(t0 + k * h):
+            k += 1
+        return k
+
+    def setpoint_of(self, n: int, t: float, S: np.ndarray,
+                    publish: bool) -> tuple[float, float]:
+        """:meth:`setpoint` on the shield's coordinates S (x, x', pitch, pitch', yaw,
+        yaw')."""
         adv, pitch, yaw = float(S[0]), float(S[2]), float(S[4])
         if self.prev is not None:
             self.pose.advance(adv - self.prev[0], 0.5 * (pitch + self.prev[1]),
@@ -182,16 +226,19 @@ class DriveLoop:
                 self.sink(m.DIAGNOSTICS, m.DIAGNOSTIC_ARRAY, tolerance_diagnostic(stamp, g),
                           stamp)
             self.last = g
-        sp: tuple[float, float] = self.steer.update(g, self.saturated)
+        sp: tuple[float, float] = self.steer.update(g, self.saturated, self.estimate)
         if publish:
             centre = self.pose.centre
             self.sink(gd.POSE_TOPIC, gd.POSE_STAMPED,
                       gd.pose(stamp, centre, pitch, self.pose.yaw_ref + yaw), stamp)
         return sp
 
-    def feedback(self, saturated: bool) -> None:
-        """The allocation's saturation in the step just computed."""
+    def feedback(self, saturated: bool, estimate: tuple[float, float] | None = None) -> None:
+        """The allocation's saturation in the step just computed and the attitude the
+        controller read in it (the fused estimate; rad)."""
         self.saturated = saturated
+        if estimate is not None:
+            self.estimate = estimate
 
 
 def tolerance_diagnostic(stamp_ns: int, g: steering_mod.GuidanceData) -> dict[str, Any]:
@@ -204,13 +251,16 @@ def tolerance_diagnostic(stamp_ns: int, g: steering_mod.GuidanceData) -> dict[st
     return m.diagnostic_array(stamp_ns, [(g.level, 'tbm/guidance/tolerance', text, values)])
 
 
-def ring_scenario(drive: DriveScenario, k: int, pitch: float, yaw: float) -> ShieldScenario:
-    """Ring k (0-based) as a shield scenario starting at attitude (pitch, yaw)."""
+def ring_scenario(drive: DriveScenario, k: int, pitch: float, yaw: float,
+                  bore: tuple[float, float] | None = None) -> ShieldScenario:
+    """Ring k (0-based) as a shield scenario starting at attitude (pitch, yaw), the bore
+    pointing at ``bore`` (None: along the shield)."""
     p = drive.params
     return ShieldScenario(
         f'{drive.name}/ring-{k + 1}', drive.source, drive.description,
         p.ring_length / p.speed, (pitch, pitch), (yaw, yaw), 1.0, p.speed, drive.pressure,
-        (ShieldSegment(0.0, drive.grounds),), actuators='zones', publish_rate=drive.publish_rate)
+        (ShieldSegment(0.0, drive.grounds),), actuators='zones', publish_rate=drive.publish_rate,
+        bore=bore)
 
 
 def simulate_drive(drive: DriveScenario, dta: Alignment, length: float, steer: Any,
@@ -236,13 +286,15 @@ def simulate_drive(drive: DriveScenario, dta: Alignment, length: float, steer: A
     sink(gd.DTA_TOPIC, gd.PATH, gd.dta_path(0, dta), 0)
     t0 = 0.0
     rings: list[dict[str, Any]] = []
+    bore: tuple[float, float] | None = None  # the first ring: the shield lies in its bore
     for k in range(int(p.rings)):
-        scn = ring_scenario(drive, k, pitch, yaw)
+        scn = ring_scenario(drive, k, pitch, yaw, bore)
         zcs = build_ring(scn)
         loop.start_ring()
         res = run_ring(scn, zcs, t0, loop)
         t0 += scn.duration
         pitch, yaw = float(res['pitch']), float(res['yaw'])
+        bore = res['bore']
         g = loop.truth(pitch, yaw)
         rings.append({'ring': k + 1, 't_end': t0, 'station': g.station,
                       'strokes': res['strokes'],
@@ -258,7 +310,8 @@ def simulate_drive(drive: DriveScenario, dta: Alignment, length: float, steer: A
     end = loop.truth(pitch, yaw)
     return {'t_end': t0, 'rings': rings, 'pitch': pitch, 'yaw': yaw,
             'guidance_readings': loop.readings, 'tolerance_transitions': monitor.transitions,
-            'end_guidance': dataclasses.asdict(end), 'yaw_ref': pose.yaw_ref}
+            'end_guidance': dataclasses.asdict(end), 'yaw_ref': pose.yaw_ref,
+            'bore': list(bore) if bore is not None else [pitch, yaw]}
 
 
 def drive_overrides(groups: Mapping[str, Mapping[str, float]], drive: DriveScenario,
