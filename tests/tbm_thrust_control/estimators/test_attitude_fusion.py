@@ -589,11 +589,14 @@ def test_a_fix_is_used_once_and_only_while_its_odometry_is_kept() -> None:
     before = f.st.copy()
     f.step([1.0] * 4, fix_pitch=5e-3, fix_yaw=5e-3, fix_age=0.0, fix_fresh=False)
     assert f.st[fk.S_B] == before[fk.S_B]
-    # a fix taken before the start is refused
+    # a first fix taken before the start (the machine stood still): used against the first
+    # sample; a later one that old is refused (test_a_fix_taken_before_the_start_...)
     g = AttitudeFusion(FUSED, H, R_Z)
     _still(g, 3)
     g.step([1.0] * 4, fix_pitch=1e-3, fix_yaw=0.0, fix_age=10 * H, fix_fresh=True)
-    assert g.health()['fixes'] == 0
+    assert g.health()['fixes'] == 1
+    g.step([1.0] * 4, fix_pitch=1e-3, fix_yaw=0.0, fix_age=20 * H, fix_fresh=True)
+    assert g.health()['fixes'] == 1
 
 
 def test_first_fix_sets_the_offset_and_the_health_reports_it() -> None:
@@ -675,3 +678,59 @@ def test_parameters_are_validated_with_the_fusion_prefix() -> None:
         config(FusionParams(inclinometer_delay=1.5e-3), H, R_Z)
     with pytest.raises(InputError, match='radius'):
         AttitudeFusion(FUSED, H, 0.0)
+
+
+def _standing(params: FusionParams | None = None) -> tuple[AttitudeFusion, list[float]]:
+    """A fusion on a standing shield: strokes 1 m +- the rotation since the ring was built
+    (pitch 2 mm/m, yaw -1 mm/m: s_top - s_bottom = 2 r theta, s_right - s_left = 2 r psi)."""
+    fusion = AttitudeFusion(params or FusionParams(), H, R_Z)
+    d_th, d_ps = 2e-3 * R_Z, -1e-3 * R_Z
+    return fusion, [1.0 + d_th, 1.0 + d_ps, 1.0 - d_th, 1.0 - d_ps]
+
+
+def test_a_fix_taken_before_the_start_is_used_against_the_first_sample() -> None:
+    """A real guidance system's first fix is already old when the estimator starts (here
+    0.7 s, at step 0): the shield stood still, so it is compared with the first odometry
+    sample and the estimate is right from the first step (a naive estimator rejects it as
+    older than its buffer's start: b = 0 for a whole fix period, 20 mm/m off)."""
+    fusion, strokes = _standing()
+    truth = (20e-3, -3e-3)  # rad: the ring's taper and the build put the shield there
+    out = fusion.step(strokes, [1.0] * 4, *truth, 0.7, True, math.nan, False)
+    assert fusion.has_fix()
+    assert out[0] == pytest.approx(truth[0], abs=0.02 * MM_M)
+    assert out[1] == pytest.approx(truth[1], abs=0.02 * MM_M)
+    # the next fix, also before the start (no newer instant to compare): not used twice
+    fusion.step(strokes, [1.0] * 4, *truth, 0.8, True, math.nan, False)
+    assert fusion.health()['fixes'] == 1
+
+
+def test_before_any_fix_the_attitude_law_is_given_its_set_point() -> None:
+    """No fix yet (the guidance not yet read): the offset b is unknown, so the law must not
+    act on b = 0 (a 20 mm/m error would ask for ~100 MN m); it sees its set point until the
+    first fix, then the estimate."""
+    from tbm_thrust_control.attitude_loop import AllocationParams, AttitudeReadings, attitude_step
+    from tbm_thrust_control.base import ControllerStatus
+
+    class Recorder:
+        name = 'recorder'
+
+        def __init__(self) -> None:
+            self.seen: list[tuple[float, float]] = []
+
+        def update(self, t: float, pd: float, yd: float, p: float, y: float
+                   ) -> tuple[float, float]:
+            self.seen.append((p, y))
+            return (0.0, 0.0)
+
+        def status(self) -> ControllerStatus:
+            return ControllerStatus()
+
+    fusion, strokes = _standing()
+    law = Recorder()
+    zones = [type('Z', (), {'pressure': 100e5, 'stroke': s})() for s in strokes]
+    sp = (20.5e-3, -3.2e-3)
+    for n, fresh in enumerate((False, False, True)):
+        attitude_step(law, None, AllocationParams(), 1e-3, n * H, *sp, math.nan, math.nan,
+                      zones, fusion, AttitudeReadings(20e-3, -3e-3, 0.0, fresh))
+    assert law.seen[:2] == [sp, sp]
+    assert law.seen[2] == pytest.approx((20e-3, -3e-3), abs=0.02 * MM_M)

@@ -154,7 +154,8 @@ def test_the_attitude_estimate_removes_the_deviation_filters_lag() -> None:
     """de/ds = -(a - a_d): predicted with the estimate the low-pass has no lag behind the
     ramp; without it (or with steering.predict = 0) it trails by (a - a_d) L_f = 2 mm."""
     lag_v, lag_h = _ramp_filter(True)
-    assert abs(lag_v) < 1e-12 and abs(lag_h) < 1e-12
+    assert abs(lag_v) < 1e-12
+    assert abs(lag_h) < 1e-12
     for lag in (_ramp_filter(False), _ramp_filter(True, predict=0.0)):
         assert lag[0] == pytest.approx(4e-3 * 0.5, rel=0.01)  # m: slope x L_f
         assert lag[1] == pytest.approx(4e-3 * 0.5, rel=0.01)

@@ -36,10 +36,12 @@ def test_the_bore_acts_as_the_moment_K_times_its_angle() -> None:
     K = att.k_theta
     Sa = _step(a, (1e5, -2e4))
     Sb = _step(b, (1e5 + K * bore[0], -2e4 + K * bore[1]))
-    assert abs(Sa[2] - Sb[2]) < 1e-9 and abs(Sa[4] - Sb[4]) < 1e-9  # rad
+    assert abs(Sa[2] - Sb[2]) < 1e-9  # rad
+    assert abs(Sa[4] - Sb[4]) < 1e-9
     # and the bore is felt: without it the shield turns otherwise
     Sc = _step(b, (1e5, -2e4))
-    assert abs(Sa[2] - Sc[2]) > 1e-6 and abs(Sa[4] - Sc[4]) > 1e-6
+    assert abs(Sa[2] - Sc[2]) > 1e-6
+    assert abs(Sa[4] - Sc[4]) > 1e-6
 
 
 def test_the_bore_follows_a_held_attitude_exponentially_over_its_memory() -> None:

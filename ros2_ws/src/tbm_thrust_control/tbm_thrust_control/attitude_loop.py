@@ -194,6 +194,8 @@ def attitude_step(att_ctrl: Any, estimator: AllocationEstimator | None,
         hold = getattr(getattr(att_ctrl, 'active', att_ctrl), 'hold_internal_model', None)
         if hold is not None:  # the internal model waits for every jack on the ring
             hold(not fusion.all_jacks())
+        if not fusion.has_fix():  # no fix yet: b unknown, the law sees no error
+            pitch, yaw = pitch_d, yaw_d
     moments = att_ctrl.update(t, pitch_d, yaw_d, pitch, yaw)
     saturated = False
     setpoints = None

@@ -199,6 +199,11 @@ class AttitudeFusion:
         fk.fusion_reset(self.cfg, self.st, self._strokes, self._bearing, float(pitch),
                         float(yaw), s * s)
 
+    def has_fix(self) -> bool:
+        """Whether a guidance fix has been used (before it the estimate's offset b is
+        unknown: the attitude loop is given its set point, attitude_loop.attitude_step)."""
+        return bool(self.st[fk.S_FIXES] > 0.0)
+
     def all_jacks(self) -> bool:
         """Whether the last step used all four jacks (every one bearing and debounced)."""
         return int(self.st[fk.S_MASK]) == 15

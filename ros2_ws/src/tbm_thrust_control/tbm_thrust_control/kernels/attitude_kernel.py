@@ -58,9 +58,10 @@ CFG = Slots('CFG_', '''
     kp:2     N m/rad
     ki:2     N m/(rad s)
     kd:2     N m s/rad
+    klayer   1/s, the layer integral's rate (SMC; 0: none, seed 001's law)
 ''')
 (CFG_LAW, CFG_DT, CFG_TAU, CFG_KF, CFG_F0, CFG_C, CFG_EPS, CFG_ETA, CFG_CI, CFG_FROM_SP, CFG_J,
- CFG_C0, CFG_K0, CFG_DC, CFG_DK, CFG_W, CFG_DELTA, CFG_KP, CFG_KI, CFG_KD) = CFG
+ CFG_C0, CFG_K0, CFG_DC, CFG_DK, CFG_W, CFG_DELTA, CFG_KP, CFG_KI, CFG_KD, CFG_KLAYER) = CFG
 CFG_N = CFG.size
 
 # st, per plane (SLOT + plane)
@@ -72,8 +73,9 @@ ST = Slots('ST_', '''
     z1_set:2    1.0 once the first filter has its first sample
     z2:2        rad/s, second derivative filter's state
     z2_set:2
+    layer:2     rad/s^2, the layer integral d (SMC): a constant moment J d taken over
 ''')
-ST_INTEGRAL, ST_S, ST_K, ST_Z1, ST_Z1_SET, ST_Z2, ST_Z2_SET = ST
+ST_INTEGRAL, ST_S, ST_K, ST_Z1, ST_Z1_SET, ST_Z2, ST_Z2_SET, ST_LAYER = ST
 ST_N = ST.size
 
 # measured attitude cfg
@@ -148,8 +150,14 @@ def smc_plane(cfg: np.ndarray, st: np.ndarray, i: int, x_d: float, x: float,
         x_m, v_m = x_d, xd_rate
     else:
         x_m, v_m = x, x_rate
-    return (J * (xd_acc + c * e_rate + c_i * e + cfg[CFG_EPS] * s) + cfg[CFG_C0 + i] * v_m
-            + cfg[CFG_K0 + i] * x_m - cfg[CFG_F0 + i] + (J * cfg[CFG_ETA] + K) * sat)
+    m = (J * (xd_acc + c * e_rate + c_i * e + cfg[CFG_EPS] * s) + cfg[CFG_C0 + i] * v_m
+         + cfg[CFG_K0 + i] * x_m - cfg[CFG_F0 + i] + (J * cfg[CFG_ETA] + K) * sat)
+    if cfg[CFG_KLAYER] > 0.0:  # the layer integral: s back inside half the boundary layer
+        half = 0.5 * cfg[CFG_DELTA + i]
+        excess = s - half if s > half else (s + half if s < -half else 0.0)
+        st[ST_LAYER + i] += cfg[CFG_DT] * cfg[CFG_KLAYER] * excess
+        m += J * st[ST_LAYER + i]
+    return m
 
 
 @njit(cache=True, inline='always')

@@ -348,6 +348,11 @@ def fusion_step(cfg: np.ndarray, st: np.ndarray, strokes: np.ndarray, bearing: n
     # the guidance fix, compared with the odometry of its own instant
     if fix_fresh != 0.0:
         m = n - fix_age
+        if m < 0.0 and st[S_FIXES] == 0.0 and fix_age == math.floor(fix_age):
+            # the first fix, taken before the estimator's first step: the machine stood
+            # still until then (a start or a ring build), so it is compared with the first
+            # odometry sample
+            m, fix_age = 0.0, n
         if (fix_age >= 0.0 and fix_age < nbuf and fix_age == math.floor(fix_age)
                 and m >= 0.0 and m > st[S_FIX_M]
                 and math.isfinite(fix_pitch) and math.isfinite(fix_yaw)):

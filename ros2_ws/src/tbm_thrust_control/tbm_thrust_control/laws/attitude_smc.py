@@ -7,7 +7,15 @@ copy; docs/CONTROL.md "Attitude"). Per plane, nominal model J0 x'' + c0 x' + k0 
     K(t) = dc_max |x'| + dk_max |x| + w_max                 (time-varying gain, upper bounds)
     M = J0 (x_d'' + c e' + c_i e + eps s) + c0 x' + k0 x - f0 + (J0 eta + K(t)) sat(s / delta)
 
-so that s s' <= -eps s^2 - eta |s| outside the boundary layer. Seed 001: c = eps = eta = 2
+so that s s' <= -eps s^2 - eta |s| outside the boundary layer. A constant moment d0 (a
+ground change) is met at s0 with J0 eps s0 + (J0 eta + K) sat(s0 / delta) = d0: e -> 0 with
+the integral, but s stays off zero, outside the layer once d0 > J0 eps delta + J0 eta + K
+(the loop then loses the layer's linear gain: an 85 kN m step in the zones mode left
+s = 11 delta and an 8x wider error band); the layer integral (``k_layer`` > 0)
+
+    d += k_layer (s -+ delta/2) dt  while |s| > delta/2,   M += J0 d
+
+takes such a moment over until s is back inside half the layer (nothing inside it). Seed 001: c = eps = eta = 2
 and delta = 0.02 (pitch), 0.01 (yaw), in its units of mm/m (1 mm/m = 1e-3 rad): here
 eta = 2e-3 rad/s^2 and delta = 2e-5 / 1e-5 rad/s. x_d' and x_d'' are estimated
 of the set point by filtered derivatives (time constant tau_ref; a ramp's slope is exact
@@ -55,6 +63,11 @@ class AttitudeSmcParams(AttitudeObserverParams):
     model_from_setpoint: float = param(
         0, '1', 0, 1, "1: cancel the soil's c0 x' + k0 x at the set point (x_d', x_d) "
         'instead of the measured attitude (slow, late guidance fixes; the realistic preset)')
+    k_layer: float = param(0.0, '1/s', 0.0, 1e3,
+                           'rate of the layer integral d += k_layer (|s| - delta/2)+ dt, '
+                           'M += J0 d: a constant moment (a ground change) taken over so that '
+                           's returns inside the boundary layer (0 = none, seed 001; the '
+                           'zones-mode scenarios: 2)')
 
     def __post_init__(self) -> None:
         validate(self, 'attitude_controller.')
@@ -163,6 +176,7 @@ class AttitudeSmc(_KernelLaw):
         cfg = self.cfg
         cfg[ak.CFG_C], cfg[ak.CFG_EPS], cfg[ak.CFG_ETA] = params.c, params.eps, params.eta
         cfg[ak.CFG_CI] = params.c_i
+        cfg[ak.CFG_KLAYER] = params.k_layer
         cfg[ak.CFG_FROM_SP] = 1.0 if params.model_from_setpoint else 0.0
         for i, n in enumerate(nominal):
             cfg[ak.CFG_J + i], cfg[ak.CFG_C0 + i], cfg[ak.CFG_K0 + i] = n.J, n.c, n.k

@@ -9,8 +9,8 @@ flag): the correction is then frozen. ``attitude/estimate`` (ShieldAttitude, the
 controller's fused estimate) predicts the deviation between readings (``lookahead.predict``);
 until one arrives the deviation filter is the plain low-pass. Until the first reading it
 publishes nothing; the held set point of ``none`` and the start of ``lookahead`` are
-``initial_pitch``, ``initial_yaw`` (rad). The steering and its gains (``<steering>.<name>``) are read-only: the
-correction's state would restart.
+``initial_pitch``, ``initial_yaw`` (rad). The steering and its gains (``<steering>.<name>``)
+are read-only: the correction's state would restart.
 """
 
 from __future__ import annotations

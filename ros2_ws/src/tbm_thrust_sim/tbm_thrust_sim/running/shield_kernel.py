@@ -306,6 +306,8 @@ def run_block(n0: int, n1: int, dec: int, h: float, sc: np.ndarray,
         if pose[P_ON] != 0.0 and (n > n0 or pose_first):
             pose_advance(pose, S)
         pitch_d, yaw_d = _setpoint(sc, t)
+        if fu[FU_ON] != 0.0 and fst[fk.S_FIXES] == 0.0:  # AttitudeFusion.has_fix
+            pitch_m, yaw_m = pitch_d, yaw_d
         m_pitch, m_yaw = atk.measured_step(mcfg, mst, acfg, ast, pitch_d, yaw_d, pitch_m,
                                            yaw_m)
         saturated = False

@@ -111,6 +111,7 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     model = shield_model(scenario, plant, attitude, run)
     monitor = (health if isinstance(health, HealthMonitor)
                else HealthMonitor(model, list(range(N_ZONES)), sink, params=health))
+    monitor.model = model  # the model that steps: its bore is the one the check must see
     zcs = list(zone_controllers)
     alloc_p, est_p = allocation
     estimator = AllocationEstimator(est_p, alloc_p.area, h, N_ZONES)
