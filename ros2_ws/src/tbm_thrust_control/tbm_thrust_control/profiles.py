@@ -24,13 +24,15 @@ ASMC's is for its speed chain, which the machine mode does not use: it would onl
 chamber-pressure loop)."""
 
 ZONES_ATTITUDE_DEFAULTS: tuple[tuple[str, float], ...] = (('bandwidth', 16.0), ('c_i', 1.0),
-                                                          ('internal_model_gain', 3e8))
+                                                          ('internal_model_gain', 3e8),
+                                                          ('k_layer', 10.0))
 """Attitude controller parameters the zones-mode scenarios default: a loop designed for the
 zones' lag, with an internal model of seed 001's 10 rad/s moment w(t) (k_r 3e8 N m/(rad s),
 phase -107.5 deg: in the linearised loop the sensitivity peak stays at 1.84 over the ring and
 |S| at 10 rad/s is 0.024; its poles leave the unit circle at 2.2e9 (smc) / 4.7e9 (pid), the
 simulated loops lose stability between 2e9 and 3e9 (smc) and near 5e9 (pid): gain margins ~7
-and ~15; docs/CONTROL.md)."""
+and ~15; docs/CONTROL.md) and the SMC's layer integral (k_layer 10 1/s: a ground change's
+constant moment taken over within ~20 s, the error band back to its width before)."""
 
 
 @dataclasses.dataclass(frozen=True)
