@@ -48,3 +48,32 @@ def test_error_driven_into_the_boundary_layer(uncertain: bool) -> None:
     # inside the layer: |e| <= delta / c after the surface's own transient (5/c)
     settle = first + int(5 / p.c / DT)
     assert np.max(np.abs(e_a[settle:])) <= p.delta_pitch / p.c * 1.05
+
+
+@pytest.mark.parametrize('k_layer', [0.0, 10.0])
+def test_a_constant_moment_is_taken_over_by_the_layer_integral(k_layer: float) -> None:
+    """The zones' setting (c_i 1, bandwidth 16) with a step of constant moment d0 = 85 kN m
+    (combined's first ground change) and no variations: the integral brings e to zero either
+    way, but without the layer integral s settles where J eps s0 + (J eta + K) = -d0,
+    outside the boundary layer; with it s returns inside half the layer."""
+    pitch_n, _ = nominal_planes(PLANT)
+    params = AttitudeSmcParams(c_i=1.0, bandwidth=16.0, k_layer=k_layer)
+    ctrl = AttitudeSmc(params, DT, nominal_planes(PLANT))
+    delta = ctrl.delta[0]
+    d0 = -85e3
+    x = v = 0.0
+    for n in range(60_000):
+        t = n * DT
+        m_p, _ = ctrl.update(t, 0.0, 0.0, x, 0.0, v, 0.0)
+        acc = (m_p + pitch_n.f0 + d0 - pitch_n.c * v - pitch_n.k * x) / pitch_n.J
+        v += DT * acc
+        x += DT * v
+    s = float(ctrl.s[0])
+    assert abs(x) < 1e-6  # rad: e -> 0 with the integral in both
+    K = float(ctrl.K[0])
+    if k_layer == 0.0:
+        s0 = (-d0 - pitch_n.J * params.eta - K) / (pitch_n.J * params.eps)  # sat = +1
+        assert s == pytest.approx(s0, rel=0.02)
+        assert abs(s) > 5 * delta
+    else:
+        assert abs(s) <= 0.5 * delta * 1.001
