@@ -206,7 +206,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     if args.paper == 'steering' and args.duration is not None:
         raise InputError('--duration: only for paper-001 (the steering report runs whole '
                          'rings)')
-    api.prepare_report_dir(Path(args.out), args.overwrite)
+    api.prepare_report_dir(Path(args.out), args.overwrite)  # held until the process ends
     if args.paper == 'steering':
         from tbm_thrust_sim.reports import steering as report_steering
         path = report_steering.build(Path(args.out), log=log)

@@ -19,7 +19,7 @@ from tbm_thrust_sim.bags import bag, runinfo
 from tbm_thrust_sim.plant import sensors as sensor_models
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.health import HealthMonitor, HealthViolationError
-from tbm_thrust_sim.running import run_record, runsetup
+from tbm_thrust_sim.running import outdir, run_record, runsetup
 from tbm_thrust_sim.running.shield_runner import (
     allocation_params,
     shield_controllers,
@@ -42,6 +42,7 @@ def ring_seed(seed: int, ring: int) -> int:
     return int(np.random.SeedSequence([seed, ring]).generate_state(1, np.uint64)[0] >> 1)
 
 
+@outdir.releasing
 def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller: str = 'smc',
               steering: str | None = None, sets: Sequence[str] = (), overwrite: bool = False,
               argv: Sequence[str] = (), progress: bool = True, sensors: str = 'ideal',

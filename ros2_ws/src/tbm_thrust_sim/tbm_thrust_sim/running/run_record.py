@@ -23,7 +23,7 @@ from typing import Any
 
 from tbm_thrust_control.spec import InputError, parse_number
 from tbm_thrust_sim.bags import interrupts
-from tbm_thrust_sim.running import runsetup
+from tbm_thrust_sim.running import outdir, runsetup
 
 GROUPS, SHIELD_ONLY, DRIVE_ONLY = runsetup.GROUPS, runsetup.SHIELD_ONLY, runsetup.DRIVE_ONLY
 
@@ -67,26 +67,13 @@ class RunResult:
     status: str
     violations: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
-def prepare_out_dir(out: Path, overwrite: bool, marker: str = 'run.json') -> None:
-    """Create ``out`` (writable) or raise :class:`InputError`; never clobber a result
-    silently: ``out`` holding ``marker`` (or, for a run, a bag) needs ``overwrite``."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f'--out {out}: exists and is not a directory')
-    held = (out / marker).exists() or (marker == 'run.json' and any(out.glob('*.mcap')))
-    if out.is_dir() and not overwrite and held:
-        what = 'a run' if marker == 'run.json' else f'a result ({marker})'
-        raise InputError(f'--out {out}: already holds {what}; choose another directory or '
-                         'pass --overwrite')
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / '.write-test'
-        probe.write_bytes(b'')
-        probe.unlink()
-        if overwrite and marker == 'run.json':  # the earlier run goes: bag(s), run.json
-            for old in [*out.glob('*.mcap'), out / 'run.json']:
-                old.unlink(missing_ok=True)
-    except OSError as exc:
-        raise InputError(f'--out {out}: not writable ({exc.strerror or exc})') from None
+def prepare_out_dir(out: Path, overwrite: bool, kind: str = 'run', *,
+                    keep: bool = False) -> None:
+    """Create ``out`` (writable) and hold its lock, or raise :class:`InputError`; never
+    clobber a result silently: ``out`` holding a result of another kind is refused, one of
+    ``kind`` (``run``, ``montecarlo``, ``report``) needs ``overwrite`` (it is removed) or
+    ``keep`` (:mod:`tbm_thrust_sim.running.outdir`)."""
+    outdir.prepare(out, kind, overwrite, keep=keep)
 
 def require_complete(result: RunResult) -> None:
     """For a run inside a larger job (a report): an interrupted run interrupts the job
@@ -99,13 +86,9 @@ def require_complete(result: RunResult) -> None:
                          'built from runs inside the model only')
 
 def prepare_report_dir(out: Path, overwrite: bool) -> None:
-    """Like :func:`prepare_out_dir` for a report: ``report.md`` or ``runs/`` in ``out``
-    (an earlier report, finished or not) needs ``overwrite``."""
-    if out.is_dir() and not overwrite and ((out / 'report.md').exists()
-                                           or (out / 'runs').exists()):
-        raise InputError(f'--out {out}: already holds a report (report.md or runs/); choose '
-                         'another directory or pass --overwrite')
-    prepare_out_dir(out, True, marker='report.md')
+    """:func:`prepare_out_dir` for a report: ``report.md`` or ``runs/`` in ``out`` (an
+    earlier report, finished or not) needs ``overwrite``."""
+    outdir.prepare(out, 'report', overwrite)
 
 def worker_init(parent: int) -> None:
     """Initializer of a report's worker processes: SIGTERM interrupts the run like Ctrl-C

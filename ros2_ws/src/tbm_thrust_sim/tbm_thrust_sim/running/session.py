@@ -30,7 +30,7 @@ from tbm_thrust_sim.bags import bag, runinfo
 from tbm_thrust_sim.plant import sensors as sensor_models
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.health import HealthMonitor, HealthViolationError
-from tbm_thrust_sim.running import runsetup
+from tbm_thrust_sim.running import outdir, runsetup
 from tbm_thrust_sim.running.drive_runner import run_drive
 from tbm_thrust_sim.running.run_record import (
     RunResult,
@@ -51,6 +51,7 @@ from tbm_thrust_sim.scenarios import catalog as scenarios
 from tbm_thrust_sim.scenarios import drive
 
 
+@outdir.releasing
 def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  attitude_controller: str = 'smc', sets: Sequence[str] = (),
                  overwrite: bool = False, argv: Sequence[str] = (),

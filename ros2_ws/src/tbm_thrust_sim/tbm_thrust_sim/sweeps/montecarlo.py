@@ -36,6 +36,7 @@ from tbm_thrust_sim.analysis.bag_analysis import ZoneRecord, analyze_zone
 from tbm_thrust_sim.plant.health import HealthMonitor, HealthParams
 from tbm_thrust_sim.plant.sensors import SensorBank, SensorParams, describe_sensors, sensor_params
 from tbm_thrust_sim.plant.zone import BatchGround, Ground, ZoneModel, initial_state
+from tbm_thrust_sim.running import outdir
 from tbm_thrust_sim.running.zone_runner import RunParams
 from tbm_thrust_sim.scenarios.catalog import Scenario
 
@@ -297,6 +298,7 @@ def summary(records: Sequence[ZoneRecord]) -> dict[str, Any]:
     return out
 
 
+@outdir.releasing
 def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: Sequence[str],
                    seed: int, out: Path, sets: Sequence[str] = (),
                    overwrite: bool = False, sensors: str = 'ideal',
@@ -332,7 +334,7 @@ def run_montecarlo(scenario_name: str, controller: str, runs: int, vary_items: S
     batch = ZoneBatch(scenario, controller, groups['controller'], plants, factors, run,
                       nominal, sensor_p, seed, health)
     with sweep.executor(scheduler) as run_members:
-        run_record.prepare_out_dir(out, overwrite, marker='montecarlo.json')
+        run_record.prepare_out_dir(out, overwrite, 'montecarlo')
         records = run_members(batch, lambda threads: [range(runs)] if threads == 1
                               else sweep.chunks(runs, 4 * threads))
     margins = pressure_margins(scenario, plants, factors)

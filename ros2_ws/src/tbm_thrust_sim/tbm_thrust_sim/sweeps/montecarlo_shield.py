@@ -38,7 +38,7 @@ from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.analysis.attitude_metrics import plane_metrics
 from tbm_thrust_sim.bags import columns
 from tbm_thrust_sim.plant.attitude import AttitudeParams
-from tbm_thrust_sim.running import run_record, runsetup
+from tbm_thrust_sim.running import outdir, run_record, runsetup
 from tbm_thrust_sim.running.shield_runner import simulate_shield
 from tbm_thrust_sim.scenarios import catalog as scenarios
 from tbm_thrust_sim.sweeps import executor as sweep
@@ -250,6 +250,7 @@ def _done_members(out: Path, definition: dict[str, Any], resume: bool, overwrite
     return done
 
 
+@outdir.releasing
 def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controller: str,
                           runs: int, vary_items: Sequence[str], seed: int, out: Path,
                           sets: Sequence[str] = (), overwrite: bool = False,
@@ -284,7 +285,7 @@ def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controll
     done = _done_members(out, definition, resume, overwrite)
     todo = [k for k in range(runs) if k not in done]
     with sweep.executor(scheduler) as run_members:
-        run_record.prepare_out_dir(out, overwrite or resume, marker='montecarlo.json')
+        run_record.prepare_out_dir(out, overwrite, 'montecarlo', keep=resume)
         if not resume:
             (out / MEMBERS).write_text(json.dumps({'sweep': definition}) + '\n')
         t0 = time.monotonic()
