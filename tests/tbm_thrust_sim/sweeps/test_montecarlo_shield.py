@@ -133,3 +133,31 @@ def test_an_interrupted_sweep_keeps_its_members_and_resumes(tmp_path: Path,
         _sweep(out)
     with pytest.raises(InputError, match='holds no unfinished'):
         _sweep(tmp_path / 'none', resume=True)
+
+
+def test_resume_after_a_kill_mid_write_does_not_append_to_the_cut_line(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 25, defect 8: a kill mid-write leaves members.jsonl ending in half a line;
+    --resume drops it (that member runs again) and every line stays whole."""
+    whole = tmp_path / 'whole'
+    _sweep(whole)
+    out = tmp_path / 'cut'
+    real = montecarlo_shield.run_member
+
+    def interrupt_third(sw: montecarlo_shield.ShieldSweep, k: int) -> dict:
+        if k == 2:
+            raise KeyboardInterrupt
+        return real(sw, k)
+    monkeypatch.setattr(montecarlo_shield, 'run_member', interrupt_third)
+    with pytest.raises(KeyboardInterrupt):
+        _sweep(out)
+    path = out / montecarlo_shield.MEMBERS
+    text = path.read_text()
+    last = text.rstrip('\n').rfind('\n') + 1
+    path.write_text(text[:last + (len(text) - last) // 2])  # member 1's line cut in half
+    monkeypatch.setattr(montecarlo_shield, 'run_member', real)
+    _sweep(out, resume=True)
+    lines = path.read_text().splitlines()
+    assert len(lines) == 4
+    assert [json.loads(line).get('member') for line in lines[1:]] == [0, 1, 2]
+    assert (out / 'runs.csv').read_text() == (whole / 'runs.csv').read_text()

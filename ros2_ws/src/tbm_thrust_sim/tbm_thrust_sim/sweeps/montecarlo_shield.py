@@ -250,6 +250,14 @@ def _done_members(out: Path, definition: dict[str, Any], resume: bool, overwrite
     return done
 
 
+def _cut_partial_line(path: Path) -> None:
+    """Truncate ``path`` after its last newline (a last line without one was cut short)."""
+    with path.open('r+b') as f:
+        data = f.read()
+        if data and not data.endswith(b'\n'):
+            f.truncate(data.rfind(b'\n') + 1)
+
+
 @outdir.releasing
 def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controller: str,
                           runs: int, vary_items: Sequence[str], seed: int, out: Path,
@@ -288,6 +296,8 @@ def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controll
         run_record.prepare_out_dir(out, overwrite, 'montecarlo', keep=resume)
         if not resume:
             (out / MEMBERS).write_text(json.dumps({'sweep': definition}) + '\n')
+        else:  # a line cut short by a kill: gone (that member runs again), not appended to
+            _cut_partial_line(out / MEMBERS)
         t0 = time.monotonic()
         with (out / MEMBERS).open('a') as record:
             def finished(part: range, results: list[dict[str, Any]]) -> None:
