@@ -97,7 +97,24 @@ class SensorParams:
         if abs(lag - round(lag)) > 1e-6:
             raise InputError(f'sensors.{channel}_delay = {delay:g} s must be a whole number '
                              f'of control periods ({h:g} s)')
+        if round(period) + round(lag) > MAX_HISTORY_STEPS:  # the bank keeps that many steps
+            span = MAX_HISTORY_STEPS * h
+            if round(lag) < MAX_HISTORY_STEPS:
+                least = 1.0 / ((MAX_HISTORY_STEPS - round(lag)) * h)
+                raise InputError(
+                    f'sensors.{channel}_rate = {rate:g} Hz with sensors.{channel}_delay = '
+                    f'{delay:g} s spans {round(period) + round(lag):d} control steps, more '
+                    f'than the {MAX_HISTORY_STEPS} ({span:g} s) a sensor may hold; allowed: 0 '
+                    f'(every step) or at least {least:.3g} Hz')
+            raise InputError(f'sensors.{channel}_delay = {delay:g} s is more than the '
+                             f'{MAX_HISTORY_STEPS} control steps ({span:g} s) a sensor may '
+                             'hold; allowed: less')
         return round(period), round(lag)
+
+
+MAX_HISTORY_STEPS = 2**20
+"""A sensor's sample period plus its delay, in control steps, at most (its history: 1048576
+steps, ~17 min at 1 ms; with all 11 channels of a shield ~92 MB)."""
 
 
 @dataclasses.dataclass(frozen=True)
