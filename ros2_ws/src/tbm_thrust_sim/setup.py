@@ -24,7 +24,7 @@ setup(
     extras_require={'test': ['pytest'], 'distributed': ['distributed>=2024.1']},
     entry_points={
         'console_scripts': [
-            'tbm-sim = tbm_thrust_sim.cli:main',
+            'tbm-sim = tbm_thrust_sim.entry:main',
             'plant = tbm_thrust_sim.nodes.plant_node:main',
             'scenario = tbm_thrust_sim.nodes.scenario_node:main',
             'recorder = tbm_thrust_sim.nodes.recorder_node:main',

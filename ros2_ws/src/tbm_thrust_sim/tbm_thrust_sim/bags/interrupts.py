@@ -32,6 +32,17 @@ def leave() -> None:
         raise KeyboardInterrupt
 
 
+def discard() -> bool:
+    """End a critical write and drop the interrupt that arrived during it (the work it
+    would have stopped is done); True if there was one."""
+    global _depth, _pending
+    _depth -= 1
+    had = _pending and _depth == 0
+    if _depth == 0:
+        _pending = False
+    return had
+
+
 def handler(signum: int, frame: object) -> None:
     """SIGINT/SIGTERM: KeyboardInterrupt now, or after the critical write in progress."""
     global _pending

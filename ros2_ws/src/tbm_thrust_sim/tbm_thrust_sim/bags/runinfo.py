@@ -25,6 +25,10 @@ HEARTBEAT_S = 5.0
 STALE_S = 60.0
 """A running run.json whose heartbeat is older than this is from a dead run."""
 
+NO_VIOLATIONS: dict[str, Any] = {'violations': [], 'violation_steps': {},
+                                 'max_integrator_error_pa': 0.0}
+"""The health summary of a run stopped before its monitor checked a step."""
+
 Sink = Callable[[str, str, dict, int], None]
 
 

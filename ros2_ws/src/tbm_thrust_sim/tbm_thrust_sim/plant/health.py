@@ -246,6 +246,8 @@ class HealthMonitor:
         self._last_diag: dict[tuple[int, int], float] = {}
         self.t_checked = 0.0
         self.max_error = 0.0
+        self.last: Any = None
+        """The state after the last step checked (where an interrupted run stopped)."""
 
     # -- the state as per-zone arrays -------------------------------------------------------
 
@@ -272,6 +274,7 @@ class HealthMonitor:
         (the step repeated as two half steps)."""
         t_end = t + self.h
         self.t_checked = t_end
+        self.last = after
         if isinstance(after, ZoneState):  # the bench's hot path: one compiled call
             X = after.x
             bits = _check_bench(X if X.ndim == 2 else X.reshape(1, 7),

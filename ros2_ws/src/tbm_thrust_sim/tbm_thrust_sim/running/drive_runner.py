@@ -15,7 +15,7 @@ from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.laws import steering as steering_mod
 from tbm_thrust_control.params import check_period
 from tbm_thrust_control.spec import InputError, with_overrides
-from tbm_thrust_sim.bags import bag, runinfo
+from tbm_thrust_sim.bags import bag, interrupts, runinfo
 from tbm_thrust_sim.plant import sensors as sensor_models
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.health import HealthMonitor, HealthViolationError
@@ -98,12 +98,19 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
             'steering': run_record.params_dict(getattr(steer, 'params', None))},
         'versions': run_record.versions(),
     }
-    runinfo.write_json(run_json, info)
-    wall0 = time.monotonic()
-    prog = Progress(f'{scenario.name}/{steering_name}', scenario.duration) if progress else None
+    interrupts.enter()  # a signal from here until the run's try is raised inside it
+    try:
+        runinfo.write_json(run_json, info)
+        wall0 = time.monotonic()
+        prog = (Progress(f'{scenario.name}/{steering_name}', scenario.duration) if progress
+                else None)
+        opened = bag.BagWriter(bag_path, qos={gd.DTA_TOPIC: DTA_QOS})
+    except BaseException:
+        interrupts.discard()
+        raise
     status = 'complete'
     violations: list[dict[str, Any]] = []
-    with bag.BagWriter(bag_path, qos={gd.DTA_TOPIC: DTA_QOS}) as writer:
+    with opened as writer:
         beat = runinfo.Heartbeat(run_json, info, writer.write)
 
         def build_ring(scn: Any) -> Any:
@@ -128,20 +135,25 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
             return res
 
         try:
+            interrupts.leave()
             info['final_state'] = drive.simulate_drive(
                 scenario, dta, attitude.length, steer, guidance_p, build_ring, run_ring,
                 beat.sink, seed, log=log)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:  # the ring's state where it stopped
             status = 'interrupted'
-        except HealthViolationError:
+            info['final_state'] = getattr(exc, 'final_state', None)
+        except HealthViolationError as exc:
             status = 'stopped-on-violation'
+            info['final_state'] = getattr(exc, 'final_state', None)
         if prog is not None:
             prog.done()
+        interrupts.enter()  # the record is finished whole; a late signal changes nothing
     if status == 'complete' and violations:
         status = 'complete-with-violations'
     info.update(status=status, t_reached=beat.t_reached, heartbeat=runinfo.now_iso(),
                 violations=violations)
     info['wall_time_s'] = round(time.monotonic() - wall0, 3)
     runinfo.write_json(run_json, info)
+    interrupts.discard()
     return run_record.RunResult(bag=bag_path, run_json=run_json, status=status,
                                 violations=violations)

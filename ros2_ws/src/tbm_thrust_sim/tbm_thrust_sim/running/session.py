@@ -26,7 +26,7 @@ from tbm_thrust_control.swap import (
     check_schedule,
     parse_swap,
 )
-from tbm_thrust_sim.bags import bag, runinfo
+from tbm_thrust_sim.bags import bag, interrupts, runinfo
 from tbm_thrust_sim.plant import sensors as sensor_models
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.health import HealthMonitor, HealthViolationError
@@ -135,13 +135,21 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
             'allocation': {**dataclasses.asdict(allocation[0]),
                            **dataclasses.asdict(allocation[1])},
             'fusion': params_dict(setup.fusion_params)})
-    runinfo.write_json(run_json, info)
-    wall0 = time.monotonic()
-    prog = Progress(label, run.duration or scenario.duration) if progress else None
+    interrupts.enter()  # a signal from here until the run's try is raised inside it
+    try:
+        runinfo.write_json(run_json, info)
+        wall0 = time.monotonic()
+        prog = Progress(label, run.duration or scenario.duration) if progress else None
+        opened = bag.BagWriter(bag_path)
+    except BaseException:
+        interrupts.discard()
+        raise
     status = 'complete'
-    with bag.BagWriter(bag_path) as writer:
+    monitor: HealthMonitor | None = None
+    with opened as writer:
         beat = runinfo.Heartbeat(run_json, info, writer.write, blocks=writer.write_blocks)
         try:
+            interrupts.leave()
             if isinstance(scenario, scenarios.ShieldScenario):
                 monitor = HealthMonitor(shield_model(scenario, plant, attitude, run),
                                         list(range(4)), beat.sink, params=health_p,
@@ -157,22 +165,26 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                 info['final_state'] = simulate(scenario, controller, plant, run, beat.sink,
                                                prog, health=monitor, sensors=sensor_p,
                                                seed=seed, blocks=beat)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             status = 'interrupted'
-        except HealthViolationError:
+            info['final_state'] = getattr(exc, 'final_state', None)
+        except HealthViolationError as exc:
             status = 'stopped-on-violation'
+            info['final_state'] = getattr(exc, 'final_state', None)
         if prog is not None:
             prog.done()
-    summary = monitor.summary()
+        interrupts.enter()  # the record is finished whole; a late signal changes nothing
+    summary = monitor.summary() if monitor is not None else runinfo.NO_VIOLATIONS
     if status == 'complete' and summary['violations']:
         status = 'complete-with-violations'
+    t_checked = monitor.t_checked if monitor is not None else 0.0
     # interrupted: no further than the bag (a compiled block may have run past its samples)
-    t_reached = (min(monitor.t_checked, beat.t_reached)
-                 if status == 'interrupted' and beat.t_reached > 0.0 else monitor.t_checked)
+    t_reached = min(t_checked, beat.t_reached) if status == 'interrupted' else t_checked
     info.update(status=status, t_reached=t_reached, heartbeat=runinfo.now_iso(),
                 **summary)
     info['wall_time_s'] = round(time.monotonic() - wall0, 3)
     runinfo.write_json(run_json, info)
+    interrupts.discard()
     return RunResult(bag=bag_path, run_json=run_json, status=status,
                      violations=summary['violations'])
 

@@ -37,7 +37,7 @@ from tbm_thrust_control.estimators.attitude_fusion import AttitudeFusion
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_sim.plant.attitude import AttitudeParams
 from tbm_thrust_sim.plant.events import EventLog
-from tbm_thrust_sim.plant.health import HealthMonitor, HealthParams
+from tbm_thrust_sim.plant.health import HealthMonitor, HealthParams, HealthViolationError
 from tbm_thrust_sim.plant.sensors import SensorBank, SensorParams, inclinometer_truth
 from tbm_thrust_sim.plant.shield import N_ZONES, ShieldModel, ShieldState
 from tbm_thrust_sim.plant.zone import ZoneOutputs
@@ -120,31 +120,47 @@ def simulate_shield(scenario: ShieldScenario, zone_controllers: Sequence[ZoneCon
     n_steps = round(duration / h)
     dec = run.decimation
     events = EventLog(sink, list(range(N_ZONES)))
-    if (run.compiled and observer is None and reference is None and t0 == 0.0
-            and shield_compiled.compilable(zcs, att_ctrl)):
-        guarded = [c for c in zcs if isinstance(c, GuardedController)]
-        loop = shield_compiled.CompiledShieldRun(
-            scenario, guarded, att_ctrl, estimator, alloc_p.cfg, model, x, bank, effort,
-            monitor, events, h, dec, fusion)
-        names = [c.name for c in zcs]
-        surfaces = shield_compiled.attitude_surfaces(att_ctrl)
+    loop: shield_compiled.CompiledShieldRun | None = None
+    try:
+        if (run.compiled and observer is None and reference is None and t0 == 0.0
+                and shield_compiled.compilable(zcs, att_ctrl)):
+            guarded = [c for c in zcs if isinstance(c, GuardedController)]
+            loop = shield_compiled.CompiledShieldRun(
+                scenario, guarded, att_ctrl, estimator, alloc_p.cfg, model, x, bank, effort,
+                monitor, events, h, dec, fusion)
+            names = [c.name for c in zcs]
+            surfaces = shield_compiled.attitude_surfaces(att_ctrl)
 
-        def publish(rows: np.ndarray) -> None:
-            shield_compiled.record_rows(blocks if blocks is not None else sink, rows, h_ns,
-                                        loop.law, names, att_ctrl.name, surfaces,
-                                        bank.inclinometer)
+            def publish(rows: np.ndarray) -> None:
+                shield_compiled.record_rows(blocks if blocks is not None else sink, rows, h_ns,
+                                            loop.law, names, att_ctrl.name, surfaces,
+                                            bank.inclinometer)
 
-        x, saturations = loop.run(n_steps, publish,
-                                  progress.update if progress is not None else None)
-    else:
-        x, saturations = _python_loop(scenario, zcs, att_ctrl, fusion, alloc_p, estimator,
-                                      model, x,
-                                      bank, effort, monitor, events, sink, progress, observer,
-                                      reference, t0, n_steps, h, dec)
+            x, saturations = loop.run(n_steps, publish,
+                                      progress.update if progress is not None else None)
+        else:
+            x, saturations = _python_loop(scenario, zcs, att_ctrl, fusion, alloc_p,
+                                          estimator, model, x, bank, effort, monitor, events,
+                                          sink, progress, observer, reference, t0, n_steps,
+                                          h, dec)
+    except (KeyboardInterrupt, HealthViolationError) as exc:  # the state where it stopped
+        now = loop.state() if loop is not None else monitor.last
+        if isinstance(now, ShieldState):
+            final = _final(now, monitor.t_checked, model, effort, events, monitor, None)
+            exc.final_state = final  # type: ignore[union-attr]
+        raise
     if progress is not None:
         progress.done()
+    return _final(x, n_steps * h, model, effort, events, monitor, saturations)
+
+
+def _final(x: ShieldState, t_end: float, model: ShieldModel, effort: EffortMeter,
+           events: EventLog, monitor: HealthMonitor, saturations: int | None
+           ) -> dict[str, Any]:
+    """run.json's ``final_state`` of a shield run: the state x at t_end (s), SI
+    (``allocation_saturated_steps`` None where the run stopped before counting them)."""
     a = x.attitude
-    return {'t_end': n_steps * h, 'pitch': a.pitch, 'yaw': a.yaw,
+    return {'t_end': t_end, 'pitch': a.pitch, 'yaw': a.yaw,
             'strokes': [float(s) for s in model.machine.strokes(x.machine)],
             'allocation_saturated_steps': saturations,
             'rejected_commands': [int(r) for r in x.rejected], 'valve_effort': effort.summary(),

@@ -29,7 +29,7 @@ from tbm_thrust_control.base import (
 )
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError, param, validate
-from tbm_thrust_sim.plant.health import HealthMonitor, HealthParams
+from tbm_thrust_sim.plant.health import HealthMonitor, HealthParams, HealthViolationError
 from tbm_thrust_sim.plant.sensors import SensorBank, SensorParams
 from tbm_thrust_sim.plant.zone import ZoneModel, ZoneOutputs, ZoneState, initial_state
 from tbm_thrust_sim.running import zone_compiled
@@ -146,22 +146,37 @@ def simulate(scenario: Scenario, controller: ZoneController, plant: ZoneParams,
     dec = run.decimation
     bank = SensorBank(sensors or SensorParams(), h, [zone_id], False, seed)
     effort = EffortMeter(1, h)
-    if run.compiled and zone_compiled.compilable(controller):
-        assert isinstance(controller, GuardedController)
-        loop = zone_compiled.CompiledZoneRun(scenario, controller, model, x, bank, effort,
-                                               monitor, h, dec)
+    loop: zone_compiled.CompiledZoneRun | None = None
+    try:
+        if run.compiled and zone_compiled.compilable(controller):
+            assert isinstance(controller, GuardedController)
+            loop = zone_compiled.CompiledZoneRun(scenario, controller, model, x, bank, effort,
+                                                 monitor, h, dec)
 
-        def publish(rows: np.ndarray, loop: zone_compiled.CompiledZoneRun) -> None:
-            zone_compiled.record_rows(blocks if blocks is not None else sink, rows, h_ns,
-                                        zone_id, controller.name, loop.law)
+            def publish(rows: np.ndarray, loop: zone_compiled.CompiledZoneRun) -> None:
+                zone_compiled.record_rows(blocks if blocks is not None else sink, rows, h_ns,
+                                          zone_id, controller.name, loop.law)
 
-        x = loop.run(0, n_steps, publish, progress.update if progress is not None else None)
-    else:
-        x = _python_loop(scenario, controller, model, x, bank, effort, monitor, sink, progress,
-                         n_steps, h, dec, zone_id)
+            x = loop.run(0, n_steps, publish,
+                         progress.update if progress is not None else None)
+        else:
+            x = _python_loop(scenario, controller, model, x, bank, effort, monitor, sink,
+                             progress, n_steps, h, dec, zone_id)
+    except (KeyboardInterrupt, HealthViolationError) as exc:  # the state where it stopped
+        now = loop.state() if loop is not None else monitor.last
+        if isinstance(now, ZoneState):
+            final = _final(now, monitor.t_checked, effort, monitor)
+            exc.final_state = final  # type: ignore[union-attr]
+        raise
     if progress is not None:
         progress.done()
-    return {'t_end': n_steps * h, 'pressure': float(x.P), 'speed': float(x.v),
+    return _final(x, n_steps * h, effort, monitor)
+
+
+def _final(x: ZoneState, t_end: float, effort: EffortMeter,
+           monitor: HealthMonitor) -> dict[str, Any]:
+    """run.json's ``final_state`` of a zone run: the state x at t_end (s), SI."""
+    return {'t_end': t_end, 'pressure': float(x.P), 'speed': float(x.v),
             'stroke': float(x.stroke), 'rejected_commands': float(x.rejected),
             'valve_effort': effort.summary()[0],
             **monitor.summary()}
