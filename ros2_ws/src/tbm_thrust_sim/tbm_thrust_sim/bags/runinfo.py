@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import math
 import os
 import socket
 import time
@@ -40,13 +41,23 @@ def now_iso() -> str:
 def write_json(path: Path, data: Mapping[str, Any]) -> None:
     """Write ``data`` to ``path`` atomically (a reader sees the old or the new file)."""
     tmp = path.with_suffix('.json.tmp')
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False, default=_jsonable) + '\n')
+    tmp.write_text(json.dumps(finite(data), indent=2, allow_nan=False) + '\n')
     tmp.replace(path)
 
 
-def _jsonable(obj: Any) -> Any:
-    if hasattr(obj, 'tolist'):
-        return obj.tolist()
+def finite(obj: Any) -> Any:
+    """``obj`` made JSON-ready: arrays as lists, a NaN or infinite number as None (JSON has
+    none; a diverged run's figures, say)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    if hasattr(obj, 'tolist'):  # numpy arrays and scalars
+        return finite(obj.tolist())
+    if obj is None or isinstance(obj, (str, int, bool)):
+        return obj
     raise TypeError(f'{type(obj).__name__} is not JSON serialisable')
 
 

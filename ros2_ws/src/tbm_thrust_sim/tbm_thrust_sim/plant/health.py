@@ -247,6 +247,7 @@ class HealthMonitor:
         self.t_checked = 0.0
         self.max_error = 0.0
         self.last: Any = None
+        self._rejected_seen: np.ndarray | None = None
         """The state after the last step checked (where an interrupted run stopped)."""
 
     # -- the state as per-zone arrays -------------------------------------------------------
@@ -275,6 +276,7 @@ class HealthMonitor:
         t_end = t + self.h
         self.t_checked = t_end
         self.last = after
+        self.note_rejected(t_end, _rejected_of(after))
         if isinstance(after, ZoneState):  # the bench's hot path: one compiled call
             X = after.x
             bits = _check_bench(X if X.ndim == 2 else X.reshape(1, 7),
@@ -348,9 +350,27 @@ class HealthMonitor:
                 else:
                     self._violation(t, kind, i, d[0], d[1])
 
+    def note_rejected(self, t: float, totals: Any) -> None:
+        """The plant's counts of rejected (non-finite) valve commands per zone at time t
+        (cumulative; a controller that diverged to NaN/inf): each new one is a violation
+        ``non-finite-command`` (the plant holds the last valid command, so its state alone
+        would not show it)."""
+        tot = np.asarray(totals, dtype=float).reshape(-1)
+        seen = self._rejected_seen
+        if seen is None or seen.shape != tot.shape:
+            seen = self._rejected_seen = np.zeros_like(tot)
+        new = tot - seen
+        if not (new > 0.0).any():
+            return
+        self._rejected_seen = tot.copy()
+        for i in np.flatnonzero(new > 0.0):
+            self.counts[REJECTED[0]] = self.counts.get(REJECTED[0], 0) + int(new[i]) - 1
+            self._violation(t, -1, int(i), float(tot[i]), 0.0, named=REJECTED)
+
     def _violation(self, t: float, kind: int, i: int, value: float, limit: float,
-                   stroke: bool = False) -> None:
-        name, quantity, unit, scale = KINDS[kind]
+                   stroke: bool = False,
+                   named: tuple[str, str, str, float] | None = None) -> None:
+        name, quantity, unit, scale = named or KINDS[kind]
         if stroke:
             quantity, unit, scale = 'step-doubling stroke error', 'm', 1.0
         zid = self.zone_ids[i]
@@ -365,6 +385,8 @@ class HealthMonitor:
         text = (f't = {t:.6g} s, zone {zid}: {quantity} {value / scale:.6g} {unit} '
                 + (f'{side} the limit {limit / scale:.6g} {unit} ' if math.isfinite(limit)
                    else '') + f'({name})').replace('  ', ' ')
+        if named is REJECTED:
+            text = f't = {t:.6g} s, zone {zid}: {quantity} ({name})'
         first = name not in self.first
         if first:
             self.first[name] = entry
@@ -386,6 +408,16 @@ class HealthMonitor:
         largest step-doubling pressure error seen (Pa)."""
         return {'violations': list(self.first.values()), 'violation_steps': dict(self.counts),
                 'max_integrator_error_pa': self.max_error}
+
+
+REJECTED = ('non-finite-command', 'a valve command not finite: the controller diverged (the '
+            'plant rejects such a command and holds the last valid one)', '', 1.0)
+"""The violation kind of a controller whose commands the plant rejected (not a state bit)."""
+
+
+def _rejected_of(x: Any) -> Any:
+    """The per-zone counts of rejected commands of a ZoneState, MachineState or ShieldState."""
+    return x.machine.rejected if isinstance(x, ShieldState) else x.rejected
 
 
 _SI = {'': '', 'bar': 'Pa', 'm': 'm', 'mm/s': 'm/s', 'L/min': 'm^3/s', 'kN': 'N'}

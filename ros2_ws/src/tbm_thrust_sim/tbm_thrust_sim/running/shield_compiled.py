@@ -153,12 +153,28 @@ class CompiledShieldRun:
             self._write_back(done)
             if n_rows:
                 publish(self.rows[:n_rows])
+            self._note_rejected(done, self.rows[:n_rows])
             if why:
                 self._flagged(done - 1, why)
             if progress is not None:
                 progress((done - 1) * self.h)
             n = done
         return self.state(), int(self.counters[0])
+
+    def _note_rejected(self, done: int, rows: np.ndarray) -> None:
+        """Commands the plant rejected (the controllers diverged) in the block ending at step
+        ``done``: to the monitor, timed by the first published sample that counts one."""
+        total = self.held[sl.H_REJ:sl.H_REJ + N].copy()
+        seen = self.monitor._rejected_seen
+        before = np.zeros(N) if seen is None or seen.shape != total.shape else seen
+        if not (total > before).any():
+            return
+        t = done * self.h
+        for i in range(N):
+            later = np.flatnonzero(rows[:, i * sl.ZONE_COLS + zl.C_REJ] > before[i])
+            if len(later):
+                t = min(t, float(rows[later[0], i * sl.ZONE_COLS + zl.C_N]) * self.h)
+        self.monitor.note_rejected(t, total)
 
     def _write_back(self, done: int) -> None:
         """The objects' state after step ``done`` - 1."""

@@ -133,12 +133,24 @@ class CompiledZoneRun:
             self._write_back(done)
             if n_rows:
                 publish(self.rows[:n_rows], self)
+            self._note_rejected(done, self.rows[:n_rows])
             if report:
                 self._report(done - 1)
             if progress is not None:
                 progress((done - 1) * self.h)
             n = done
         return self.state()
+
+    def _note_rejected(self, done: int, rows: np.ndarray) -> None:
+        """Commands the plant rejected in the block ending at step ``done``: to the monitor,
+        timed by the first published sample that counts them (else the block's end)."""
+        total = float(self.held[zl.P_REJ])
+        seen = self.monitor._rejected_seen
+        if total <= (0.0 if seen is None else float(seen[0])):
+            return
+        later = np.flatnonzero(rows[:, zl.C_REJ] > (0.0 if seen is None else seen[0]))
+        t = rows[later[0], zl.C_N] * self.h if len(later) else done * self.h
+        self.monitor.note_rejected(float(t), [total])
 
     def _write_back(self, done: int) -> None:
         """The objects' state after step ``done`` - 1."""
