@@ -2,7 +2,8 @@
 
 A static scan of every import of every module of ``tbm_thrust_sim`` (module level and inside
 functions): a module of one room imports only its own room and the rooms listed for it,
-``api`` only what is below it, and nothing imports ``api`` or ``cli`` but ``cli``. The same
+``api`` only what is below it, and nothing imports ``api`` or ``cli`` but ``cli`` (and the
+console script's ``entry``, which imports ``cli`` once its signal handlers are in). The same
 scan finds no import circle among the modules, and keeps the rooms small.
 """
 
@@ -25,6 +26,7 @@ ALLOWED: dict[str, set[str]] = {
     'nodes': {'running', 'scenarios', 'plant', 'bags'},
     'api': {'running', 'analysis', 'bags'},
     'cli': {'api', 'running', 'analysis', 'reports', 'sweeps', 'scenarios', 'plant', 'bags'},
+    'entry': {'cli', 'bags'},
 }
 """Room -> the other rooms its modules may import (the controller package and third-party
 libraries are allowed everywhere: they never import the simulator)."""
@@ -71,6 +73,7 @@ def test_the_allowed_directions_themselves_have_no_circle() -> None:
         for r in ready:
             del left[r]
     assert order.index('plant') < order.index('running') < order.index('api') < order.index('cli')
+    assert order.index('cli') < order.index('entry')
 
 
 def test_rooms_stay_small(graph: Any) -> None:
