@@ -32,10 +32,14 @@ def test_a_signal_during_start_up_is_one_line_and_exit_130(tmp_path: Path,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(delay)
         proc.send_signal(sig)
-        _, err = proc.communicate(timeout=300)
+        out_text, err = proc.communicate(timeout=300)
         assert 'Traceback' not in err, (delay, err)
-        assert err.strip().splitlines() == ['tbm-sim: interrupted'], (delay, err)
         assert proc.returncode == 130, (delay, err)
+        if out_text:  # the run had started: it says where its bag is, run.json says why
+            assert out_text.startswith('bag: '), (delay, out_text)
+            assert err.strip() == '', (delay, err)
+        else:  # still starting: one line
+            assert err.strip().splitlines() == ['tbm-sim: interrupted'], (delay, err)
         if (out / 'run.json').exists():
             assert json.loads((out / 'run.json').read_text())['status'] == 'interrupted'
 

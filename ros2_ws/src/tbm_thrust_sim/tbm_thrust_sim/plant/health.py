@@ -350,13 +350,18 @@ class HealthMonitor:
                 else:
                     self._violation(t, kind, i, d[0], d[1])
 
-    def note_rejected(self, t: float, totals: Any) -> None:
+    def note_rejected(self, t: float, totals: np.ndarray) -> None:
         """The plant's counts of rejected (non-finite) valve commands per zone at time t
         (cumulative; a controller that diverged to NaN/inf): each new one is a violation
         ``non-finite-command`` (the plant holds the last valid command, so its state alone
         would not show it)."""
-        tot = np.asarray(totals, dtype=float).reshape(-1)
         seen = self._rejected_seen
+        if seen is None:  # the common case, every step: none so far (checked cheaply)
+            few = totals.tolist() if totals.size <= 8 else None
+            if not (totals.any() if few is None else any(few) if isinstance(few, list)
+                    else few):
+                return
+        tot = np.asarray(totals, dtype=float).reshape(-1)
         if seen is None or seen.shape != tot.shape:
             seen = self._rejected_seen = np.zeros_like(tot)
         new = tot - seen

@@ -150,7 +150,7 @@ class CompiledZoneRun:
             return
         later = np.flatnonzero(rows[:, zl.C_REJ] > (0.0 if seen is None else seen[0]))
         t = rows[later[0], zl.C_N] * self.h if len(later) else done * self.h
-        self.monitor.note_rejected(float(t), [total])
+        self.monitor.note_rejected(float(t), np.array([total]))
 
     def _write_back(self, done: int) -> None:
         """The objects' state after step ``done`` - 1."""
