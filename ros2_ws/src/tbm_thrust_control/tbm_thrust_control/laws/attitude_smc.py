@@ -15,11 +15,12 @@ s = 11 delta and an 8x wider error band); the layer integral (``k_layer`` > 0)
 
     d += k_layer (s -+ delta/2) dt  while |s| > delta/2,   M += J0 d
 
-takes such a moment over until s is back inside half the layer (nothing inside it). Seed 001: c = eps = eta = 2
-and delta = 0.02 (pitch), 0.01 (yaw), in its units of mm/m (1 mm/m = 1e-3 rad): here
-eta = 2e-3 rad/s^2 and delta = 2e-5 / 1e-5 rad/s. x_d' and x_d'' are estimated
-of the set point by filtered derivatives (time constant tau_ref; a ramp's slope is exact
-after a few tau).
+takes such a moment over until s is back inside half the layer (nothing inside it).
+
+Seed 001: c = eps = eta = 2 and delta = 0.02 (pitch), 0.01 (yaw), in its units of mm/m
+(1 mm/m = 1e-3 rad): here eta = 2e-3 rad/s^2 and delta = 2e-5 / 1e-5 rad/s. x_d' and x_d''
+are estimated of the set point by filtered derivatives (time constant tau_ref; a ramp's
+slope is exact after a few tau).
 
 The classes are thin wrappers of the compiled step kernels
 (:mod:`tbm_thrust_control.kernels.attitude_kernel`): their state lives in the arrays

@@ -191,6 +191,7 @@ class CompiledShieldRun:
             self.est, self.eout, self.law, self.lcfg, self.lst, self.ccfg, self.cst,
             self.eff, self.monitor.lim, self.hp, self.counters, self.rows[self._pending:],
             self.before, self.fu, self.fcfg, self.fst, self.t0, self.pose, pose_first)
+        block_rows = self.rows[self._pending:self._pending + n_rows]
         self._pending += n_rows
         if reference is not None:
             self._pose_back(reference)
@@ -201,6 +202,7 @@ class CompiledShieldRun:
         self._write_back(done)
         if reference is None or why or done % BLOCK == 0:
             self._flush()
+        self._note_rejected(done, block_rows)
         if why:
             self._flagged(done - 1, why)
         if progress is not None:
@@ -226,6 +228,22 @@ class CompiledShieldRun:
         if self.pose[sl.P_HAVE] != 0.0:
             reference.prev = (float(self.pose[sl.P_ADV]), float(self.pose[sl.P_PITCH]),
                               float(self.pose[sl.P_YAW]))
+
+    def _note_rejected(self, done: int, rows: np.ndarray) -> None:
+        """Commands the plant rejected (the controllers diverged) in the block ending at step
+        ``done``: to the monitor, timed by the first published sample that counts one."""
+        total = self.held[sl.H_REJ:sl.H_REJ + N].copy()
+        seen = self.monitor._rejected_seen
+        before = np.zeros(N) if seen is None or seen.shape != total.shape else seen
+        if not (total > before).any():
+            return
+        self._flush()  # what the monitor writes comes after the rows before
+        t = self.t0 + done * self.h
+        for i in range(N):
+            later = np.flatnonzero(rows[:, i * sl.ZONE_COLS + zl.C_REJ] > before[i])
+            if len(later):
+                t = min(t, self.t0 + float(rows[later[0], i * sl.ZONE_COLS + zl.C_N]) * self.h)
+        self.monitor.note_rejected(t, total)
 
     def _write_back(self, done: int) -> None:
         """The objects' state after step ``done`` - 1."""

@@ -38,7 +38,7 @@ from tbm_thrust_control.spec import InputError
 from tbm_thrust_sim.analysis.attitude_metrics import plane_metrics
 from tbm_thrust_sim.bags import columns
 from tbm_thrust_sim.plant.attitude import AttitudeParams
-from tbm_thrust_sim.running import run_record, runsetup
+from tbm_thrust_sim.running import outdir, run_record, runsetup
 from tbm_thrust_sim.running.shield_runner import simulate_shield
 from tbm_thrust_sim.scenarios import catalog as scenarios
 from tbm_thrust_sim.sweeps import executor as sweep
@@ -250,6 +250,15 @@ def _done_members(out: Path, definition: dict[str, Any], resume: bool, overwrite
     return done
 
 
+def _cut_partial_line(path: Path) -> None:
+    """Truncate ``path`` after its last newline (a last line without one was cut short)."""
+    with path.open('r+b') as f:
+        data = f.read()
+        if data and not data.endswith(b'\n'):
+            f.truncate(data.rfind(b'\n') + 1)
+
+
+@outdir.releasing
 def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controller: str,
                           runs: int, vary_items: Sequence[str], seed: int, out: Path,
                           sets: Sequence[str] = (), overwrite: bool = False,
@@ -284,9 +293,11 @@ def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controll
     done = _done_members(out, definition, resume, overwrite)
     todo = [k for k in range(runs) if k not in done]
     with sweep.executor(scheduler) as run_members:
-        run_record.prepare_out_dir(out, overwrite or resume, marker='montecarlo.json')
+        run_record.prepare_out_dir(out, overwrite, 'montecarlo', keep=resume)
         if not resume:
             (out / MEMBERS).write_text(json.dumps({'sweep': definition}) + '\n')
+        else:  # a line cut short by a kill: gone (that member runs again), not appended to
+            _cut_partial_line(out / MEMBERS)
         t0 = time.monotonic()
         with (out / MEMBERS).open('a') as record:
             def finished(part: range, results: list[dict[str, Any]]) -> None:
