@@ -23,7 +23,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from tbm_thrust_sim.bags import columns
+from tbm_thrust_sim.bags import columns, scan
 from tbm_thrust_sim.bags.records import MAGIC, BagError, BagMessage, BagTruncatedWarning, bag_file
 from tbm_thrust_sim.bags.records import corrupt as _corrupt
 
@@ -125,25 +125,47 @@ class BagReader:
                 fields = None
             if msgtype and fields is not None and all(f.kind == 'prim' for f in fields):
                 plans[topic] = (msgtype, fields)
-        datas: dict[str, list[bytes]] = {t: [] for t in plans}
-        for _, channel, message in self.records(plans):
-            datas[channel.topic].append(message.data)
+        datas = self._fixed_rows(plans)
         out: dict[str, dict[str, np.ndarray] | None] = {t: None for t in topics}
         for topic, (msgtype, fields) in plans.items():
-            got = datas[topic]
-            if not got or got[0][:4] != columns.ENCAPSULATION:
+            got = datas.get(topic)
+            if got is None or not got.size or bytes(got[0, :4]) != columns.ENCAPSULATION:
                 continue
-            n = int.from_bytes(got[0][12:16], 'little')  # the header's frame_id length
-            lay = columns.layout(msgtype, bytes(got[0][16:16 + max(n - 1, 0)]).decode(),
+            n = int.from_bytes(bytes(got[0, 12:16]), 'little')  # the header's frame_id length
+            lay = columns.layout(msgtype, bytes(got[0, 16:16 + max(n - 1, 0)]).decode(),
                                  (), ())
-            if any(len(d) != lay.size for d in got):
+            if got.shape[1] != lay.size:
                 continue
-            rows = np.frombuffer(b''.join(got), dtype=lay.dtype)
+            rows = np.ascontiguousarray(got).view(lay.dtype)[:, 0]
             cols = {'stamp': rows['_sec'].astype(float) + 1e-9 * rows['_nanosec'].astype(float)}
             for f in fields:
                 cols[f.name] = rows[f.name].copy()
             out[topic] = cols
         return out
+
+    def _fixed_rows(self, topics: Iterable[str]) -> dict[str, np.ndarray | None]:
+        """Per topic its messages' bytes as rows uint8 (n, size) in :meth:`records` order,
+        None where they differ in size: through the summary's indexes in bulk
+        (:mod:`.scan`) where it can serve, else record by record through mcap's reader."""
+        wanted = set(topics)
+        if self._summary is not None:
+            ids = {c.id: c.topic for c in self._summary.channels.values() if c.topic in wanted}
+            if len(set(ids.values())) == len(ids):  # one channel per topic
+                try:
+                    got = scan.fixed_size_messages(self._file, self._summary, ids)
+                except scan.ScanError as exc:
+                    raise _corrupt(self.path, 'data', exc) from exc
+                if got is not None:
+                    out: dict[str, np.ndarray | None] = {t: None for t in wanted}
+                    for cid, rows in got.items():
+                        out[ids[cid]] = None if rows is None else rows[0]
+                    return out
+        datas: dict[str, list[bytes]] = {t: [] for t in wanted}
+        for _, channel, message in self.records(wanted):
+            datas[channel.topic].append(message.data)
+        return {t: np.frombuffer(b''.join(d), np.uint8).reshape(len(d), -1)
+                if d and all(len(x) == len(d[0]) for x in d) else None
+                for t, d in datas.items()}
 
     def channels(self) -> dict[int, tuple[Channel, Schema | None]]:
         """Channel id -> (channel, its schema) for every channel in the bag."""
