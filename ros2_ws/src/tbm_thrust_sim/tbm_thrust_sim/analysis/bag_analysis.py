@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,6 +25,7 @@ import numpy as np
 
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.metrics import segment_metrics
+from tbm_thrust_sim.analysis import series
 from tbm_thrust_sim.analysis.attitude_metrics import forcing_hz, plane_metrics
 from tbm_thrust_sim.bags import bag
 
@@ -49,46 +49,11 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
-_COLUMNS_CACHE: dict[tuple[str, int, int, tuple[str, ...]],
-                     dict[str, dict[str, np.ndarray] | None]] = {}
-
-
-def _bag_columns(reader: bag.BagReader, topics: Sequence[str]
-                 ) -> dict[str, dict[str, np.ndarray] | None]:
-    """``topics`` of the bag as columns (BagReader.columns, one pass), kept for the last
-    bag and topics read: the analysis and the reports read the same ones several times,
-    and reading is mcap parsing every record of every chunk."""
-    st = os.stat(reader.path)
-    key = (str(reader.path), st.st_mtime_ns, st.st_size, tuple(topics))
-    if key not in _COLUMNS_CACHE:
-        _COLUMNS_CACHE.clear()
-        _COLUMNS_CACHE[key] = reader.columns(topics)
-    return _COLUMNS_CACHE[key]
-
-
 def _shield_columns(reader: bag.BagReader) -> dict[str, dict[str, np.ndarray] | None]:
     """The attitude, its set point and the zone states of a shield bag as columns."""
-    return _bag_columns(reader, [
+    return series.bag_columns(reader, [
         t for t in reader.topics() if t in ('/tbm/attitude', '/tbm/attitude/setpoint')
         or (_ZONE_TOPIC.search(t) and t.endswith('/state'))])
-
-
-def _rows(cols: dict[str, dict[str, np.ndarray] | None], topic: str, names: Sequence[str],
-          by_zone: bool = False) -> tuple[int, list[Row]] | None:
-    """(zone id, [(stamp, *names)]) of every message on ``topic`` from its columns
-    (BagReader.columns; the same numbers as message by message), or None where the topic
-    has none (then the caller decodes messages). ``by_zone``: the topic's messages must all
-    carry one zone_id (-1 otherwise)."""
-    c = cols.get(topic)
-    if c is None or not all(n in c for n in names):
-        return None
-    zid = -1
-    if by_zone:
-        ids = np.unique(c['zone_id'])
-        if ids.size != 1:
-            return None
-        zid = int(ids[0])
-    return zid, list(zip(c['stamp'].tolist(), *(c[n].tolist() for n in names), strict=True))
 
 
 def _require_finite(path: Path, topic: str, names: Sequence[str], rows: np.ndarray) -> None:
@@ -102,32 +67,8 @@ def _require_finite(path: Path, topic: str, names: Sequence[str], rows: np.ndarr
                            'whether the run left the model)')
 
 
-Row = tuple[float, ...]
-
-
-def split_runs(rows: Sequence[Row]) -> tuple[list[list[Row]], int]:
-    """Rows of one topic in recording order (first item: the stamp) split into runs where
-    the stamp goes back (a restart); returns the runs and how many rows were dropped: a
-    repeated stamp (a re-sent step), a stray message (one out of line with the rows before
-    and after it, which are in order: a late message of another run) and runs of a single
-    row."""
-    runs: list[list[Row]] = [[]]
-    hi = -np.inf
-    dropped = 0
-    for k, row in enumerate(rows):
-        t = row[0]
-        nxt = rows[k + 1][0] if k + 1 < len(rows) else -np.inf
-        in_order_around = nxt > hi  # the rows before and after this one are in order
-        if t == hi or (in_order_around and not hi < t < nxt):
-            dropped += 1
-        elif t > hi:
-            runs[-1].append(row)
-            hi = t
-        else:
-            runs.append([row])
-            hi = t
-    kept = [r for r in runs if len(r) > 1]
-    return kept, dropped + sum(len(r) for r in runs if len(r) == 1)
+Row = series.Row
+split_runs = series.split_runs
 
 
 @dataclasses.dataclass
@@ -152,13 +93,13 @@ class ZoneRuns:
 
 def load_zone_runs(path: Path, *, allow_truncated: bool = False) -> ZoneRuns:
     """Zone records of every run in the bag at ``path`` (see :func:`split_runs`)."""
-    states: dict[int, list[Row]] = {}
-    sps: dict[int, list[Row]] = {}
+    states: dict[int, list[np.ndarray]] = {}
+    sps: dict[int, list[np.ndarray]] = {}
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         truncated = reader.truncated
         wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t)]
-        cols = _bag_columns(reader, wanted)
-        fast = {t: _rows(cols, t, ('speed', 'pressure', 'pprv_pressure') if t.endswith(
+        cols = series.bag_columns(reader, wanted)
+        fast = {t: series.series(cols, t, ('speed', 'pressure', 'pprv_pressure') if t.endswith(
             '/state') else ('speed', 'pressure')) for t in wanted}
         if all(r is not None for r in fast.values()):  # columns, decoded a topic at a time
             for t, got in fast.items():
@@ -166,32 +107,35 @@ def load_zone_runs(path: Path, *, allow_truncated: bool = False) -> ZoneRuns:
                 assert match is not None
                 assert got is not None
                 into = states if match.group(2) == 'state' else sps
-                into.setdefault(int(match.group(1)), []).extend(got[1])
+                into.setdefault(int(match.group(1)), []).append(got[1])
         else:
+            state_rows: dict[int, list[Row]] = {}
+            sp_rows: dict[int, list[Row]] = {}
             for rec in reader.messages(wanted):
                 match = _ZONE_TOPIC.search(rec.topic)
                 assert match is not None
                 zid = int(match.group(1))
                 msg = rec.msg
                 if match.group(2) == 'state':
-                    states.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure,
-                                                       msg.pprv_pressure))
+                    state_rows.setdefault(zid, []).append((_stamp(msg), msg.speed,
+                                                           msg.pressure, msg.pprv_pressure))
                 else:
-                    sps.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
+                    sp_rows.setdefault(zid, []).append((_stamp(msg), msg.speed, msg.pressure))
+            states = {z: [series.from_rows(r, 4)] for z, r in state_rows.items()}
+            sps = {z: [series.from_rows(r, 3)] for z, r in sp_rows.items()}
     runs: list[dict[int, ZoneRecord]] = []
     dropped = 0
     for zid, rows in sorted(states.items()):
         if zid not in sps:
             raise bag.BagError(f'{path}: zone {zid} has state messages but no set points')
-        state_runs, n_s = split_runs(rows)
-        sp_runs, n_r = split_runs(sps[zid])
+        state_runs, n_s = series.split(series.joined(rows, 4))
+        sp_runs, n_r = series.split(series.joined(sps[zid], 3))
         dropped += n_s + n_r
         if len(state_runs) != len(sp_runs):
             raise bag.BagError(f'{path}: zone {zid} has {len(state_runs)} runs of states but '
                                f'{len(sp_runs)} of set points (stamps going back); cannot '
                                'pair them')
-        for k, (srows, rrows) in enumerate(zip(state_runs, sp_runs, strict=True)):
-            s, r = np.array(srows), np.array(rrows)
+        for k, (s, r) in enumerate(zip(state_runs, sp_runs, strict=True)):
             _require_finite(path, f'/tbm/zone_{zid}/state', ('stamp', 'speed', 'pressure',
                                                              'pprv_pressure'), s)
             _require_finite(path, f'/tbm/zone_{zid}/setpoint', ('stamp', 'speed',
@@ -326,20 +270,22 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
     att: list[Row] = []
     sp: list[Row] = []
     zp: dict[int, list[Row]] = {}
+    parts: dict[int, list[np.ndarray]] = {}
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         topics = reader.topics()
         if '/tbm/attitude' not in topics:
             raise bag.BagError(f'{path}: no /tbm/attitude messages (not a shield run)')
         states = [t for t in topics if _ZONE_TOPIC.search(t) and t.endswith('/state')]
         cols = _shield_columns(reader)
-        fast = [_rows(cols, '/tbm/attitude', ('pitch', 'yaw', 'pitch_rate', 'yaw_rate')),
-                _rows(cols, '/tbm/attitude/setpoint', ('pitch', 'yaw')),
-                *[_rows(cols, t, ('pressure',), by_zone=True) for t in states]]
+        fast = [series.series(cols, '/tbm/attitude', ('pitch', 'yaw', 'pitch_rate',
+                                                       'yaw_rate')),
+                series.series(cols, '/tbm/attitude/setpoint', ('pitch', 'yaw')),
+                *[series.series(cols, t, ('pressure',), by_zone=True) for t in states]]
         if all(r is not None for r in fast):  # columns, decoded a topic at a time
-            att, sp = fast[0][1], fast[1][1]  # type: ignore[index]
+            a_all, s_all = fast[0][1], fast[1][1]  # type: ignore[index]
             for zid_rows in fast[2:]:
                 zid, rows = zid_rows  # type: ignore[misc]
-                zp.setdefault(zid, []).extend(rows)
+                parts.setdefault(zid, []).append(rows)
         else:
             for rec in reader.messages(['/tbm/attitude', '/tbm/attitude/setpoint', *states]):
                 msg = rec.msg
@@ -350,21 +296,22 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
                     sp.append((_stamp(msg), msg.pitch, msg.yaw))
                 else:
                     zp.setdefault(int(msg.zone_id), []).append((_stamp(msg), msg.pressure))
-    if not att or not sp:
+            a_all, s_all = series.from_rows(att, 5), series.from_rows(sp, 3)
+            parts = {zid: [series.from_rows(rows, 2)] for zid, rows in zp.items()}
+    if not len(a_all) or not len(s_all):
         raise bag.BagError(f'{path}: needs /tbm/attitude and /tbm/attitude/setpoint messages')
-    att_runs, dropped = split_runs(att)
-    sp_runs, n = split_runs(sp)
+    att_runs, dropped = series.split(a_all)
+    sp_runs, n = series.split(s_all)
     dropped += n
     zp_runs = {}
-    for zid, rows in zp.items():
-        zp_runs[zid], n = split_runs(rows)
+    for zid, zparts in parts.items():
+        zp_runs[zid], n = series.split(series.joined(zparts, 2))
         dropped += n
     if any(len(r) != len(att_runs) for r in [sp_runs, *zp_runs.values()]):
         raise bag.BagError(f'{path}: the attitude, its set point and the zone states go back '
                            'in time a different number of times; cannot pair their runs')
     records = []
-    for k, (arows, srows) in enumerate(zip(att_runs, sp_runs, strict=True)):
-        a, s = np.array(arows), np.array(srows)
+    for k, (a, s) in enumerate(zip(att_runs, sp_runs, strict=True)):
         _require_finite(path, '/tbm/attitude', ('stamp', 'pitch', 'yaw', 'pitch_rate',
                                                 'yaw_rate'), a)
         _require_finite(path, '/tbm/attitude/setpoint', ('stamp', 'pitch', 'yaw'), s)
@@ -373,7 +320,7 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
         a, idx = a[keep], idx[keep]
         pressures = np.full((len(a), 4), np.nan)
         for zid, runs in zp_runs.items():
-            z = np.array(runs[k])
+            z = runs[k]
             j = np.clip(np.searchsorted(z[:, 0], a[:, 0], side='right') - 1, 0, len(z) - 1)
             if 0 <= zid < 4:
                 pressures[:, zid] = z[j, 1]
@@ -427,21 +374,23 @@ def analyze_shield(path: Path, *, allow_truncated: bool = False,
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         truncated = reader.truncated
         wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t) and t.endswith('/state')]
-        rows: dict[int, list[tuple[float, float, float]]] = {}
+        rows: dict[int, list[np.ndarray]] = {}
         cols = _shield_columns(reader)
-        fast = [_rows(cols, t, ('pressure', 'stroke', 'pprv_flow'), by_zone=True)
+        fast = [series.series(cols, t, ('pressure', 'stroke', 'pprv_flow'), by_zone=True)
                 for t in wanted]
         if all(r is not None for r in fast):
             for zid, zrows in fast:  # type: ignore[misc]
-                rows.setdefault(zid, []).extend((r[1], r[2], r[3]) for r in zrows)
+                rows.setdefault(zid, []).append(zrows[:, 1:])
         else:
+            decoded: dict[int, list[Row]] = {}
             for rec in reader.messages(wanted):
-                rows.setdefault(int(rec.msg.zone_id), []).append(
+                decoded.setdefault(int(rec.msg.zone_id), []).append(
                     (rec.msg.pressure, rec.msg.stroke, rec.msg.pprv_flow))
+            rows = {zid: [series.from_rows(r, 3)] for zid, r in decoded.items()}
         events = [rec.msg for rec in reader.messages(['/diagnostics'])] \
             if '/diagnostics' in reader.topics() else []
     for zid, r in sorted(rows.items()):
-        z = np.array(r)
+        z = series.joined(r, 3)
         zones[str(zid)] = {'pressure_mean': float(z[:, 0].mean()),
                            'pressure_min': float(z[:, 0].min()),
                            'pressure_max': float(z[:, 0].max()),
