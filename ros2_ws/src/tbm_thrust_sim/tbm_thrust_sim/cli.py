@@ -17,19 +17,17 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from tbm_thrust_control import registry
-from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError, describe
-from tbm_thrust_sim import api
 from tbm_thrust_sim.analysis import bag_analysis as analysis
 from tbm_thrust_sim.bags import bag, interrupts, runinfo
-from tbm_thrust_sim.plant.health import HealthParams
-from tbm_thrust_sim.plant.sensors import SensorParams
-from tbm_thrust_sim.running.zone_runner import RunParams
-from tbm_thrust_sim.scenarios import catalog as scenarios
+
+# The runners, plant, controllers and plots are imported by the commands that use them:
+# importing them all takes ~2 s (numba, scipy, matplotlib), longer than `tbm-sim analyze`
+# of an hour-long bag itself (README, "Reading bags").
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from tbm_thrust_sim import api
     out = Path(args.out) if args.out else Path('runs') / f'{args.scenario}-{args.controller}'
     result = api.run_scenario(args.scenario, args.controller, out,
                               attitude_controller=args.attitude_controller, sets=args.set or [],
@@ -48,6 +46,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from tbm_thrust_sim.scenarios import catalog as scenarios
     listing: list[scenarios.Scenario | scenarios.ShieldScenario] = [
         *scenarios.SCENARIOS.values(), *scenarios.SHIELD_SCENARIOS.values()]
     for s in listing:
@@ -60,6 +59,12 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _cmd_controllers(args: argparse.Namespace) -> int:
+    from tbm_thrust_control import registry
+    from tbm_thrust_control.params import ZoneParams
+    from tbm_thrust_sim.plant.health import HealthParams
+    from tbm_thrust_sim.plant.sensors import SensorParams
+    from tbm_thrust_sim.running.zone_runner import RunParams
+    from tbm_thrust_sim.scenarios import catalog as scenarios
     for name, entry in sorted(registry.ZONE_CONTROLLERS.items()):
         print(f'{name:12} {entry.summary}')
         if args.params:
@@ -160,6 +165,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    from tbm_thrust_sim import api
     written = api.plot_bag(Path(args.bag), Path(args.out) if args.out else None,
                            allow_truncated=args.allow_truncated,
                            warn=lambda text: print(f'tbm-sim: warning: {text}',
@@ -193,6 +199,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from tbm_thrust_sim import api
+
     def log(line: str) -> None:
         print(line, file=sys.stderr)
 
