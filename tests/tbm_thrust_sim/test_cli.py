@@ -124,3 +124,20 @@ def test_console_script_exit_status() -> None:
     assert proc.returncode == 2
     assert 'Traceback' not in proc.stderr
     assert proc.stderr.startswith('tbm-sim: error: unknown scenario')
+
+
+def test_analyze_imports_only_the_analysis(tmp_path: Path,
+                                           recorded_run: Callable[[str, str], Path]) -> None:
+    """`tbm-sim analyze` (a separate process) loads neither the runners nor numba, scipy or
+    matplotlib: their imports take ~2 s, more than analysing an hour-long bag."""
+    run = recorded_run('load-step', 'pid')
+    code = ('import sys; from tbm_thrust_sim.cli import main; '
+            f'status = main(["analyze", {str(run)!r}, "--json"]); '
+            'heavy = [m for m in ("numba", "scipy", "matplotlib", "tbm_thrust_sim.api", '
+            '"tbm_thrust_sim.running", "tbm_thrust_sim.plant") if m in sys.modules]; '
+            'print("HEAVY", heavy, file=sys.stderr); sys.exit(status)')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)['zones']['0']['speed']
+    assert 'HEAVY []' in proc.stderr
