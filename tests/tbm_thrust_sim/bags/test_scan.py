@@ -85,11 +85,13 @@ def test_bulk_columns_equal_record_by_record(tmp_path: Path, compression: str, s
         got = reader.columns(topics)
         with open(path, 'rb') as f:
             summary = make_reader(f).get_summary()
-            assert summary is not None and len(summary.chunk_indexes) > 5
+            assert summary is not None
+            assert len(summary.chunk_indexes) > 5
             assert scan.fixed_size_messages(f, summary, list(summary.channels)) is not None
         log_order = [msg.log_time_ns for msg in reader.messages(['/a'])]
     assert log_order == sorted(log_order)
-    assert got['/a'] is not None and len(got['/a']['stamp']) > 100
+    assert got['/a'] is not None
+    assert len(got['/a']['stamp']) > 100
     assert not np.all(np.diff(got['/a']['stamp']) > 0)  # the restart: stamps go back
     assert_same(got, slow_columns(path, topics, monkeypatch))
 
@@ -103,7 +105,8 @@ def test_messages_of_two_sizes_are_not_columns(tmp_path: Path,
             w.write('/s', m.ATTITUDE_SETPOINT, setpoint(k, 1.0), k)
     with BagReader(path) as reader:
         got = reader.columns(['/a', '/s'])
-    assert got['/a'] is None and got['/s'] is not None
+    assert got['/a'] is None
+    assert got['/s'] is not None
     assert_same(got, slow_columns(path, ['/a', '/s'], monkeypatch))
 
 
@@ -129,7 +132,8 @@ def test_only_the_chunks_holding_a_topic_are_read(tmp_path: Path) -> None:
     path.write_bytes(bytes(data))
     with BagReader(path) as reader:
         got = reader.columns(['/s'])['/s']
-        assert got is not None and got['pitch'].tolist() == [float(k) for k in range(20)]
+        assert got is not None
+        assert got['pitch'].tolist() == [float(k) for k in range(20)]
         with pytest.raises(BagError, match='corrupt'):
             reader.columns(['/a'])
 
@@ -168,8 +172,10 @@ def test_a_bag_without_message_indexes_is_read_record_by_record(
         w.finish()
     with open(path, 'rb') as f:
         summary = make_reader(f).get_summary()
-        assert summary is not None and summary.chunk_indexes
+        assert summary is not None
+        assert summary.chunk_indexes
         assert scan.fixed_size_messages(f, summary, [cid]) is None
     with BagReader(path) as reader:
         got = reader.columns(['/s'])['/s']
-    assert got is not None and got['pitch'].tolist() == [float(k) for k in range(100)]
+    assert got is not None
+    assert got['pitch'].tolist() == [float(k) for k in range(100)]
