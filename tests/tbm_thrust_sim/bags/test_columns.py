@@ -37,6 +37,13 @@ TYPES = [m.ZONE_STATE, m.ZONE_SENSORS, m.ZONE_SETPOINT, m.ZONE_COMMAND, m.CONTRO
          m.SHIELD_ATTITUDE, m.ATTITUDE_SETPOINT, SHIELD_GUIDANCE, POSE_STAMPED]
 
 
+def bag_in(tmp_path: Path, name: str) -> Path:
+    """``tmp_path/name/run.mcap``: bags compared byte for byte share the file name, which the
+    rosbag2 metadata record holds."""
+    (tmp_path / name).mkdir(exist_ok=True)
+    return tmp_path / name / 'run.mcap'
+
+
 def leaves(msgtype: str, prefix: str = '') -> list[tuple[str, str]]:
     """(dotted name, type) of every field after the header, nested messages expanded (an
     independent walk of the .msg definitions)."""
@@ -129,20 +136,20 @@ def test_block_equals_the_dicts_byte_for_byte(msgtype: str, tmp_path: Path) -> N
         stamps = stamps_of(n, rng) + 4_000_000_000_000 * len(blocks)
         k_of = {name: k + j for j, (name, t) in enumerate(leaves(msgtype)) if t.endswith('[]')}
         blocks.append((stamps, random_columns(msgtype, n, rng, k_of)))
-    with BagWriter(tmp_path / 'dicts.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'dicts')) as w:
         for stamps, cols in blocks:
             for msg, stamp in zip(as_dicts(msgtype, stamps, cols, frame), stamps, strict=True):
                 w.write('/topic', msgtype, msg, int(stamp))
-    with BagWriter(tmp_path / 'columns.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'columns')) as w:
         for stamps, cols in blocks:
             w.write_columns('/topic', msgtype, stamps, cols, frame_id=frame)
-    ours, theirs = records(tmp_path / 'columns.mcap'), records(tmp_path / 'dicts.mcap')
+    ours, theirs = records(bag_in(tmp_path, 'columns')), records(bag_in(tmp_path, 'dicts'))
     assert len(ours) == 48
     assert [r[4] for r in ours] == list(range(1, 49))  # sequence continues across blocks
     assert ours == theirs
-    assert (tmp_path / 'columns.mcap').read_bytes() == (tmp_path / 'dicts.mcap').read_bytes()
+    assert (bag_in(tmp_path, 'columns')).read_bytes() == (bag_in(tmp_path, 'dicts')).read_bytes()
     # decoded with mcap_ros2 (the reader's decoder): the fields, bit for bit
-    decoded = [bag.to_dict(r.msg) for r in bag.read_messages(tmp_path / 'columns.mcap')]
+    decoded = [bag.to_dict(r.msg) for r in bag.read_messages(bag_in(tmp_path, 'columns'))]
     expected = [d for stamps, cols in blocks for d in as_dicts(msgtype, stamps, cols, frame)]
     assert len(decoded) == len(expected)
 
@@ -190,7 +197,7 @@ def test_record_zone_block_is_publish_zone(tmp_path: Path) -> None:
     n = 25
     stamps = np.arange(n, dtype=np.int64) * 10_000_000
     plan = [(zid, b, zone_samples(n, rng)) for b in range(2) for zid in (0, 3)]
-    with BagWriter(tmp_path / 'dicts.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'dicts')) as w:
         for zid, b, cols in plan:
             st, sn, sp, cm, cs = (cols[t] for t in (m.ZONE_STATE, m.ZONE_SENSORS,
                                                     m.ZONE_SETPOINT, m.ZONE_COMMAND,
@@ -207,15 +214,15 @@ def test_record_zone_block_is_publish_zone(tmp_path: Path) -> None:
                              ZoneCommandData(pfcv_input=cm['pfcv_input'][i],
                                              pprv_input=cm['pprv_input'][i]),
                              'asmc', status)
-    with BagWriter(tmp_path / 'columns.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'columns')) as w:
         for zid, b, cols in plan:
             record_blocks.record_zone_block(
                 w, zid, 'asmc', stamps + b * n * 10_000_000, cols[m.ZONE_STATE],
                 cols[m.ZONE_SENSORS], cols[m.ZONE_SETPOINT], cols[m.ZONE_COMMAND],
                 cols[m.CONTROLLER_STATE])
-    assert len(records(tmp_path / 'columns.mcap')) == 2 * 2 * 5 * n
-    assert records(tmp_path / 'columns.mcap') == records(tmp_path / 'dicts.mcap')
-    assert (tmp_path / 'columns.mcap').read_bytes() == (tmp_path / 'dicts.mcap').read_bytes()
+    assert len(records(bag_in(tmp_path, 'columns'))) == 2 * 2 * 5 * n
+    assert records(bag_in(tmp_path, 'columns')) == records(bag_in(tmp_path, 'dicts'))
+    assert (bag_in(tmp_path, 'columns')).read_bytes() == (bag_in(tmp_path, 'dicts')).read_bytes()
     # any other sink gets the message dicts publish_zone gives it
     got: list[tuple[str, str, dict[str, Any], int]] = []
     want: list[tuple[str, str, dict[str, Any], int]] = []
@@ -224,7 +231,7 @@ def test_record_zone_block_is_publish_zone(tmp_path: Path) -> None:
                                     cols[m.ZONE_STATE], cols[m.ZONE_SENSORS],
                                     cols[m.ZONE_SETPOINT], cols[m.ZONE_COMMAND],
                                     cols[m.CONTROLLER_STATE])
-    with BagReader(tmp_path / 'dicts.mcap') as reader:
+    with BagReader(bag_in(tmp_path, 'dicts')) as reader:
         want = [(r.topic, r.msgtype, bag.to_dict(r.msg), r.log_time_ns)
                 for r in reader.messages() if r.topic.startswith(f'/tbm/zone_{zid}/')][:5 * n]
     assert len(got) == 5 * n
@@ -244,7 +251,7 @@ def test_attitude_blocks_are_the_shield_runner_topics(tmp_path: Path) -> None:
     sp = random_columns(m.ATTITUDE_SETPOINT, n, rng)
     status = {key: v for key, v in random_columns(m.CONTROLLER_STATE, n, rng, {
         'sliding_surface': 2, 'estimates': 0}).items() if key not in ('zone_id', 'controller')}
-    with BagWriter(tmp_path / 'dicts.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'dicts')) as w:
         for i in range(n):  # as simulate_shield's sink calls
             stamp = int(stamps[i])
             w.write(m.ATTITUDE, m.SHIELD_ATTITUDE, m.shield_attitude(
@@ -261,29 +268,29 @@ def test_attitude_blocks_are_the_shield_runner_topics(tmp_path: Path) -> None:
                 stamp, m.ATTITUDE_CONTROLLER_ID, 'smc', ControllerStatus(
                     tuple(status['sliding_surface'][i]), tuple(status['estimates'][i]),
                     bool(status['saturated'][i]), int(status['rejected_inputs'][i]))), stamp)
-    with BagWriter(tmp_path / 'columns.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'columns')) as w:
         record_blocks.record(w, stamps, record_blocks.attitude_blocks(att, meas, sp, 'smc',
                                                                       status, estimate=est))
-    assert len(records(tmp_path / 'columns.mcap')) == 5 * n
-    assert (tmp_path / 'columns.mcap').read_bytes() == (tmp_path / 'dicts.mcap').read_bytes()
+    assert len(records(bag_in(tmp_path, 'columns'))) == 5 * n
+    assert (bag_in(tmp_path, 'columns')).read_bytes() == (bag_in(tmp_path, 'dicts')).read_bytes()
 
 
 def test_scalars_log_times_and_empty_blocks(tmp_path: Path) -> None:
     stamps = np.array([5, 1_000_000_007, 2_000_000_000], dtype=np.int64)
     logs = stamps + 123
-    with BagWriter(tmp_path / 'a.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'a')) as w:
         w.write_columns('/s', m.ZONE_SETPOINT, stamps[:0], {
             'zone_id': 1, 'speed': np.zeros(0), 'pressure': np.zeros(0)})  # nothing written
         w.write_columns('/s', m.ZONE_SETPOINT, stamps, {
             'zone_id': 1, 'speed': 2.5e-4, 'pressure': np.array([1, 2, 3])},
             log_times_ns=logs)
-    with BagWriter(tmp_path / 'b.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'b')) as w:
         for s, log, p in zip(stamps.tolist(), logs.tolist(), (1.0, 2.0, 3.0), strict=True):
             w.write('/s', m.ZONE_SETPOINT, {'header': m.header(s), 'zone_id': 1,
                                             'speed': 2.5e-4, 'pressure': p}, s,
                     log_time_ns=log)
-    assert records(tmp_path / 'a.mcap') == records(tmp_path / 'b.mcap')
-    assert (tmp_path / 'a.mcap').read_bytes() == (tmp_path / 'b.mcap').read_bytes()
+    assert records(bag_in(tmp_path, 'a')) == records(bag_in(tmp_path, 'b'))
+    assert (bag_in(tmp_path, 'a')).read_bytes() == (bag_in(tmp_path, 'b')).read_bytes()
 
 
 def good_status(n: int) -> dict[str, Any]:
@@ -315,16 +322,16 @@ def test_bad_columns_raise_naming_topic_and_field(tmp_path: Path, change: dict[s
             del fields[key]
         else:
             fields[key] = v
-    with BagWriter(tmp_path / 'b.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'b')) as w:
         with pytest.raises(ValueError, match=match):
             w.write_columns('/z', m.CONTROLLER_STATE, np.arange(4), fields)
         w.write_columns('/z', m.CONTROLLER_STATE, np.arange(4), good_status(4))
-    assert len(records(tmp_path / 'b.mcap')) == 4  # the bad block wrote nothing
+    assert len(records(bag_in(tmp_path, 'b'))) == 4  # the bad block wrote nothing
 
 
 def test_bad_stamps_types_and_blocks(tmp_path: Path) -> None:
     ok = good_status(2)
-    with BagWriter(tmp_path / 'b.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'b')) as w:
         with pytest.raises(ValueError, match=r'/z: stamps_ns must be integers'):
             w.write_columns('/z', m.CONTROLLER_STATE, np.array([0.0, 1.0]), ok)
         with pytest.raises(ValueError, match=r'/z: stamps_ns must lie in \[0, '):
@@ -352,8 +359,8 @@ def test_bad_stamps_types_and_blocks(tmp_path: Path) -> None:
                 columns.Block('/a', m.ZONE_SETPOINT, {'zone_id': 0, 'speed': 0.0,
                                                       'pressure': 0.0}),
                 columns.Block('/b', m.ZONE_COMMAND, {'zone_id': 0})])
-    assert bag.bag_topics(tmp_path / 'b.mcap') == {'/z': m.CONTROLLER_STATE}
-    assert len(records(tmp_path / 'b.mcap')) == 2
+    assert bag.bag_topics(bag_in(tmp_path, 'b')) == {'/z': m.CONTROLLER_STATE}
+    assert len(records(bag_in(tmp_path, 'b'))) == 2
 
 
 def test_an_interrupt_inside_a_block_waits_for_the_record(tmp_path: Path) -> None:
@@ -362,7 +369,7 @@ def test_an_interrupt_inside_a_block_waits_for_the_record(tmp_path: Path) -> Non
     not written; the sequence numbers go on from there; the bag closes whole."""
     old = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     interrupts.install()
-    path = tmp_path / 'b.mcap'
+    path = bag_in(tmp_path, 'b')
     n = 2 * writer._GROUP + 10
     try:
         with BagWriter(path, chunk_size=256) as w:
@@ -399,19 +406,19 @@ def test_float64_columns_for_bool_and_integer_fields(tmp_path: Path) -> None:
     rej = np.array([0.0, 1.0, 7.0, 4294967295.0, 3.0, 0.0])
     n = len(sat)
     stamps = np.arange(n, dtype=np.int64) * 1_000_000
-    with BagWriter(tmp_path / 'a.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'a')) as w:
         w.write_columns('/c', m.CONTROLLER_STATE, stamps, {
             'zone_id': 2.0, 'controller': 'pid', 'sliding_surface': np.ones((n, 1)),
             'estimates': np.zeros((n, 0)), 'saturated': sat, 'rejected_inputs': rej})
-    with BagWriter(tmp_path / 'b.mcap') as w:
+    with BagWriter(bag_in(tmp_path, 'b')) as w:
         for i in range(n):
             w.write('/c', m.CONTROLLER_STATE, m.controller_state(
                 int(stamps[i]), 2, 'pid', ControllerStatus((1.0,), (), bool(sat[i]),
                                                            int(rej[i]))), int(stamps[i]))
-    with BagReader(tmp_path / 'a.mcap') as reader:
+    with BagReader(bag_in(tmp_path, 'a')) as reader:
         assert [r.msg.saturated for r in reader.messages()] == [False, True, True, False,
                                                                  True, True]
-    assert (tmp_path / 'a.mcap').read_bytes() == (tmp_path / 'b.mcap').read_bytes()
+    assert (bag_in(tmp_path, 'a')).read_bytes() == (bag_in(tmp_path, 'b')).read_bytes()
 
 
 def test_columns_read_back_what_the_messages_hold(tmp_path: Path) -> None:

@@ -2,7 +2,8 @@
 see :func:`tbm_thrust_control.messages.header`) or as columns, and CDR-encodes them with the
 schema text from :mod:`.msgdefs`. Files have profile ``ros2``, schema encoding ``ros2msg``,
 message encoding ``cdr``, a summary with Statistics (rosbag2's Jazzy reader needs it) and
-per-channel ``offered_qos_profiles`` metadata as rosbag2 Jazzy writes it, so ``ros2 bag
+per-channel ``offered_qos_profiles`` metadata and the ``rosbag2`` metadata record
+(:mod:`.rosbag2_metadata`: ROS distro, counts) as rosbag2 Jazzy writes them, so ``ros2 bag
 info/play`` and Foxglove open them. All times are nanoseconds.
 """
 
@@ -25,7 +26,7 @@ from mcap.writer import Writer as McapWriter
 # serialize_dynamic, the function that Writer itself uses.
 from mcap_ros2._dynamic import EncoderFunction, serialize_dynamic
 
-from tbm_thrust_sim.bags import cdr, columns, interrupts, msgdefs
+from tbm_thrust_sim.bags import cdr, columns, interrupts, msgdefs, rosbag2_metadata
 from tbm_thrust_sim.bags.records import DEFAULT_QOS, BagError, QosProfile, qos_yaml
 
 _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
@@ -89,6 +90,8 @@ class BagWriter:
                                   compression=_COMPRESSION[compression], use_statistics=True,
                                   use_summary_offsets=True)
         self._writer.start(profile=Profile.ROS2, library=f'tbm_thrust_sim; {LIBRARY_IDENTIFIER}')
+        self._log_span: tuple[int, int] | None = None  # first and last log time written (ns)
+        self._write_metadata()  # as rosbag2 on opening a bag: no messages yet
         self._closed = False
         self.last_sample_ns: int | None = None
         """Stamp of the last sample :meth:`write_blocks` wrote whole (every topic)."""
@@ -145,6 +148,7 @@ class BagWriter:
             self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
                                      publish_time=publish_time_ns,
                                      sequence=self._sequence[channel_id])
+            self._span(log_time_ns, log_time_ns)
         finally:
             interrupts.leave()
 
@@ -235,6 +239,24 @@ class BagWriter:
                 sequence[channel_id] = first - 1 + whole + (j < rest)
             if whole:
                 self.last_sample_ns = stamp_list[whole - 1]
+            if written:
+                some = logs[:whole + (rest > 0)]
+                self._span(int(some.min()), int(some.max()))
+
+    def _span(self, lo: int, hi: int) -> None:
+        span = self._log_span
+        self._log_span = (lo, hi) if span is None else (min(span[0], lo), max(span[1], hi))
+
+    def _write_metadata(self) -> None:
+        """The ``rosbag2`` metadata record of what is written so far."""
+        topics = [rosbag2_metadata.TopicCount(topic, msgtype, self._qos.get(topic, DEFAULT_QOS),
+                                              self._sequence[channel_id])
+                  for topic, (channel_id, msgtype) in self._channels.items()]
+        span = self._log_span
+        text = rosbag2_metadata.serialized_metadata(
+            self.path.name, topics, None if span is None else span[0],
+            None if span is None else span[1])
+        self._writer.add_metadata(rosbag2_metadata.NAME, {rosbag2_metadata.KEY: text})
 
     def _type(self, msgtype: str) -> tuple[EncoderFunction, frozenset[str]]:
         """Encoder and field names of a type; registers its schema the first time."""
@@ -281,11 +303,14 @@ class BagWriter:
                 interrupts.leave()
 
     def close(self) -> None:
-        """Write the last chunk, the summary (with Statistics) and the footer; close the file."""
+        """Write the last chunk, the rosbag2 metadata, the summary (with Statistics) and the
+        footer; close the file."""
         if not self._closed:
             self._closed = True
             interrupts.enter()
             try:
+                self._writer.flush()  # the last chunk, then the metadata, as rosbag2 writes
+                self._write_metadata()
                 self._writer.finish()
             finally:
                 self._file.close()
