@@ -10,7 +10,8 @@ zone model (tight tolerances, the reference of the plant tests), so the figures 
 ratios across machines. Goals: one zone recorded at 100 Hz >= 300x real time (pid and asmc);
 the 60-min attitude-rectification-zones run recorded at 20 Hz <= 10 s of wall time (>= 360x),
 >= 1000x without recording; a Monte Carlo of 100 such runs >= 5000x in aggregate;
-report paper-001 <= 60 s, paper-000 <= 30 s; numba's first-run compile time stated;
+report paper-001 <= 60 s, paper-000 <= 30 s; `tbm-sim analyze` of the hour-long shield bag
+<= 3 s (whole process); numba's first-run compile time stated;
 columnar recording (BagWriter.write_blocks) <= 1.5x mcap's add_message floor (~3 us/message).
 """
 
@@ -279,14 +280,15 @@ def fusion_cost() -> None:
          f'{wall / n * 1e9:.0f} ns', '<= 500 ns', wall / n <= 0.5e-6)
 
 
-def shield_recorded(long: bool) -> None:
+def shield_recorded(long: bool, keep: Path) -> None:
     """The 60-min attitude-rectification-zones run through ``tbm-sim run`` (bag at 20 Hz):
     its first SHIELD_SECONDS, the hour extrapolated (the loop's cost per step is constant),
-    or the whole hour with --long."""
+    or the whole hour with --long (its run directory left in ``keep``)."""
     from tbm_thrust_sim.api import run_scenario
     seconds = 3600.0 if long else SHIELD_SECONDS
     with tempfile.TemporaryDirectory() as d:
-        wall = timed(lambda: run_scenario('attitude-rectification-zones', 'pid', Path(d) / 'r',
+        out = keep if long else Path(d) / 'r'
+        wall = timed(lambda: run_scenario('attitude-rectification-zones', 'pid', out,
                                           sets=[f'run.duration={seconds}'], progress=False))
     row(f'zones run, tbm-sim run, bag at 20 Hz, {seconds:.0f} s', seconds, wall,
         round(seconds / 1e-3), 'goal >= 360x')
@@ -294,6 +296,28 @@ def shield_recorded(long: bool) -> None:
     how = 'measured' if long else f'from {seconds:.0f} s'
     goal('60-min `attitude-rectification-zones` recorded at 20 Hz, wall time',
          f'{hour:.0f} s ({how})', '<= 10 s', hour <= 10)
+
+
+def analyze_hour(run: Path) -> None:
+    """`tbm-sim analyze --json` of the 60-min attitude-rectification-zones bag (pid + smc,
+    1.8 M messages, 75 MB), whole process, three times (the bag in the page cache). The run
+    is recorded here unless --long left one."""
+    if not run.exists():
+        from tbm_thrust_sim.api import run_scenario
+        run_scenario('attitude-rectification-zones', 'pid', run, progress=False)
+    tbm = str(Path(sys.executable).with_name('tbm-sim'))
+
+    def cpu() -> float:
+        use = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return use.ru_utime + use.ru_stime
+    before = cpu()
+    walls = sorted(whole_process([tbm, 'analyze', str(run), '--json']) for _ in range(3))
+    used = (cpu() - before) / 3
+    print(f'{"tbm-sim analyze, 60-min shield bag (3 times)":52} {walls[1]:9.2f} s median  '
+          f'({walls[0]:.2f} .. {walls[2]:.2f} s; CPU {used:.2f} s each)  goal <= 3 s')
+    goal('`tbm-sim analyze` of the 60-min shield bag, whole process',
+         f'{walls[1]:.2f} s (median of 3, {walls[0]:.2f} .. {walls[2]:.2f}; CPU {used:.2f} s)',
+         '<= 3 s', walls[1] <= 3.0)
 
 
 def shield_montecarlo() -> None:
@@ -429,7 +453,9 @@ def main() -> int:
     zone_recorded()
     shield_runs()
     fusion_cost()
-    shield_recorded(args.long)
+    with tempfile.TemporaryDirectory() as hour:
+        shield_recorded(args.long, Path(hour) / 'r')
+        analyze_hour(Path(hour) / 'r')
     batch()
     shield_montecarlo()
     compile_time()
