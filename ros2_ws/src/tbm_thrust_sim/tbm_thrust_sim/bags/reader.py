@@ -1,6 +1,7 @@
 """Reading bags: :class:`BagReader` / :func:`read_messages` decode any ros2msg+cdr MCAP file
 (ours or one from ``ros2 bag record -s mcap``) using only the schemas inside the file; flat
-topics also as columns in one pass (:meth:`BagReader.columns`). All times are nanoseconds
+topics also as columns, in bulk through the summary's indexes (:meth:`BagReader.columns`,
+:mod:`.scan`). All times are nanoseconds
 (simulation time for simulated runs).
 """
 
@@ -109,7 +110,9 @@ class BagReader:
             raise _corrupt(self.path, 'data', exc) from exc
 
     def columns(self, topics: Iterable[str]) -> dict[str, dict[str, np.ndarray] | None]:
-        """The messages on ``topics`` as columns, read in one pass over the file: per topic
+        """The messages on ``topics`` as columns, read in bulk (only the chunks holding them,
+        through the summary's chunk and message indexes, :mod:`.scan`; record by record
+        through mcap's reader where those cannot serve, e.g. a truncated file): per topic
         ``stamp`` (header stamp, s, as sec + 1e-9 nanosec) and one array per primitive
         field, decoded in one go with the byte layout :mod:`tbm_thrust_sim.bags.columns` writes
         (CDR little endian). None for a topic whose type is not flat (sequences, strings
