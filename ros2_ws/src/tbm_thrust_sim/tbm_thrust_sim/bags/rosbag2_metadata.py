@@ -37,7 +37,7 @@ class TopicCount(NamedTuple):
     name: str
     msgtype: str
     qos: QosProfile
-    count: int
+    messages: int
 
 
 def _scalar(text: str) -> str:
@@ -54,7 +54,7 @@ def serialized_metadata(file_name: str, topics: Sequence[TopicCount],
     ``topics``, its messages' log times spanning [start_ns, end_ns] (None: no message)."""
     start = NEVER if start_ns is None else start_ns
     duration = 0 if start_ns is None or end_ns is None else end_ns - start_ns
-    total = sum(t.count for t in topics)
+    total = sum(t.messages for t in topics)
     name = _scalar(file_name)
     lines = ['version: 9', 'storage_identifier: mcap', 'duration:',
              f'  nanoseconds: {duration}', 'starting_time:',
@@ -68,7 +68,7 @@ def serialized_metadata(file_name: str, topics: Sequence[TopicCount],
                   f'      type: {_scalar(t.msgtype)}', '      serialization_format: cdr',
                   '      offered_qos_profiles:', '        - ' + qos[0],
                   *['          ' + line for line in qos[1:]],
-                  '      type_description_hash: ""', f'    message_count: {t.count}']
+                  '      type_description_hash: ""', f'    message_count: {t.messages}']
     lines += ['compression_format: ""', 'compression_mode: ""', 'relative_file_paths:',
               f'  - {name}', 'files:', f'  - path: {name}', '    starting_time:',
               f'      nanoseconds_since_epoch: {start}', '    duration:',
