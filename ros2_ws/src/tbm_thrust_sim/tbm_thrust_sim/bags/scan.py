@@ -1,14 +1,14 @@
 """Bulk reading of fixed-size messages through the MCAP summary's indexes.
 
 Why: mcap's :class:`~mcap.reader.SeekingReader` parses every record of every chunk into a
-Python object and orders them on a heap: ~40 us per message, 15 s of a 15.2 s ``tbm-sim
-analyze`` of an hour-long shield bag (1.8 M messages, 25 topics, interleaved in every chunk;
-measured with cProfile). The chunks must still be decompressed (each holds every topic), but
-nothing else needs to be parsed one record at a time: the chunk index in the summary says
-where each chunk and its message indexes are, and a message index lists, per channel, the
-offset of each of its messages inside the decompressed chunk. For a channel whose messages
-all have one size (the flat types of :mod:`.columns`) the message records are gathered with
-one numpy fancy index per chunk.
+Python object and orders them on a heap: ~7 us per record, 12 s CPU of the 14 s of a 15.2 s
+``tbm-sim analyze`` of an hour-long shield bag (1.8 M messages, 25 topics, interleaved in
+every chunk; cProfile: ~95 % of the time). The chunks must still be decompressed (each
+holds every topic), but nothing else needs to be parsed one record at a time: the chunk
+index in the summary says where each chunk and its message indexes are, and a message index
+lists, per channel, the offset of each of its messages inside the decompressed chunk. For a
+channel whose messages all have one size (the flat types of :mod:`.columns`) the message
+records are gathered with one numpy fancy index per chunk.
 
 Checked as mcap checks: the chunk CRC (when the writer set one), and beyond it every
 indexed record is a Message of that channel lying inside the chunk; the number of messages
