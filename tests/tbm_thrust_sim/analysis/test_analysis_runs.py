@@ -9,10 +9,12 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tbm_thrust_control import messages as m
 from tbm_thrust_sim.analysis import bag_analysis as analysis
+from tbm_thrust_sim.analysis import series
 from tbm_thrust_sim.bags import bag
 from tbm_thrust_sim.bags.bag import BagWriter, header
 from tbm_thrust_sim.cli import main
@@ -63,6 +65,23 @@ def test_split_runs() -> None:
     runs, dropped = analysis.split_runs([(t,) for t in (0.0, 1.0, 2.0, 0.5)])  # at the end
     assert runs == [[(0.0,), (1.0,), (2.0,)]]
     assert dropped == 1
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_split_of_a_series_is_split_runs(seed: int) -> None:
+    """series.split (whole when the stamps only go forward) gives split_runs' runs and count,
+    for series in order, with restarts, repeats, a stray, a NaN stamp, one row, none."""
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.1, 1.0, 40))
+    cases = [t, np.concatenate([t, t[:10]]), np.insert(t, 7, t[6]), np.insert(t, 20, 0.5),
+             np.where(np.arange(40) == 11, np.nan, t), t[:1], t[:0], t[:2]]
+    for stamps in cases:
+        a = np.column_stack([stamps, rng.normal(size=(len(stamps), 2))])
+        runs, dropped = series.split(a)
+        want, n = analysis.split_runs([tuple(r) for r in a.tolist()])
+        assert dropped == n
+        assert [r.tolist() for r in runs] == [[list(x) for x in r] for r in want]
+        assert all(r.dtype == np.float64 and r.shape[1] == 3 for r in runs)
 
 
 def test_each_run_is_analysed_on_its_own(tmp_path: Path,
