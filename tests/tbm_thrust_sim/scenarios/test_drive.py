@@ -101,6 +101,22 @@ def test_short_drive_bag_topics_and_schemas(short_drive: Path) -> None:
     assert any(s.name == 'tbm/drive/ring' for s in diags)
 
 
+def test_guidance_in_bulk_equals_message_by_message(short_drive: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """load_guidance reads its three topics as columns; decoded message by message (a bag
+    whose topics are not flat) it gives the same arrays, bit for bit."""
+    fast = steering_metrics.load_guidance(short_drive)
+    with monkeypatch.context() as patch:
+        patch.setattr(bag.BagReader, 'columns',
+                      lambda self, topics: dict.fromkeys(topics))
+        slow = steering_metrics.load_guidance(short_drive)
+    assert fast.keys() == slow.keys()
+    assert {'t', 'station', 'level', 'pitch', 'yaw_sp'} <= set(fast)
+    for k, v in slow.items():
+        assert v.dtype == fast[k].dtype
+        assert v.tobytes() == fast[k].tobytes(), k
+
+
 def test_short_drive_guidance_summary(short_drive: Path) -> None:
     s = steering_metrics.summarize(short_drive, warn=0.020)
     d = s['deviations']

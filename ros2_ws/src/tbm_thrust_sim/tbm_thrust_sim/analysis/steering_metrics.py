@@ -27,12 +27,37 @@ def _stamp(msg: Any) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
+_FIELDS = ('station', *DEVIATIONS, 'trend_h', 'trend_v', 'design_pitch', 'design_yaw', 'level')
+_TOPICS = {'/tbm/guidance': _FIELDS, '/tbm/attitude': ('pitch', 'yaw'),
+           '/tbm/attitude/setpoint': ('pitch', 'yaw')}
+
+
+def _series(reader: bag.BagReader) -> dict[str, np.ndarray] | None:
+    """The three topics as series (stamp, *fields) in bulk (BagReader.columns), or None
+    where one present is not flat (then decoded message by message: the same numbers)."""
+    present = [t for t in _TOPICS if t in reader.topics()]
+    cols = reader.columns(present)
+    out: dict[str, np.ndarray] = {}
+    for topic in present:
+        c = cols[topic]
+        if c is None or not all(k in c for k in _TOPICS[topic]):
+            return None
+        out[topic] = np.column_stack([c['stamp'], *(c[k] for k in _TOPICS[topic])]).astype(
+            np.float64)
+    return out
+
+
 def load_guidance(path: Path, *, allow_truncated: bool = False) -> dict[str, np.ndarray]:
     """Arrays of the /tbm/guidance fields (t first) and the truth's pitch and yaw at them."""
     rows: list[tuple[float, ...]] = []
     att: list[tuple[float, float, float]] = []
     sp: list[tuple[float, float, float]] = []
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
+        fast = _series(reader)
+        if fast is not None:
+            return _interpolated(path, fast.get('/tbm/guidance', np.zeros((0, 11))),
+                                 fast.get('/tbm/attitude', np.zeros((0, 3))),
+                                 fast.get('/tbm/attitude/setpoint', np.zeros((0, 3))))
         for rec in reader.messages(['/tbm/guidance', '/tbm/attitude', '/tbm/attitude/setpoint']):
             g = rec.msg
             if rec.topic == '/tbm/attitude':
@@ -43,20 +68,24 @@ def load_guidance(path: Path, *, allow_truncated: bool = False) -> dict[str, np.
                 continue
             rows.append((_stamp(g), g.station, *(getattr(g, k) for k in DEVIATIONS),
                          g.trend_h, g.trend_v, g.design_pitch, g.design_yaw, float(g.level)))
-    if not rows:
+    return _interpolated(path, np.array(rows).reshape(len(rows), 11),
+                         np.array(att).reshape(len(att), 3), np.array(sp).reshape(len(sp), 3))
+
+
+def _interpolated(path: Path, a: np.ndarray, b: np.ndarray, c: np.ndarray
+                  ) -> dict[str, np.ndarray]:
+    """The guidance series ``a`` by field, with the attitude ``b`` and set point ``c``
+    (stamp, pitch, yaw) interpolated at its stamps."""
+    if not len(a):
         raise bag.BagError(f'{path}: no /tbm/guidance messages (not a drive)')
-    a = np.array(rows)
     a = a[np.argsort(a[:, 0], kind='stable')]
-    keys = ('t', 'station', *DEVIATIONS, 'trend_h', 'trend_v', 'design_pitch', 'design_yaw',
-            'level')
+    keys = ('t', *_FIELDS)
     out = {k: a[:, i] for i, k in enumerate(keys)}
-    if att:
-        b = np.array(att)
+    if len(b):
         b = b[np.argsort(b[:, 0], kind='stable')]
         out['pitch'] = np.interp(out['t'], b[:, 0], b[:, 1])
         out['yaw'] = np.interp(out['t'], b[:, 0], b[:, 2])
-    if sp:
-        c = np.array(sp)
+    if len(c):
         c = c[np.argsort(c[:, 0], kind='stable')]
         out['pitch_sp'] = np.interp(out['t'], c[:, 0], c[:, 1])
         out['yaw_sp'] = np.interp(out['t'], c[:, 0], c[:, 2])
