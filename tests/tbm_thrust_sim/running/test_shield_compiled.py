@@ -148,8 +148,13 @@ def test_the_bore_following_the_shield_steps_alike_in_both_loops(
     sc = get_any('attitude-rectification-zones')
     assert isinstance(sc, ShieldScenario)
     start = (sc.pitch[0], sc.yaw[0])
-    moved = [abs(b - a) for a, b in zip(start, f_cc['bore'], strict=True)]
-    assert max(moved) > 1e-4  # rad: it followed the shield ...
+    # it followed the shield: the advance over the 3 s (0.5 mm/s, L_b = 2 mm) leaves at most
+    # ~exp(-0.75) of the lag: the bore goes well over a third of the way the shield turned
+    turned = (f_cc['pitch'] - start[0], f_cc['yaw'] - start[1])
+    moved = (f_cc['bore'][0] - start[0], f_cc['bore'][1] - start[1])
+    k = 0 if abs(turned[0]) > abs(turned[1]) else 1
+    assert abs(turned[k]) > 1e-5
+    assert moved[k] / turned[k] > 1 / 3
     assert f_base['bore'] == start  # ... which it does not with bore_memory = 0
     assert cc != base  # and the shield felt it
 
