@@ -369,7 +369,12 @@ def readme_commands(long: bool) -> None:
             wall = whole_process(argv)
             print(f'{" ".join(["tbm-sim", *argv[1:3]]):52} {wall:9.1f} s whole process')
         if long:
-            for paper, target in (('paper-000', 30.0), ('paper-001', 60.0)):
+            wall = whole_process([tbm, 'run', 'drive-s-curve', '--out', f'{d}/drive'])
+            print(f'{"tbm-sim run drive-s-curve (3 rings)":52} {wall:9.0f} s whole process')
+            goal('`tbm-sim run drive-s-curve` (3 rings, 3750 s simulated)', f'{wall:.0f} s',
+                 '<= 60 s', wall <= 60.0)
+            for paper, target in (('paper-000', 30.0), ('paper-001', 60.0),
+                                  ('steering', 180.0)):
                 wall = whole_process([tbm, 'report', paper, '--out', f'{d}/{paper}'])
                 print(f'{"tbm-sim report " + paper:52} {wall:9.0f} s whole process')
                 goal(f'`report {paper}`', f'{wall:.0f} s', f'<= {target:.0f} s',

@@ -6,6 +6,7 @@ commands (seed 000 eqs. 1, 7), and the cascade kernel's configuration built from
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 from typing import Any
 
@@ -56,7 +57,14 @@ def cascade_cfg(n: ZoneNominal, margin: float, bandwidth: float = 0.0, dt: float
 
 def valve_zoh(K: float, omega: float, zeta: float, tau: float) -> np.ndarray:
     """Exact zero-order-hold map of y'' = w^2 (K u - y) - 2 zeta w y' over tau (seed 000
-    eqs. 1, 7): the 3x3 expm of the augmented system, (y, y', u) -> (y, y', u) after tau."""
+    eqs. 1, 7): the 3x3 expm of the augmented system, (y, y', u) -> (y, y', u) after tau.
+    Memoized (a fresh copy each call): scipy's expm takes ~20 ms here and a run builds the
+    same few maps dozens of times (controllers, their estimators, swaps)."""
+    return _valve_zoh(float(K), float(omega), float(zeta), float(tau)).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _valve_zoh(K: float, omega: float, zeta: float, tau: float) -> np.ndarray:
     aug = np.zeros((3, 3))
     aug[0, 1] = 1.0
     aug[1, 0] = -omega**2
