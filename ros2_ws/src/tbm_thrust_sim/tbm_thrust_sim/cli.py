@@ -16,6 +16,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from tbm_thrust_control import registry
 from tbm_thrust_control.params import ZoneParams
@@ -171,8 +172,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from tbm_thrust_sim.scenarios import catalog as scenarios
+    from tbm_thrust_sim.scenarios.drive import DRIVES
     from tbm_thrust_sim.sweeps import montecarlo, montecarlo_shield
+    if args.scenario in DRIVES:
+        raise InputError(f'montecarlo {args.scenario}: a drive (not swept); allowed: '
+                         + ', '.join(sorted([*scenarios.SCENARIOS, *scenarios.SHIELD_SCENARIOS])))
     out = Path(args.out) if args.out else Path('runs') / f'mc-{args.scenario}-{args.controller}'
+    if args.scenario not in scenarios.SHIELD_SCENARIOS:
+        registry.attitude_entry(args.attitude_controller)  # unused by zone sweeps; no typo
     if args.scenario in scenarios.SHIELD_SCENARIOS:
         path = montecarlo_shield.run_montecarlo_shield(
             args.scenario, args.controller, args.attitude_controller, args.runs,
@@ -220,9 +227,45 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``tbm-sim: error: ...`` naming the item, exit 2 (no
+    usage dump); the sub-commands' parsers are of this class too."""
+
+    def error(self, message: str) -> NoReturn:
+        where = f' (see {self.prog} --help)'
+        if message.startswith('unrecognized arguments'):
+            message = message.replace('unrecognized arguments', 'unknown option or argument')
+        self.exit(2, f'tbm-sim: error: {message}{where}\n')
+
+
+def _glue_negative(argv: Sequence[str]) -> list[str]:
+    """``--swap -1=asmc`` -> ``--swap=-1=asmc``: argparse takes a value starting with '-'
+    for an option; glued, the swap's own check names the negative time."""
+    out: list[str] = []
+    items = list(argv)
+    i = 0
+    while i < len(items):
+        if items[i] in ('--swap', '--set', '--vary') and i + 1 < len(items) \
+                and items[i + 1].startswith('-') and not items[i + 1].startswith('--'):
+            out.append(f'{items[i]}={items[i + 1]}')
+            i += 2
+            continue
+        out.append(items[i])
+        i += 1
+    return out
+
+
+def _whole(text: str) -> int:
+    """An argparse type: a whole number (``--runs 2.5`` names the value)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``tbm-sim``."""
-    parser = argparse.ArgumentParser(prog='tbm-sim', description=__doc__.split('\n')[0])
+    parser = _Parser(prog='tbm-sim', description=__doc__.split('\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
     run = sub.add_parser('run', help='run a scenario on the embedded runner, write a bag')
     run.add_argument('scenario', help='scenario name (see `tbm-sim scenarios`)')
@@ -240,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--sensors', default='ideal',
                      help='sensor preset: ideal (exact readings every step, the papers) or '
                      'realistic (datasheet noise, resolution, delay, rates; docs/MODEL.md)')
-    run.add_argument('--seed', type=int, default=0,
+    run.add_argument('--seed', type=_whole, default=0,
                      help='seed of the sensor noise (recorded in run.json; default 0)')
     run.add_argument('--overwrite', action='store_true',
                      help='replace a run already in --out')
@@ -273,11 +316,11 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument('--controller', default='pid')
     mc.add_argument('--attitude-controller', default='smc',
                     help='shield scenarios: the attitude controller (default smc)')
-    mc.add_argument('--runs', type=int, default=100)
+    mc.add_argument('--runs', type=_whole, default=100)
     mc.add_argument('--vary', action='append', metavar='plant.P=±20%|ground.b=±10%',
                     help='zone scenarios: plant.<name>, ground.<a|b|df_amplitude>; shield '
                          'scenarios: plant.<name>, attitude.<name>, ground.<a_scale|b_top|...>')
-    mc.add_argument('--seed', type=int, default=0,
+    mc.add_argument('--seed', type=_whole, default=0,
                     help='seed of the parameter draws and the sensor noise')
     mc.add_argument('--sensors', default='ideal', help='sensor preset (ideal, realistic)')
     mc.add_argument('--out', help='result directory (default: runs/mc-SCENARIO-CONTROLLER)')
@@ -306,7 +349,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tbm-sim`` console script."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(_glue_negative(sys.argv[1:] if argv is None else argv))
+    except SystemExit as exc:  # --help (0) or a one-line usage error (2)
+        return exc.code if isinstance(exc.code, int) else 2
     interrupts.install()  # Ctrl-C and a polite kill close the bag, never mid-record
     try:
         return int(args.func(args))

@@ -40,6 +40,8 @@ def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
         if group not in groups:
             raise InputError(f'--set {item!r}: unknown group {group!r}; allowed: '
                              + ', '.join(GROUPS))
+        if name in groups[group]:
+            raise InputError(f'--set {key.strip()}: given twice; give each key once')
         groups[group][name] = parse_number(key.strip(), value.strip())
     return groups
 

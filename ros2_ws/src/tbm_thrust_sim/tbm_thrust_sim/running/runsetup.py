@@ -154,6 +154,7 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
                                        attitude, nominal)
         fusion_p = fusion_params({**dict(preset.fusion), **groups['fusion']}, nominal)
     else:
+        registry.attitude_entry(attitude_controller)  # unused here, but never a typo
         for g in SHIELD_ONLY:
             if groups[g]:
                 raise InputError(f'--set {g}.*: only for shield scenarios ('

@@ -16,6 +16,7 @@ gives their distribution.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import re
@@ -66,9 +67,24 @@ def parse_vary(items: Sequence[str], fields: Mapping[str, Sequence[str]] | None 
                              + ', '.join(f'{group}.{n}' for n in sorted(fields[group])))
         if (group, name) in out:
             raise InputError(f'--vary {item!r}: {group}.{name} is varied twice; give it once')
-        if not 0.0 <= pct < 1.0:
+        if not 0.0 <= pct <= 0.99:
             raise InputError(f'--vary {item!r}: the spread must be in 0 .. 99 %')
         out[group, name] = pct
+    return out
+
+
+def canonical_vary(items: Sequence[str]) -> list[str]:
+    """The ``--vary`` items as one spelling (``plant.V_dead=±20%``: ``+-``, ``+/-``, spaces
+    and ``20.0`` vs ``20`` alike), for comparing two sweeps' definitions."""
+    out = []
+    for item in items:
+        key, _, spread = item.replace(' ', '').partition('=')
+        for sign in ('+/-', '+-'):
+            spread = spread.replace(sign, '±', 1) if spread.startswith(sign) else spread
+        number = spread.removeprefix('±').removesuffix('%')
+        with contextlib.suppress(ValueError):
+            spread = f'±{float(number):g}%'
+        out.append(f'{key}={spread}')
     return out
 
 

@@ -25,6 +25,7 @@ import csv
 import dataclasses
 import json
 import math
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -210,7 +211,8 @@ def _definition(scenario: str, controller: str, attitude_controller: str, runs: 
                 ) -> dict[str, Any]:
     v = run_record.versions()
     return {'scenario': scenario, 'controller': controller,
-            'attitude_controller': attitude_controller, 'runs': runs, 'vary': list(vary),
+            'attitude_controller': attitude_controller, 'runs': runs,
+            'vary': montecarlo.canonical_vary(vary),
             'seed': seed, 'sets': list(sets), 'sensors': sensors,
             'code': {k: v.get(k, '') for k in ('tbm_thrust_sim', 'tbm_thrust_control', 'git')}}
 
@@ -250,6 +252,21 @@ def _done_members(out: Path, definition: dict[str, Any], resume: bool, overwrite
     return done
 
 
+def _check_out(out: Path, overwrite: bool) -> None:
+    """The refusals of ``prepare_out_dir`` that need nothing created: ``out`` a file, a
+    finished result without ``overwrite``, no writable directory to make it in."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f'--out {out}: exists and is not a directory')
+    if not overwrite and (out / 'montecarlo.json').exists():
+        raise InputError(f'--out {out}: already holds a result (montecarlo.json); choose '
+                         'another directory or pass --overwrite')
+    parent = out
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f'--out {out}: not writable ({parent} is not a writable directory)')
+
+
 def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controller: str,
                           runs: int, vary_items: Sequence[str], seed: int, out: Path,
                           sets: Sequence[str] = (), overwrite: bool = False,
@@ -273,15 +290,16 @@ def run_montecarlo_shield(scenario_name: str, controller: str, attitude_controll
     drawn = draw(runs, vary, seed, setup)
     sw = ShieldSweep(scenario_name, controller, attitude_controller, sensors, tuple(sets),
                      tuple(drawn), tuple(member_seed(seed, k) for k in range(runs)))
+    definition = _definition(scenario_name, controller, attitude_controller, runs, vary_items,
+                             seed, sets, sensors)
+    _check_out(out, overwrite or resume)  # an --out mistake before the members' checks
+    done = _done_members(out, definition, resume, overwrite)
     for k in range(runs):  # every member valid before anything runs
         try:
             runsetup.prepare(scenario_name, controller, run_record.parse_sets(sw.member_sets(k)),
                              attitude_controller=attitude_controller, sensors=sensors)
         except InputError as exc:
             raise InputError(f'--vary: run {k} draws {exc}; narrow the spread') from None
-    definition = _definition(scenario_name, controller, attitude_controller, runs, vary_items,
-                             seed, sets, sensors)
-    done = _done_members(out, definition, resume, overwrite)
     todo = [k for k in range(runs) if k not in done]
     with sweep.executor(scheduler) as run_members:
         run_record.prepare_out_dir(out, overwrite or resume, marker='montecarlo.json')
