@@ -127,3 +127,76 @@ def test_a_montecarlo_out_mistake_comes_before_the_members(tmp_path: Path,
                                                 50, ['plant.V_dead=±20%'], 0, out,
                                                 sets=['run.duration=2'])
     assert len(calls) <= 1  # the base setup only, not the 50 members
+
+
+# -- 5. short shield bags (an early --strict stop): an analysis or one line why not ----------
+
+@pytest.fixture(scope='module')
+def short_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    from tbm_thrust_sim import api
+    out = {}
+    for name, duration in (('one', '0.02'), ('two', '0.15')):
+        run = tmp_path_factory.mktemp(name) / 'r'
+        api.run_scenario('attitude-rectification-zones', 'pid', run, progress=False,
+                         sets=[f'run.duration={duration}'])
+        out[name] = run
+    return out
+
+
+@pytest.mark.parametrize('command', ['analyze', 'plot'])
+def test_a_one_sample_shield_bag_is_one_line(capsys: pytest.CaptureFixture[str],
+                                             short_runs: dict[str, Path], command: str) -> None:
+    line = error_line(capsys, [command, str(short_runs['one'])])
+    assert '1 /tbm/attitude sample(s): too short to analyse' in line
+    assert not list(short_runs['one'].glob('*.png'))
+
+
+def test_a_two_sample_shield_bag_is_analysed(capsys: pytest.CaptureFixture[str],
+                                             short_runs: dict[str, Path]) -> None:
+    assert main(['analyze', str(short_runs['two']), '--json']) == 0
+    assert json.loads(capsys.readouterr().out)['duration'] == pytest.approx(0.1)
+    assert main(['plot', str(short_runs['two'])]) == 0
+    assert len(list(short_runs['two'].glob('*.png'))) == 2
+
+
+def test_a_one_sample_zone_bag_is_one_line(capsys: pytest.CaptureFixture[str],
+                                           tmp_path: Path) -> None:
+    from tbm_thrust_sim import api
+    api.run_scenario('load-step', 'pid', tmp_path / 'r', progress=False,
+                     sets=['run.duration=0.005'])
+    assert 'too short to analyse' in error_line(capsys, ['analyze', str(tmp_path / 'r')])
+
+
+# -- 9. a foreign bag whose topic has another type ---------------------------------------------
+
+@pytest.mark.parametrize('topic', ['/tbm/zone_0/state', '/tbm/zone_0/setpoint',
+                                   '/tbm/attitude'])
+def test_a_foreign_type_is_one_line(capsys: pytest.CaptureFixture[str], tmp_path: Path,
+                                    topic: str) -> None:
+    from mcap_ros2.writer import Writer
+    path = tmp_path / 'foreign.mcap'
+    with path.open('wb') as f:
+        writer = Writer(f)
+        schema = writer.register_msgdef('std_msgs/msg/String', 'string data')
+        for k in range(5):
+            writer.write_message(topic, schema, {'data': f'hello {k}'}, log_time=k * 10**8)
+        writer.finish()
+    line = error_line(capsys, ['analyze', str(path)])
+    expected = {'/tbm/attitude': 'ShieldAttitude', '/tbm/zone_0/state': 'ZoneState',
+                '/tbm/zone_0/setpoint': 'ZoneSetpoint'}[topic]
+    assert f'{topic} has type std_msgs/msg/String; expected tbm_thrust_msgs/msg/{expected}' \
+        in line
+
+
+# -- 16. a truncated bag's error cites the option, and does not guess "interrupted" ------------
+
+def test_a_truncated_bag_cites_the_option(capsys: pytest.CaptureFixture[str],
+                                          short_runs: dict[str, Path], tmp_path: Path) -> None:
+    whole = next(short_runs['two'].glob('*.mcap')).read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(whole[:len(whole) // 2])
+    line = error_line(capsys, ['analyze', str(cut)])
+    assert '--allow-truncated' in line
+    assert 'allow_truncated=True' not in line
+    assert 'interrupted' not in line
+    assert 'still being written' in line

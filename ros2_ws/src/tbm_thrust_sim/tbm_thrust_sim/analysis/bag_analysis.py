@@ -24,9 +24,11 @@ from typing import Any
 
 import numpy as np
 
+from tbm_thrust_control import messages as m
 from tbm_thrust_control.attitude_params import AttitudeParams
 from tbm_thrust_control.metrics import segment_metrics
 from tbm_thrust_sim.analysis.attitude_metrics import forcing_hz, plane_metrics
+from tbm_thrust_sim.analysis.shield_text import format_shield as format_shield
 from tbm_thrust_sim.bags import bag
 
 _ZONE_TOPIC = re.compile(r'/zone_(\d+)/(state|setpoint)$')
@@ -89,6 +91,16 @@ def _rows(cols: dict[str, dict[str, np.ndarray] | None], topic: str, names: Sequ
             return None
         zid = int(ids[0])
     return zid, list(zip(c['stamp'].tolist(), *(c[n].tolist() for n in names), strict=True))
+
+
+def _require_types(path: Path, topics: dict[str, str], wanted: Sequence[str]) -> None:
+    """A foreign bag's topic of another type: one line naming it and the type expected."""
+    kinds = {'state': m.ZONE_STATE, 'setpoint': m.ZONE_SETPOINT}
+    expected = {t: kinds[match.group(2)] for t in wanted if (match := _ZONE_TOPIC.search(t))}
+    expected.update({t: w for t, w in (('/tbm/attitude', m.SHIELD_ATTITUDE),
+                                       ('/tbm/attitude/setpoint', m.ATTITUDE_SETPOINT))
+                     if t in wanted})
+    bag.require_types(path, topics, expected)
 
 
 def _require_finite(path: Path, topic: str, names: Sequence[str], rows: np.ndarray) -> None:
@@ -157,6 +169,7 @@ def load_zone_runs(path: Path, *, allow_truncated: bool = False) -> ZoneRuns:
     with bag.BagReader(path, allow_truncated=allow_truncated) as reader:
         truncated = reader.truncated
         wanted = [t for t in reader.topics() if _ZONE_TOPIC.search(t)]
+        _require_types(path, reader.topics(), wanted)
         cols = _bag_columns(reader, wanted)
         fast = {t: _rows(cols, t, ('speed', 'pressure', 'pprv_pressure') if t.endswith(
             '/state') else ('speed', 'pressure')) for t in wanted}
@@ -209,7 +222,8 @@ def load_zone_runs(path: Path, *, allow_truncated: bool = False) -> ZoneRuns:
                                       pressure=s[:, 2], pprv_pressure=s[:, 3],
                                       speed_sp=r[idx, 1], pressure_sp=r[idx, 2])
     if not runs:
-        raise bag.BagError(f'{path}: no /tbm/zone_<i>/state messages in the bag')
+        raise bag.BagError(f'{path}: ' + ('too short to analyse (fewer than 2 zone samples)'
+                                          if states else 'no /tbm/zone_<i>/state messages'))
     return ZoneRuns(runs, truncated, dropped)
 
 
@@ -331,6 +345,7 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
         if '/tbm/attitude' not in topics:
             raise bag.BagError(f'{path}: no /tbm/attitude messages (not a shield run)')
         states = [t for t in topics if _ZONE_TOPIC.search(t) and t.endswith('/state')]
+        _require_types(path, topics, ['/tbm/attitude', '/tbm/attitude/setpoint', *states])
         cols = _shield_columns(reader)
         fast = [_rows(cols, '/tbm/attitude', ('pitch', 'yaw', 'pitch_rate', 'yaw_rate')),
                 _rows(cols, '/tbm/attitude/setpoint', ('pitch', 'yaw')),
@@ -353,6 +368,9 @@ def load_attitude_runs(path: Path, *, allow_truncated: bool = False
     if not att or not sp:
         raise bag.BagError(f'{path}: needs /tbm/attitude and /tbm/attitude/setpoint messages')
     att_runs, dropped = split_runs(att)
+    if not att_runs:
+        raise bag.BagError(f'{path}: {len(att)} /tbm/attitude sample(s): too short to analyse '
+                           '(a run needs 2 published samples or more)')
     sp_runs, n = split_runs(sp)
     dropped += n
     zp_runs = {}
@@ -451,40 +469,6 @@ def analyze_shield(path: Path, *, allow_truncated: bool = False,
             'attitude': planes, 'zones': zones, 'runs': runs, 'note': '; '.join(notes),
             'events': [{'t': _stamp(e), 'name': s.name, 'message': s.message}
                        for e in events for s in e.status]}
-
-
-def format_shield(result: dict[str, Any]) -> str:
-    """Human-readable shield summary: attitude in mm/m (1 mm/m = 1e-3 rad), pressures in bar,
-    strokes in m."""
-    mm = 1e3
-    lines = [f'bag: {result["bag"]} ({result["duration"]:.1f} s)'
-             + ('  (TRUNCATED: metrics of the readable part)' if result['truncated'] else ''),
-             *([f'note: {result["note"]}'] if result.get('note') else []),
-             'attitude error = set point - actual (mm/m), after the transient:',
-             f'  {"plane":6} {"transient s":>11} {"low":>8} {"high":>8} {"p-p":>8} '
-             f'{"RMS":>8} {"peak init":>9} {"line Hz":>8} {"line amp":>8}']
-    runs = result.get('runs') or [{'attitude': result['attitude']}]
-    for k, plane, m in [(k, plane, m) for k, run in enumerate(runs)
-                        for plane, m in run['attitude'].items()]:
-        label = f'{k + 1}:{plane}' if len(runs) > 1 else plane
-        lines.append(f'  {label:6} {m["transient"]:11.1f} {m["low"] * mm:+8.4f} '
-                     f'{m["high"] * mm:+8.4f} {m["peak_to_peak"] * mm:8.4f} {m["rms"] * mm:8.4f} '
-                     f'{m["peak_initial"] * mm:9.4f} {m["frequency"]:8.3f} '
-                     f'{m["amplitude"] * mm:8.4f}'
-                     + {'disturbance': '  (the disturbance w)',
-                        'parameter variation': '  (the parameter variation: Δk(t) on the '
-                                               'absolute attitude)'}.get(
-                            m.get('forcing', 'disturbance' if m['explained'] else ''),
-                            '  (NOT a forcing: the loop\'s own)'))
-    lines.append('zones: pressure (bar) mean / min / max, stroke (m) start -> end, relief open')
-    for zid, z in result['zones'].items():
-        lines.append(f'  zone {zid}: {z["pressure_mean"] / 1e5:7.2f} / '
-                     f'{z["pressure_min"] / 1e5:7.2f} / {z["pressure_max"] / 1e5:7.2f}   '
-                     f'{z["stroke_start"]:.4f} -> '
-                     f'{z["stroke_end"]:.4f}   {100 * z["relief_open_fraction"]:.0f} %')
-    for ev in result['events']:
-        lines.append(f'  event t = {ev["t"]:.3f} s: {ev["name"]}: {ev["message"]}')
-    return '\n'.join(lines)
 
 
 def is_shield_bag(path: Path, *, allow_truncated: bool = False) -> bool:

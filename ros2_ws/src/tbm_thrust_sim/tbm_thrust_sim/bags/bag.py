@@ -8,6 +8,7 @@ from tbm_thrust_control.messages import header as header
 from tbm_thrust_sim.bags.reader import BagReader as BagReader
 from tbm_thrust_sim.bags.reader import bag_topics as bag_topics
 from tbm_thrust_sim.bags.reader import read_messages as read_messages
+from tbm_thrust_sim.bags.reader import require_types as require_types
 from tbm_thrust_sim.bags.reader import to_dict as to_dict
 from tbm_thrust_sim.bags.records import DEFAULT_QOS as DEFAULT_QOS
 from tbm_thrust_sim.bags.records import INFINITE as INFINITE

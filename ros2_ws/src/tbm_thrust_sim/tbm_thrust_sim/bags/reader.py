@@ -46,9 +46,10 @@ class _Prefix(io.RawIOBase):
 class BagReader:
     """Reads an MCAP bag (a ``.mcap`` file, or a rosbag2 directory holding exactly one).
 
-    A complete file is read through its summary and index. A file without footer (recording
-    interrupted) raises :class:`BagError`, unless ``allow_truncated`` is true: then
-    :attr:`truncated` is set and the messages of every complete chunk are read in file order.
+    A complete file is read through its summary and index. A file without footer (still
+    being written, or its writer stopped) raises :class:`BagError`, unless
+    ``allow_truncated`` is true: then :attr:`truncated` is set and the messages of every
+    complete chunk are read in file order.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, allow_truncated: bool = False) -> None:
@@ -65,8 +66,9 @@ class BagReader:
             self._file.seek(-8, os.SEEK_END)
             self.truncated = self._size < 16 or self._file.read(8) != MAGIC
             if self.truncated and not allow_truncated:
-                raise BagError(f'{self.path}: truncated MCAP file (no footer; recording'
-                               ' interrupted?); read it with allow_truncated=True')
+                raise BagError(f'{self.path}: truncated MCAP file (no footer: still being '
+                               'written, or its writer stopped before closing it); '
+                               '--allow-truncated reads the readable part')
             self._end = self._complete_records_end() if self.truncated else self._size
             self._file.seek(0)
             self._reader = SeekingReader(self._file, validate_crcs=True)
@@ -243,6 +245,16 @@ def bag_topics(path: str | os.PathLike[str], *, allow_truncated: bool = False) -
     """Topic name -> message type name (``pkg/msg/Type``) of a bag."""
     with BagReader(path, allow_truncated=allow_truncated) as reader:
         return reader.topics()
+
+
+def require_types(path: str | os.PathLike[str], topics: dict[str, str],
+                  expected: dict[str, str]) -> None:
+    """:class:`BagError` naming the first topic of ``expected`` (topic -> type) that the bag
+    (``topics``: :meth:`BagReader.topics`) holds with another type (a foreign bag)."""
+    for topic, want in expected.items():
+        got = topics.get(topic)
+        if got is not None and got != want:
+            raise BagError(f'{path}: {topic} has type {got or "(no schema)"}; expected {want}')
 
 
 def to_dict(msg: Any) -> Any:

@@ -131,6 +131,12 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
     """Validate every argument of a run (``groups``: ``--set`` items by group, as
     ``api.parse_sets`` gives them) and build its :class:`RunSetup`, or raise
     :class:`InputError` naming the item and what is allowed."""
+    from tbm_thrust_sim.scenarios.drive import DRIVES
+    if scenario_name in DRIVES:
+        raise InputError(f'{scenario_name!r} is a drive: only tbm-sim run runs it')
+    if scenario_name not in {**scenarios.SCENARIOS, **scenarios.SHIELD_SCENARIOS}:
+        raise InputError(f'unknown scenario {scenario_name!r}; allowed: ' + ', '.join(
+            sorted([*scenarios.SCENARIOS, *scenarios.SHIELD_SCENARIOS, *DRIVES])))
     scenario = scenarios.get_any(scenario_name)
     for g in DRIVE_ONLY:
         if groups[g]:

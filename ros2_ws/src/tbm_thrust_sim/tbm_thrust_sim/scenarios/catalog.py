@@ -225,11 +225,8 @@ def get_any(name: str) -> Scenario | ShieldScenario:
         return SHIELD_SCENARIOS[name]
     if name in SCENARIOS:
         return SCENARIOS[name]
-    from tbm_thrust_sim.scenarios.drive import DRIVES  # drives build on this module
-    if name in DRIVES:
-        raise InputError(f'{name!r} is a drive: tbm-sim run {name} (not for this command)')
     raise InputError(f'unknown scenario {name!r}; allowed: '
-                     + ', '.join(sorted([*SCENARIOS, *SHIELD_SCENARIOS, *DRIVES])))
+                     + ', '.join(sorted([*SCENARIOS, *SHIELD_SCENARIOS])))
 
 
 def compressed(scenario: Scenario, segment_length: float) -> Scenario:
