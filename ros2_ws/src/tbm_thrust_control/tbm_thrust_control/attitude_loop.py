@@ -239,11 +239,19 @@ def load_kernels() -> None:
     alk.load_update.compile((arr, arr, i, f, f))
 
 
+DERIVED = {'r_z': 'attitude.r_z', 'area': 'nominal.A'}
+"""AllocationParams fields taken from the machine (``--set`` the source named instead): not
+``allocation.*`` parameters (refused, and not listed)."""
+
+
 def allocation_params(overrides: Mapping[str, float], attitude: AttitudeParams,
                       plant: ZoneParams) -> tuple[AllocationParams, LoadEstimateParams]:
     """Validated allocation settings (``--set allocation.<name>``); geometry from the plant."""
     est_names = {f.name for f in dataclasses.fields(LoadEstimateParams)}
-    alloc_names = {f.name for f in dataclasses.fields(AllocationParams)} - {'r_z', 'area'}
+    alloc_names = {f.name for f in dataclasses.fields(AllocationParams)} - set(DERIVED)
+    for name in overrides:
+        if name in DERIVED:
+            raise InputError(f'allocation.{name}: taken from {DERIVED[name]} (set that)')
     unknown = set(overrides) - est_names - alloc_names
     if unknown:
         raise InputError(f'unknown parameter allocation.{sorted(unknown)[0]}; allowed: '

@@ -82,6 +82,10 @@ class ZoneParams:
     def nominal(self, overrides: Mapping[str, float]) -> ZoneParams:
         """The controllers' model of this plant: these values with ``--set nominal.<name>``
         overrides; errors name ``nominal.<name>``."""
+        for name in overrides:
+            if name in NOT_NOMINAL:
+                raise InputError(f'nominal.{name}: the plant\'s initial state or integrator, '
+                                 f'not part of the controllers\' model (set plant.{name})')
         try:
             return with_overrides(self, overrides, 'nominal.')
         except InputError as exc:  # the dataclass's own checks say plant.<name>
@@ -102,6 +106,11 @@ class ZoneParams:
     def steady_flow(self, v: float, a: float, b: float) -> float:
         """Steady PFCV flow (m^3/s) at speed v, relief closed: q1 = A v + Ctp P (eq. 3)."""
         return self.A * v + self.Ctp * self.load_pressure(v, a, b)
+
+
+NOT_NOMINAL = ('P_init', 'stroke_init', 'substeps')
+"""ZoneParams fields no controller models (the plant's initial state, its integrator): not
+``nominal.*`` parameters (refused, and not listed)."""
 
 
 def overshoot(zeta: float) -> float:

@@ -93,10 +93,14 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
                    SensorParams, 'sensors.'),
                   ("the controllers' nominal model (--set nominal.<name>=...; default: the "
                    'plant, as configured)', ZoneParams, 'nominal.'))
+        from tbm_thrust_control.attitude_loop import DERIVED
+        from tbm_thrust_control.params import NOT_NOMINAL
+        hidden = {*(f'allocation.{n}' for n in DERIVED), *(f'nominal.{n}' for n in NOT_NOMINAL)}
         for title, cls, prefix in groups:
             print(title)
             for key, default, unit, doc in describe(cls, prefix):
-                print(f'    {key:28} {default:<12g} {unit:28} {doc}')
+                if key not in hidden:  # taken from elsewhere / not modelled: not settable
+                    print(f'    {key:28} {default:<12g} {unit:28} {doc}')
     for name, entry in sorted(registry.ATTITUDE_CONTROLLERS.items()):
         print(f'attitude {name:8} {entry.summary}')
         if args.params:
@@ -112,7 +116,8 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         from tbm_thrust_sim.scenarios.drive import DriveParams
         from tbm_thrust_sim.scenarios.guidance import GuidanceParams
         drive_groups: tuple[tuple[str, type, str], ...] = (
-            ('drives (--set drive.<name>=...)', DriveParams, 'drive.'),
+            ("drives (--set drive.<name>=...; the class defaults, each drive has its own "
+             'start station, rings and offsets)', DriveParams, 'drive.'),
             ('guidance system and tolerance bands (--set guidance.<name>=...)',
              GuidanceParams, 'guidance.'))
         for title, dcls, prefix in drive_groups:
