@@ -200,3 +200,43 @@ def test_a_truncated_bag_cites_the_option(capsys: pytest.CaptureFixture[str],
     assert 'allow_truncated=True' not in line
     assert 'interrupted' not in line
     assert 'still being written' in line
+
+
+# -- 12. a controller swapped in can be tuned; its parameters are in run.json -----------------
+
+def test_a_swapped_in_controller_is_tuned_and_recorded(capsys: pytest.CaptureFixture[str],
+                                                       tmp_path: Path) -> None:
+    assert main(['run', 'speed-regulation', '--out', str(tmp_path / 'r'), '--quiet',
+                 '--swap', '0.5=asmc', '--set', 'controller.h1=500', '--set',
+                 'controller.speed_kp=2e-4', '--set', 'run.duration=1']) == 0
+    info = json.loads((tmp_path / 'r' / 'run.json').read_text())
+    assert 'h1' not in info['parameters']['controller']  # pid's: the first controller
+    assert info['parameters']['controller']['speed_kp'] == 2e-4
+    assert info['swaps'][0]['controller'] == 'asmc'
+    assert info['swaps'][0]['parameters']['h1'] == 500.0
+    assert info['swaps'][0]['parameters']['c_s'] > 0  # the whole set, not only the override
+
+
+@pytest.mark.parametrize(('argv', 'expected'), [
+    (['--set', 'controller.h1=500'], "unknown parameter controller.h1 (controllers of this "
+                                     "run: pid)"),
+    (['--swap', '0.5=asmc', '--set', 'controller.nope=1'],
+     'unknown parameter controller.nope (controllers of this run: pid, asmc)'),
+    (['--swap', '0.5=asmc', '--set', 'controller.h1=-5'], 'controller.h1 = -5 is out of range'),
+])
+def test_swapped_in_parameters_are_checked_first(capsys: pytest.CaptureFixture[str],
+                                                 tmp_path: Path, argv: list[str],
+                                                 expected: str) -> None:
+    line = error_line(capsys, ['run', 'speed-regulation', '--out', str(tmp_path / 'r'),
+                               '--set', 'run.duration=1', *argv])
+    assert expected in line
+    assert not (tmp_path / 'r').exists()
+
+
+def test_a_swapped_in_attitude_controller_is_tuned(tmp_path: Path) -> None:
+    assert main(['run', 'attitude-rectification-zones', '--out', str(tmp_path / 'r'),
+                 '--quiet', '--swap', '0.1=attitude:pid', '--set', 'attitude_controller.kp=3e8',
+                 '--set', 'run.duration=0.2']) == 0
+    info = json.loads((tmp_path / 'r' / 'run.json').read_text())
+    assert info['swaps'][0]['parameters']['kp'] == 3e8
+    assert 'kp' not in info['parameters']['attitude_controller']  # smc's

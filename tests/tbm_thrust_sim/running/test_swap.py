@@ -98,7 +98,9 @@ def test_swap_via_run_scenario_is_recorded(tmp_path: Path) -> None:
     api.run_scenario('speed-regulation', 'pid', tmp_path / 'r', progress=False,
                      sets=['run.duration=1.0'], swaps=['0.5=asmc'])
     info = json.loads((tmp_path / 'r' / 'run.json').read_text())
-    assert info['swaps'] == [{'t': 0.5, 'target': 'zone', 'controller': 'asmc'}]
+    assert [{k: v for k, v in sw.items() if k != 'parameters'} for sw in info['swaps']] == [
+        {'t': 0.5, 'target': 'zone', 'controller': 'asmc'}]
+    assert info['swaps'][0]['parameters']['h1'] == 1000.0  # the controller swapped in
 
 
 def test_shield_swaps_zone_and_attitude(tmp_path: Path) -> None:

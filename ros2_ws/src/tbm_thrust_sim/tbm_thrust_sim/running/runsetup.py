@@ -8,7 +8,7 @@ items (plus its drawn ones), so ``runs.csv``'s command re-runs a member alone ex
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from tbm_thrust_control import registry
@@ -57,6 +57,8 @@ class RunSetup:
     attitude: AttitudeParams | None = None
     allocation: tuple[AllocationParams, LoadEstimateParams] | None = None
     fusion_params: FusionParams | None = None
+    swapped_in: tuple[tuple[str, str], ...] = ()
+    """(target, controller) of the ``--swap`` items: their parameters are set too."""
 
     @property
     def shield(self) -> bool:
@@ -77,7 +79,7 @@ class RunSetup:
         preset = sensor_models.preset(self.sensors_name)
         defaults = registry.get(self.controller).defaults
         over = {**{k: v for k, v in preset.controller if hasattr(defaults, k)},
-                **self.groups['controller']}
+                **own(self.groups['controller'], defaults)}
         return build_controller(self.controller, over, self.nominal, self.run)
 
     def fusion(self) -> AttitudeFusion | None:
@@ -94,10 +96,32 @@ class RunSetup:
         """The four zone controllers and the attitude controller of a shield scenario."""
         scenario, attitude, _ = self.shield_parts()
         preset = sensor_models.preset(self.sensors_name)
-        return shield_controllers(scenario, self.controller, self.attitude_controller,
-                                  self.nominal, attitude, self.run,
-                                  self.groups['controller'], self.groups['attitude_controller'],
-                                  preset.controller, preset.attitude_controller)
+        return shield_controllers(
+            scenario, self.controller, self.attitude_controller, self.nominal, attitude,
+            self.run, own(self.groups['controller'], registry.get(self.controller).defaults),
+            own(self.groups['attitude_controller'],
+                registry.attitude_entry(self.attitude_controller).defaults),
+            preset.controller, preset.attitude_controller)
+
+
+def own(overrides: Mapping[str, float], defaults: Any) -> dict[str, float]:
+    """The overrides that the parameter set ``defaults`` has (a run's ``controller.*`` are
+    shared by its controllers: the first and those swapped in)."""
+    return {k: v for k, v in overrides.items() if hasattr(defaults, k)}
+
+
+def check_controller_keys(groups: Mapping[str, Mapping[str, float]], zone: Sequence[str],
+                          attitude: Sequence[str]) -> None:
+    """Every ``controller.*`` / ``attitude_controller.*`` key belongs to at least one of the
+    run's zone / attitude controllers (the first and those swapped in), or InputError."""
+    for group, names, entry in (('controller', zone, registry.get),
+                                ('attitude_controller', attitude, registry.attitude_entry)):
+        allowed = sorted({f.name for n in names for f in dataclasses.fields(entry(n).defaults)})
+        for key in groups[group]:
+            if key not in allowed:
+                raise InputError(f'unknown parameter {group}.{key} (controllers of this run: '
+                                 + ', '.join(dict.fromkeys(names)) + '); allowed: '
+                                 + ', '.join(f'{group}.{k}' for k in allowed))
 
 
 def plant_parts(groups: Mapping[str, Mapping[str, float]], sensors: str,
@@ -127,7 +151,7 @@ def fusion_params(overrides: Mapping[str, float], nominal: ZoneParams) -> Fusion
 
 def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[str, float]],
             *, attitude_controller: str = 'smc', sensors: str = 'ideal',
-            seed: int = 0) -> RunSetup:
+            seed: int = 0, swapped_in: Sequence[tuple[str, str]] = ()) -> RunSetup:
     """Validate every argument of a run (``groups``: ``--set`` items by group, as
     ``api.parse_sets`` gives them) and build its :class:`RunSetup`, or raise
     :class:`InputError` naming the item and what is allowed."""
@@ -165,11 +189,15 @@ def prepare(scenario_name: str, controller: str, groups: Mapping[str, Mapping[st
             if groups[g]:
                 raise InputError(f'--set {g}.*: only for shield scenarios ('
                                  + ', '.join(scenarios.SHIELD_SCENARIOS) + ')')
+    check_controller_keys(
+        groups, [controller, *(n for t, n in swapped_in if t == 'zone')],
+        [attitude_controller, *(n for t, n in swapped_in if t == 'attitude')]
+        if isinstance(scenario, scenarios.ShieldScenario) else [attitude_controller])
     setup = RunSetup(scenario=scenario, controller=controller,
                      attitude_controller=attitude_controller, groups=groups, plant=plant,
                      nominal=nominal, sensors_name=sensors, sensors=sensor_p, health=health_p,
                      run=run, seed=seed, attitude=attitude, allocation=allocation,
-                     fusion_params=fusion_p)
+                     fusion_params=fusion_p, swapped_in=tuple(swapped_in))
     if setup.shield:  # validates the controllers' names and overrides
         setup.shield_controllers()
     else:

@@ -80,8 +80,12 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     if steering is not None:
         raise InputError('--steering: only for drives (' + ', '.join(drive.DRIVES) + ')')
     groups = parse_sets(sets)
+    parsed = [parse_swap(text, list(registry.ZONE_CONTROLLERS),
+                         list(registry.ATTITUDE_CONTROLLERS),
+                         scenario_name in scenarios.SHIELD_SCENARIOS) for text in swaps]
     setup = runsetup.prepare(scenario_name, controller_name, groups,
-                             attitude_controller=attitude_controller, sensors=sensors, seed=seed)
+                             attitude_controller=attitude_controller, sensors=sensors, seed=seed,
+                             swapped_in=[(sw.target, sw.controller) for sw in parsed])
     scenario, plant, nominal, run = setup.scenario, setup.plant, setup.nominal, setup.run
     sensor_p, health_p, shield = setup.sensors, setup.health, setup.shield
     if setup.shield:
@@ -91,20 +95,21 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
     else:
         controller = setup.zone_controller()
     preset = sensor_models.preset(sensors)
-    schedule = check_schedule(
-        [parse_swap(text, list(registry.ZONE_CONTROLLERS), list(registry.ATTITUDE_CONTROLLERS),
-                    shield) for text in swaps], run.duration or scenario.duration,
-        run.control_period)
+    schedule = check_schedule(parsed, run.duration or scenario.duration, run.control_period)
+    swapped_params: list[dict[str, Any] | None] = []
     if schedule and isinstance(scenario, scenarios.ShieldScenario):
-        zone_ctrls, att_ctrl = _shield_swaps(schedule, zone_ctrls, att_ctrl, scenario, nominal,
-                                             attitude, run, groups, preset)
+        zone_ctrls, att_ctrl, swapped_params = _shield_swaps(
+            schedule, zone_ctrls, att_ctrl, scenario, nominal, attitude, run, groups, preset)
         controller = zone_ctrls[0]
     elif schedule:
+        builders = [functools.partial(
+            build_controller, sw.controller,
+            _own({**dict(preset.controller), **groups['controller']}, sw.controller),
+            nominal, run) for sw in schedule]
+        swapped_params = [params_dict(getattr(b(), 'params', None)) for b in builders]
         controller = SwitchingController(controller, [
-            (sw.step(run.control_period), functools.partial(
-                build_controller, sw.controller,
-                _own({**dict(preset.controller), **groups['controller']}, sw.controller),
-                nominal, run)) for sw in schedule], run.control_period)
+            (sw.step(run.control_period), b) for sw, b in zip(schedule, builders, strict=True)],
+            run.control_period)
     prepare_out_dir(out, overwrite)
     bag_path = out / f'{scenario.name}.mcap'
     run_json = out / 'run.json'
@@ -124,7 +129,8 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
             'controller': params_dict(ctrl_params)},
         'versions': versions(),
         'scenario_data': dataclasses.asdict(scenario),
-        'swaps': [sw.as_dict() for sw in schedule],
+        'swaps': [{**sw.as_dict(), 'parameters': p}
+                  for sw, p in zip(schedule, swapped_params, strict=True)],
     }
     if shield:
         info['attitude_controller'] = attitude_controller
@@ -185,16 +191,21 @@ def _own(overrides: Mapping[str, float], name: str) -> dict[str, float]:
 def _shield_swaps(schedule: Sequence[Swap], zone_ctrls: list[Any], att_ctrl: Any,
                   scenario: scenarios.ShieldScenario, nominal: ZoneParams,
                   attitude: AttitudeParams, run: RunParams, groups: Mapping[str, Any],
-                  preset: Any) -> tuple[list[Any], Any]:
-    """Switching wrappers around a shield run's controllers for its swap schedule."""
+                  preset: Any) -> tuple[list[Any], Any, list[dict[str, Any] | None]]:
+    """Switching wrappers around a shield run's controllers for its swap schedule, and the
+    parameters of each controller swapped in (built once here: checked before the run)."""
     h = run.control_period
 
     def build(zone: str, att: str) -> tuple[list[Any], Any]:
         return shield_controllers(scenario, zone, att, nominal, attitude, run,
                                   _own(groups['controller'], zone),
-                                  groups['attitude_controller'], preset.controller,
-                                  preset.attitude_controller)
+                                  runsetup.own(groups['attitude_controller'],
+                                               registry.attitude_entry(att).defaults),
+                                  preset.controller, preset.attitude_controller)
 
+    params = [params_dict(getattr(
+        build(sw.controller, 'smc')[0][0] if sw.target == 'zone'
+        else build(zone_ctrls[0].name, sw.controller)[1], 'params', None)) for sw in schedule]
     zone_sw = [sw for sw in schedule if sw.target == 'zone']
     att_sw = [sw for sw in schedule if sw.target == 'attitude']
     zones = [SwitchingController(zc, [(sw.step(h), functools.partial(
@@ -204,4 +215,4 @@ def _shield_swaps(schedule: Sequence[Swap], zone_ctrls: list[Any], att_ctrl: Any
         att_ctrl = SwitchingAttitudeController(att_ctrl, [(sw.step(h), functools.partial(
             lambda name: build(zone_ctrls[0].name, name)[1], sw.controller))
             for sw in att_sw], h)
-    return zones, att_ctrl
+    return zones, att_ctrl, params
