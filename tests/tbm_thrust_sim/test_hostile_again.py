@@ -240,3 +240,118 @@ def test_a_swapped_in_attitude_controller_is_tuned(tmp_path: Path) -> None:
     info = json.loads((tmp_path / 'r' / 'run.json').read_text())
     assert info['swaps'][0]['parameters']['kp'] == 3e8
     assert 'kp' not in info['parameters']['attitude_controller']  # smc's
+
+
+# -- 11. guidance.rate / guidance.delay: whole control steps, and honoured --------------------
+
+SHORT_DRIVE = ['--set', 'drive.ring_length=0.1', '--set', 'drive.rings=1', '--set',
+               'drive.speed=0.002']  # 50 s
+
+
+@pytest.mark.parametrize(('item', 'expected'), [
+    ('guidance.rate=999', 'guidance.rate = 999 Hz must divide the control rate 1000 Hz'),
+    ('guidance.rate=0.3', 'guidance.rate = 0.3 Hz must divide'),
+    ('guidance.delay=0.0005', 'guidance.delay = 0.0005 s must be a whole number of control'),
+])
+def test_guidance_timing_off_the_control_step(capsys: pytest.CaptureFixture[str],
+                                              tmp_path: Path, item: str,
+                                              expected: str) -> None:
+    line = error_line(capsys, ['run', 'drive-sag', '--out', str(tmp_path / 'r'),
+                               '--set', item])
+    assert expected in line
+    assert not (tmp_path / 'r').exists()
+
+
+def test_guidance_rate_is_honoured() -> None:
+    from tbm_thrust_sim.scenarios import guidance as gd
+    p = gd.GuidanceParams(rate=250.0, delay=0.003)
+    assert p.steps(1e-3) == (4, 3)
+    sensor = gd.GuidanceSensor(p, seed=0)
+    from tbm_thrust_control.laws.steering import GuidanceData
+    truth = GuidanceData(station=0.0, dev_h_head=0.0, dev_v_head=0.0, dev_h_tail=0.0,
+                         dev_v_tail=0.0, trend_h=0.0, trend_v=0.0, design_pitch=0.0,
+                         design_yaw=0.0, level=0)
+    taken, got = [], []
+    for n in range(1000):  # 1 s of 1 ms steps, as the drive's loop calls it
+        t = 1234.0 + n * 1e-3  # a later ring: t0 > 0
+        if sensor.due(t):
+            sensor.measure(t, truth, 10.0)
+            taken.append(n)
+        if sensor.available(t) is not None:
+            got.append(n)
+    assert len(taken) == 250
+    assert set(taken) == set(range(0, 1000, 4))
+    assert got[:3] == [3, 7, 11]
+
+
+# -- 16. drives warn when the guidance never reads, or the allocation mostly saturates --------
+
+def test_a_blind_or_saturated_drive_warns(capsys: pytest.CaptureFixture[str],
+                                          tmp_path: Path) -> None:
+    assert main(['run', 'drive-s-curve', '--out', str(tmp_path / 'blind'), '--quiet',
+                 *SHORT_DRIVE, '--set', 'guidance.delay=60', '--set',
+                 'allocation.dp_max=1e5']) == 0
+    err = capsys.readouterr().err
+    assert 'tbm-sim: warning: the guidance delivered no reading' in err
+    assert 'tbm-sim: warning: the allocation saturated in' in err
+    info = json.loads((tmp_path / 'blind' / 'run.json').read_text())
+    assert info['status'] == 'complete'
+    assert len(info['warnings']) == 2
+    assert info['final_state']['guidance_readings'] == 0
+
+
+# -- 14. the user's own alignment for a drive: --alignment FILE --------------------------------
+
+def _line(length: float) -> str:
+    return (f'name: mine\nmin_radius: 250.0\nhorizontal:\n  start: {{station: 0.0, x: 0.0, '
+            f'y: 0.0, bearing: 0.0}}\n  elements:\n    - {{type: line, length: {length}}}\n'
+            f'vertical:\n  start: {{station: 0.0, elevation: 0.0, grade: 0.0}}\n  elements:\n'
+            f'    - {{type: line, length: {length}}}\n')
+
+
+class StopHereError(Exception):
+    """Not a user mistake: passes through the CLI's handlers."""
+
+
+def test_a_drive_along_the_users_alignment(tmp_path: Path,
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    from tbm_thrust_sim.bags import runinfo
+    dta = tmp_path / 'mine.yaml'
+    dta.write_text(_line(80.0))
+    written: list[dict] = []
+
+    def stop(path: Path, info: dict) -> None:
+        written.append(dict(info))
+        raise StopHereError  # where the run would start
+    monkeypatch.setattr(runinfo, 'write_json', stop)
+    with pytest.raises(StopHereError):
+        main(['run', 'drive-sag', '--out', str(tmp_path / 'r'), '--quiet',
+              '--alignment', str(dta)])
+    assert written[0]['alignment'] == 'mine'
+    assert written[0]['alignment_file'] == str(dta.resolve())
+
+
+@pytest.mark.parametrize(('content', 'expected'), [
+    (b'\xff\xfe\x00bad', 'not UTF-8 text'),
+    (b'horizontal: [1, 2', 'not valid YAML/JSON'),
+    (_line(10.0).encode(), 'drive.start_station = 29 m: the drive covers'),  # sag's start
+    (_line(80.0).replace('type: line', 'type: spiral', 1).encode(),
+     "horizontal.elements[0].type = 'spiral'; allowed: line, arc, clothoid"),
+    (None, 'neither a shipped one'),
+])
+def test_a_bad_alignment_file_is_one_line(capsys: pytest.CaptureFixture[str], tmp_path: Path,
+                                          content: bytes | None, expected: str) -> None:
+    dta = tmp_path / 'mine.yaml'
+    if content is not None:
+        dta.write_bytes(content)
+    line = error_line(capsys, ['run', 'drive-sag', '--out', str(tmp_path / 'r'),
+                               '--alignment', str(dta)])
+    assert expected in line
+    assert not (tmp_path / 'r').exists()
+
+
+def test_alignment_is_for_drives_only(capsys: pytest.CaptureFixture[str],
+                                      tmp_path: Path) -> None:
+    line = error_line(capsys, ['run', 'load-step', '--out', str(tmp_path / 'r'),
+                               '--alignment', 'x.yaml'])
+    assert '--alignment: only for drives' in line

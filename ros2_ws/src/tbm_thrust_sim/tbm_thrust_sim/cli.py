@@ -37,9 +37,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               overwrite=args.overwrite, argv=sys.argv,
                               progress=not args.quiet, sensors=args.sensors, seed=args.seed,
                               strict=args.strict, swaps=args.swap or [],
-                              steering=args.steering)
+                              steering=args.steering, alignment=args.alignment)
     print(f'bag:      {result.bag}')
     print(f'run.json: {result.run_json}')
+    for text in result.warnings:
+        print(f'tbm-sim: warning: {text}', file=sys.stderr)
     if result.violations:
         kinds = ', '.join(v['kind'] for v in result.violations)
         print(f'tbm-sim: warning: status {result.status}: the run left the model ({kinds}); '
@@ -280,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--steering', default=None,
                      help='steering controller of drives: lookahead (default) or none '
                      '(docs/STEERING.md)')
+    run.add_argument('--alignment', metavar='FILE',
+                     help="drives: the designed tunnel axis from FILE (YAML or JSON, "
+                     "docs/STEERING.md) instead of the drive's own; drive.start_station on it")
     run.add_argument('--out', help='run directory (default: runs/SCENARIO-CONTROLLER)')
     run.add_argument('--set', action='append', metavar='KEY=VALUE',
                      help='override plant.<p>, controller.<p>, run.<p>, sensors.<p> (the '

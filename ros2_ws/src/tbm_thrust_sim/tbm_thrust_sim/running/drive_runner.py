@@ -45,9 +45,11 @@ def ring_seed(seed: int, ring: int) -> int:
 def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller: str = 'smc',
               steering: str | None = None, sets: Sequence[str] = (), overwrite: bool = False,
               argv: Sequence[str] = (), progress: bool = True, sensors: str = 'ideal',
-              seed: int = 0, strict: bool = False, log: Any = None) -> Any:
+              seed: int = 0, strict: bool = False, log: Any = None,
+              alignment: str | None = None) -> Any:
     """Run drive ``name`` (:data:`tbm_thrust_sim.scenarios.drive.DRIVES`) with steering ``steering``
-    (default ``lookahead``) and record it to ``out``; returns a :class:`run_record.RunResult`."""
+    (default ``lookahead``) along its alignment or the file ``alignment`` (YAML/JSON,
+    docs/STEERING.md) and record it to ``out``; returns a :class:`run_record.RunResult`."""
     scenario = drive.get(name)
     groups = run_record.parse_sets(sets)
     if not 0 <= seed < 2**63:
@@ -55,9 +57,10 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
     steering_name = steering or 'lookahead'
     steer = steering_mod.make(steering_name, groups['steering'])
     scenario, guidance_p = drive.drive_overrides(groups, scenario, sensors)
-    dta = drive.alignment_of(scenario)
+    dta = drive.alignment_of(scenario, alignment)  # --alignment FILE: the user's DTA
     plant, nominal, preset, sensor_p, health_p, run = runsetup.plant_parts(
         groups, sensors, RunParams(publish_rate=scenario.publish_rate))
+    guidance_p.steps(run.control_period)  # a reading at a control step, as the sensors'
     if groups['run'].get('duration'):
         raise InputError('--set run.duration: not for drives (set drive.rings)')
     attitude = with_overrides(AttitudeParams(), groups['attitude'], 'attitude.')
@@ -79,7 +82,9 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
     info: dict[str, Any] = {
         'scenario': scenario.name, 'scenario_source': scenario.source,
         'controller': controller_name, 'attitude_controller': attitude_controller,
-        'steering': steering_name, 'alignment': dta.name, 'bag': bag_path.name,
+        'steering': steering_name, 'alignment': dta.name,
+        'alignment_file': None if alignment is None else str(Path(alignment).resolve()),
+        'bag': bag_path.name,
         'status': 'running', 'started': runinfo.now_iso(), 'heartbeat': runinfo.now_iso(),
         't_reached': 0.0, 'writer': runinfo.writer_identity(), 'command': list(argv),
         'seed': seed, 'strict': strict, 'overrides': groups,
@@ -138,9 +143,33 @@ def run_drive(name: str, controller_name: str, out: Path, *, attitude_controller
             prog.done()
     if status == 'complete' and violations:
         status = 'complete-with-violations'
+    warnings = drive_warnings(info.get('final_state'), beat.t_reached, run.control_period)
     info.update(status=status, t_reached=beat.t_reached, heartbeat=runinfo.now_iso(),
-                violations=violations)
+                violations=violations, warnings=warnings)
     info['wall_time_s'] = round(time.monotonic() - wall0, 3)
     runinfo.write_json(run_json, info)
     return run_record.RunResult(bag=bag_path, run_json=run_json, status=status,
-                                violations=violations)
+                                violations=violations, warnings=warnings)
+
+
+SATURATED_WARN = 0.2
+"""A drive whose allocation saturated in more than this fraction of its steps is warned of."""
+
+
+def drive_warnings(final: dict[str, Any] | None, t_reached: float, h: float) -> list[str]:
+    """What a drive that ran to its end must still say: the guidance never delivered a
+    reading (steering blind), or the allocation saturated in over :data:`SATURATED_WARN` of
+    the steps (the moments asked could not be applied)."""
+    if not final or t_reached <= 0.0:
+        return []
+    out = []
+    if final.get('guidance_readings', 0) == 0:
+        out.append('the guidance delivered no reading (guidance.delay or 1/guidance.rate '
+                   'longer than the drive): the steering never saw a deviation')
+    steps = sum(r['allocation_saturated_steps'] for r in final.get('rings', []))
+    share = steps / max(1.0, t_reached / h)
+    if share > SATURATED_WARN:
+        out.append(f'the allocation saturated in {100 * share:.0f} % of the steps (over '
+                   f'{100 * SATURATED_WARN:.0f} %): the moments asked were not applied; see '
+                   'allocation.p_min, p_max, dp_max')
+    return out

@@ -68,6 +68,8 @@ class RunResult:
     run_json: Path
     status: str
     violations: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    warnings: list[str] = dataclasses.field(default_factory=list)
+    """What a finished run's user must hear (a drive whose guidance never read, say)."""
 
 def prepare_out_dir(out: Path, overwrite: bool, marker: str = 'run.json') -> None:
     """Create ``out`` (writable) or raise :class:`InputError`; never clobber a result

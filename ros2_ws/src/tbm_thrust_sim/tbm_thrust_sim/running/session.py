@@ -56,7 +56,7 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                  overwrite: bool = False, argv: Sequence[str] = (),
                  progress: bool = True, sensors: str = 'ideal',
                  seed: int = 0, strict: bool = False, swaps: Sequence[str] = (),
-                 steering: str | None = None) -> RunResult:
+                 steering: str | None = None, alignment: str | None = None) -> RunResult:
     """Validate, run one scenario on the embedded runner and record it to ``out``.
 
     Zone scenarios run one zone with ``controller_name``; shield scenarios run all four
@@ -75,8 +75,10 @@ def run_scenario(scenario_name: str, controller_name: str, out: Path, *,
                                       attitude_controller=attitude_controller,
                                       steering=steering, sets=sets, overwrite=overwrite,
                                       argv=argv, progress=progress, sensors=sensors, seed=seed,
-                                      strict=strict)
+                                      strict=strict, alignment=alignment)
         return result
+    if alignment is not None:
+        raise InputError('--alignment: only for drives (' + ', '.join(drive.DRIVES) + ')')
     if steering is not None:
         raise InputError('--steering: only for drives (' + ', '.join(drive.DRIVES) + ')')
     groups = parse_sets(sets)

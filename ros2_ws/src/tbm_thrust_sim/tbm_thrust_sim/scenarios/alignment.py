@@ -352,7 +352,13 @@ def load(name_or_path: str | Path) -> Alignment:
         if not path.is_file():
             raise InputError(f'alignment {label!r}: neither a shipped one ('
                              + ', '.join(SHIPPED) + ') nor a readable file')
-        text = path.read_text(encoding='utf-8')
+        try:
+            text = path.read_text(encoding='utf-8')
+        except UnicodeDecodeError as exc:
+            raise InputError(f'alignment {label}: not UTF-8 text (byte {exc.start}); expected '
+                             'YAML or JSON (docs/STEERING.md)') from None
+        except OSError as exc:
+            raise InputError(f'alignment {label}: cannot read ({exc.strerror or exc})') from None
     return parse(text, label)
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -272,6 +273,6 @@ def drive_overrides(groups: Mapping[str, Mapping[str, float]], drive: DriveScena
     return dataclasses.replace(drive, params=params), gp
 
 
-def alignment_of(drive: DriveScenario) -> Alignment:
-    """The drive's alignment (shipped)."""
-    return load(drive.alignment)
+def alignment_of(drive: DriveScenario, path: str | None = None) -> Alignment:
+    """The drive's alignment (shipped), or the user's file ``path`` (``--alignment``)."""
+    return load(drive.alignment if path is None else Path(path))

@@ -132,6 +132,21 @@ class GuidanceParams:
                              f'= {self.alarm:g} m')
 
 
+    def steps(self, h: float) -> tuple[int, int]:
+        """(reading period, delay) in control steps of h s, or InputError naming
+        ``guidance.rate`` / ``guidance.delay`` when either is not a whole number of steps
+        (as ``sensors.*_rate``: a reading is taken at a control step)."""
+        period = 1.0 / (self.rate * h)
+        if abs(period - round(period)) > 1e-6 or round(period) < 1:
+            raise InputError(f'guidance.rate = {self.rate:g} Hz must divide the control rate '
+                             f'{1 / h:g} Hz into whole steps')
+        lag = self.delay / h
+        if abs(lag - round(lag)) > 1e-6:
+            raise InputError(f'guidance.delay = {self.delay:g} s must be a whole number of '
+                             f'control periods ({h:g} s)')
+        return round(period), round(lag)
+
+
 REALISTIC = {'delay': 1.0, 'sigma': 0.002}
 """Guidance overrides of the realistic sensor preset (docs/STEERING.md)."""
 
