@@ -355,3 +355,34 @@ def test_alignment_is_for_drives_only(capsys: pytest.CaptureFixture[str],
     line = error_line(capsys, ['run', 'load-step', '--out', str(tmp_path / 'r'),
                                '--alignment', 'x.yaml'])
     assert '--alignment: only for drives' in line
+
+
+# -- 16. Ctrl-C of a --scheduler local sweep: one line ------------------------------------------
+
+def test_ctrl_c_of_a_local_dask_sweep_is_one_line(tmp_path: Path) -> None:
+    pytest.importorskip('distributed')
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    tbm_sim = str(Path(sys.executable).with_name('tbm-sim'))
+    err = tmp_path / 'err.txt'
+    with err.open('w') as f:
+        proc = subprocess.Popen(
+            [tbm_sim, 'montecarlo', 'attitude-rectification-zones', '--runs', '200', '--vary',
+             'plant.V_dead=±10%', '--scheduler', 'local', '--set', 'run.duration=200',
+             '--out', str(tmp_path / 'mc')], stdout=subprocess.DEVNULL, stderr=f,
+            start_new_session=True)  # its own process group: Ctrl-C reaches all of it
+        try:
+            t0 = time.monotonic()
+            while 'member' not in err.read_text() and time.monotonic() - t0 < 240:
+                assert proc.poll() is None, err.read_text()
+                time.sleep(0.5)
+            os.killpg(proc.pid, signal.SIGINT)
+            assert proc.wait(timeout=120) == 130
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+    lines = [line for line in err.read_text().splitlines() if ' done (' not in line]
+    assert lines == ['tbm-sim: interrupted']

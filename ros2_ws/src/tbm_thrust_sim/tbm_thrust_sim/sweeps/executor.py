@@ -15,7 +15,9 @@ numba's cache works per worker. ``dask.distributed`` is an optional dependency
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
+import signal
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -50,8 +52,14 @@ def client(scheduler: str) -> Iterator[Any]:
     cluster = None
     try:
         if scheduler == 'local':
-            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
-                                   processes=True, dashboard_address=None)
+            # the workers ignore Ctrl-C (they inherit SIG_IGN): the client alone answers it,
+            # with one line, and closes them (their tracebacks were ~40 lines)
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
+                                       processes=True, dashboard_address=None)
+            finally:
+                signal.signal(signal.SIGINT, previous)
             c = Client(cluster)
         else:
             if '://' not in scheduler:
@@ -71,10 +79,22 @@ def client(scheduler: str) -> Iterator[Any]:
                 raise InputError(f'--scheduler {scheduler}: workers run tbm_thrust_sim '
                                  f'{sorted(theirs)}, this client {mine}; install the same '
                                  'version on every worker')
-            yield c
+            try:
+                yield c
+            except KeyboardInterrupt:  # pending tasks and closing comms only log noise now
+                with contextlib.suppress(Exception):
+                    c.run(_quiet_shutdown)
+                _quiet_shutdown()
+                raise
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _quiet_shutdown() -> None:
+    """Silence dask's and tornado's loggers for an interrupted sweep's shutdown."""
+    for name in ('distributed', 'tornado', 'asyncio'):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 ChunkFn = Callable[[range], list[Any]]
