@@ -96,3 +96,14 @@ def test_what_has_no_effect_is_refused_and_unlisted(capsys: pytest.CaptureFixtur
     assert expected in err[0]
     assert key in err[0]
     assert not (tmp_path / 'r').exists()
+
+
+def test_a_unit_that_is_not_si_says_so(capsys: pytest.CaptureFixture[str]) -> None:
+    """SI inside; the ASMC's gains in seed 000's scaled units say "paper units" (issue 25)."""
+    assert main(['controllers', '--params']) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith('    ')]
+    not_si = ('MPa', 'bar', 'L/min', 'mm', 'min', 'kN', 'deg', "''")
+    for line in lines:
+        unit = line[4 + 29 + 13:].split('[')[0]
+        if any(u in unit for u in not_si) or not unit.strip():
+            assert 'paper units' in line, line

@@ -76,33 +76,37 @@ MM_S, MPA, LPM = ak.MM_S, ak.MPA, ak.LPM  # m/s per mm/s, Pa per MPa, m^3/s per 
 
 @dataclasses.dataclass(frozen=True)
 class AsmcParams(MachineModeParams, EstimatorParams):
-    """ASMC gains in the scaled coordinates of the module docstring (mm/s, MPa, L/min, s)."""
+    """ASMC gains in the scaled coordinates of the module docstring (mm/s, MPa, L/min, s):
+    the gains whose unit says so are in seed 000's paper units, not SI (their doc ends
+    "paper units"; converting them would change the ASMC's arithmetic)."""
 
     h1: float = param(1000.0, '1/s', 1e-6, 1e9, 'speed error gain (eq. 16)')
     lambda_f: float = param(8000.0, 'mm/s^3 per mm/s', 0.0, 1e9,
-                            'load estimate adaptation rate (eq. 18)')
+                            'load estimate adaptation rate (eq. 18); paper units')
     h2: float = param(20.0, '1/s', 1e-6, 1e6, 'pressure error gain (eq. 23)')
     kappa: float = param(0.0, 'MPa/s per mm/s', 0.0, 1e9,
-                         'e1 cross-term weight in alpha2 (paper: As)')
+                         'e1 cross-term weight in alpha2 (paper: As); paper units')
     h3: float = param(40.0, '1/s', 0.0, 1e6, 'flow error gain (eq. 30)')
     rho: float = param(0.0, 'L/min/s^2 per MPa', 0.0, 1e9,
-                       'e2 cross-term weight in alpha3 (paper: g1)')
+                       'e2 cross-term weight in alpha3 (paper: g1); paper units')
     c_s: float = param(40.0, '1/s', 1e-6, 1e6, 'speed sliding surface gain (eq. 34)')
-    t1: float = param(5e-3, '1/(L/min/s)', 1e-9, 1.0, 'speed reaching law gain (eq. 35)')
+    t1: float = param(5e-3, '1/(L/min/s)', 1e-9, 1.0,
+                      'speed reaching law gain (eq. 35); paper units')
     t2: float = param(0.02, '1', 0.0, 1.0, 'speed switching gain (eq. 35)')
-    phi1: float = param(5.0, 'L/min/s', 1e-9, 1e6, 'speed boundary layer')
-    lambda_1: float = param(0.0, '', 0.0, 1e3, 'tau_hat_1 adaptation rate (eq. 42)')
-    lambda_2: float = param(0.0, '', 0.0, 1e3, 'tau_hat_2 adaptation rate (eq. 42)')
-    lambda_3: float = param(0.0, '', 0.0, 1e3, 'tau_hat_3 adaptation rate (eq. 42)')
-    lambda_4: float = param(0.0, '', 0.0, 1e3, 'tau_hat_4 adaptation rate (eq. 42)')
+    phi1: float = param(5.0, 'L/min/s', 1e-9, 1e6, 'speed boundary layer; paper units')
+    lambda_1: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_1 adaptation rate (eq. 42)')
+    lambda_2: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_2 adaptation rate (eq. 42)')
+    lambda_3: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_3 adaptation rate (eq. 42)')
+    lambda_4: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_4 adaptation rate (eq. 42)')
     c_s2: float = param(40.0, '1/s', 1e-6, 1e6, 'pressure sliding surface gain (eq. 49)')
-    t3: float = param(1e-3, '1/(MPa/s)', 1e-9, 1.0, 'pressure reaching law gain (eq. 50)')
+    t3: float = param(1e-3, '1/(MPa/s)', 1e-9, 1.0,
+                      'pressure reaching law gain (eq. 50); paper units')
     t4: float = param(0.01, '1', 0.0, 1.0, 'pressure switching gain (eq. 50)')
-    phi2: float = param(2.0, 'MPa/s', 1e-9, 1e6, 'pressure boundary layer')
-    lambda_5: float = param(0.0, '', 0.0, 1e3, 'tau_hat_5 adaptation rate (eq. 57)')
-    lambda_6: float = param(0.0, '', 0.0, 1e3, 'tau_hat_6 adaptation rate (eq. 57)')
-    lambda_7: float = param(0.0, '', 0.0, 1e3, 'tau_hat_7 adaptation rate (eq. 57)')
-    lambda_8: float = param(0.0, '', 0.0, 1e3, 'tau_hat_8 adaptation rate (eq. 57)')
+    phi2: float = param(2.0, 'MPa/s', 1e-9, 1e6, 'pressure boundary layer; paper units')
+    lambda_5: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_5 adaptation rate (eq. 57)')
+    lambda_6: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_6 adaptation rate (eq. 57)')
+    lambda_7: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_7 adaptation rate (eq. 57)')
+    lambda_8: float = param(0.0, '(paper units)', 0.0, 1e3, 'tau_hat_8 adaptation rate (eq. 57)')
     tau_f: float = param(0.05, 's', 1e-4, 1.0, 'virtual-control derivative filter (DSC)')
     speed_observer_bandwidth: float = param(
         20.0, 'rad/s', 0.0, 1e5,
@@ -113,7 +117,7 @@ class AsmcParams(MachineModeParams, EstimatorParams):
     omega_ref: float = param(4.0, 'rad/s', 0.01, 1e4, 'speed set point prefilter')
     omega_ref_p: float = param(12.0, 'rad/s', 0.01, 1e4, 'pressure set point prefilter')
     relief_margin: float = param(0.02, 'MPa', 0.0, 10.0,
-                                 'd_hat projection: pressure target <= P1 - margin')
+                                 'd_hat projection: pressure target <= P1 - margin; paper units')
     estimate_box: float = param(4.0, '1', 1.0, 1e3,
                                 'tau_hat projection box: nominal/box .. nominal*box')
     include_q2: float = param(0, '1', 0, 1, '1 = keep the +q2 term of alpha2 (eq. 23)')
