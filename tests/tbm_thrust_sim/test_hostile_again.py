@@ -140,15 +140,22 @@ def short_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         api.run_scenario('attitude-rectification-zones', 'pid', run, progress=False,
                          sets=[f'run.duration={duration}'])
         out[name] = run
+    strict = tmp_path_factory.mktemp('strict') / 'r'  # stopped at t = 1 ms (jack-pulls)
+    result = api.run_scenario('attitude-rectification-zones', 'pid', strict, progress=False,
+                              strict=True, sets=['health.p_tol=0'])
+    assert result.status == 'stopped-on-violation'
+    out['strict'] = strict
     return out
 
 
+@pytest.mark.parametrize('which', ['one', 'strict'])
 @pytest.mark.parametrize('command', ['analyze', 'plot'])
 def test_a_one_sample_shield_bag_is_one_line(capsys: pytest.CaptureFixture[str],
-                                             short_runs: dict[str, Path], command: str) -> None:
-    line = error_line(capsys, [command, str(short_runs['one'])])
+                                             short_runs: dict[str, Path], command: str,
+                                             which: str) -> None:
+    line = error_line(capsys, [command, str(short_runs[which])])
     assert '1 /tbm/attitude sample(s): too short to analyse' in line
-    assert not list(short_runs['one'].glob('*.png'))
+    assert not list(short_runs[which].glob('*.png'))
 
 
 def test_a_two_sample_shield_bag_is_analysed(capsys: pytest.CaptureFixture[str],
