@@ -40,6 +40,8 @@ def parse_sets(items: Sequence[str]) -> dict[str, dict[str, float]]:
         if group not in groups:
             raise InputError(f'--set {item!r}: unknown group {group!r}; allowed: '
                              + ', '.join(GROUPS))
+        if name in groups[group]:
+            raise InputError(f'--set {key.strip()}: given twice; give each key once')
         groups[group][name] = parse_number(key.strip(), value.strip())
     return groups
 
@@ -66,6 +68,8 @@ class RunResult:
     run_json: Path
     status: str
     violations: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    warnings: list[str] = dataclasses.field(default_factory=list)
+    """What a finished run's user must hear (a drive whose guidance never read, say)."""
 
 def prepare_out_dir(out: Path, overwrite: bool, kind: str = 'run', *,
                     keep: bool = False) -> None:
