@@ -153,9 +153,11 @@ def render(results: dict[str, Any]) -> str:
              'Drives on the coupled plant through the four hydraulic zones (pid zone '
              'controllers in the machine mode, smc attitude controller, allocation; ideal '
              'sensors, the guidance system read at 1 Hz; `-realistic`: the realistic preset, '
-             'guidance 1 s late with 2 mm noise per deviation, its slow attitude loop), '
-             'steered by `lookahead` (docs/STEERING.md). Figures from the bags under `runs/` '
-             '(`tbm-sim report steering --out DIR` makes them again, ~40 min on 2 cores; '
+             'guidance 1 s late with 2 mm noise per deviation, the attitude fused from the '
+             'jacks\' strokes and the fixes), steered by `lookahead` (docs/STEERING.md), the '
+             'soil resisting the shield\'s rotation relative to its bore (docs/MODEL.md). '
+             'Figures from the bags under `runs/` (`tbm-sim report steering --out DIR` makes '
+             'them again, on the compiled loop; the runs\' wall times are in the table; '
              '`results.json` holds every number). Deviations are the guidance readings '
              '(/tbm/guidance).', '',
              '| run | steering | rings | stations (m) | mean \\|dev\\| (mm) | worst (mm) | at '
@@ -224,24 +226,24 @@ def render(results: dict[str, Any]) -> str:
         'initial set point held) leaves the axis on the curve; the runs with steering '
         'return to it.']
     real = [r for r in results.values() if r.get('sensors') == 'realistic']
+    ideal = [r for r in results.values()
+             if r.get('sensors') != 'realistic' and r.get('steering') == 'lookahead']
     if real:
         r = real[0]
+        worst = r['worst_abs_all']
+        inside = 'inside' if r['inside_alarm_every_sample'] else 'not inside'
+        twin = [q for q in ideal if q.get('drive') == r.get('drive')]
+        versus = (f' (ideal sensors: {_mm(twin[0]["worst_abs_all"])} mm)' if twin else '')
         lines += [
             '', '## The realistic sensors', '',
-            f'With the realistic preset the shield pitches by up to '
-            f'{1e3 * r.get("attitude_change_per_segment_v", float("nan")):.1f} mm/m against '
-            'the design within the first minute and the head leaves the alarm band '
-            f'({_mm(r["worst_abs_all"])} mm), while the steering\'s set point changes by at '
-            f'most {1e3 * max(r.get("setpoint_change_per_segment_h", 0.0), r.get("setpoint_change_per_segment_v", 0.0)):.2f} '  # noqa: E501
-            'mm/m per segment: the inner loop does not hold the attitude. That preset\'s '
-            'attitude loop is tuned for guidance fixes once a second, a second late (0.2 rad/s, '
-            'integral weight c_i = 0.0025 1/s²); the stratified face (bottom +30 kN, left '
-            '+10 kN) is a moment of ~85 kN·m in pitch that the allocation leaves to it, and '
-            'the soil spring k0 l² ≈ 3.2 MN·m/rad balances it at ~26 mm/m before the slow '
-            'integral does. The steering cannot, and by the 2 mm/m-per-segment rule must not, '
-            'compensate an inner-loop error of that size; the remedy belongs to the inner loop '
-            '(e.g. an integral designed for a stratified face, or a feed-forward of the '
-            'face\'s moment; feeding the zones\' own load estimates forward would close a '
-            'loop through their pressures) and was not attempted here.']
+            'The attitude controller reads the fused attitude (the four strokes every step, '
+            'the delayed, noisy fixes delay-compensated into a Kalman filter on the slow '
+            'offset; docs/CONTROL.md) and keeps the ideal design\'s 16 rad/s loop; the '
+            'steering predicts the deviation between readings from that estimate. The head '
+            f'and tail stay {inside} the alarm band at every reading: worst {_mm(worst)} '
+            f'mm{versus}; the set point changes by at most '
+            f'{1e3 * max(r.get("setpoint_change_per_segment_h", 0.0), r.get("setpoint_change_per_segment_v", 0.0)):.2f} '  # noqa: E501
+            'mm/m per segment. The worst reading is in the drive\'s first metre, while the '
+            'initial offset is corrected.']
     lines += ['', '![steering](steering.png)', '']
     return '\n'.join(lines)
