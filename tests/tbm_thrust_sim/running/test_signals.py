@@ -28,7 +28,9 @@ def test_a_signal_during_start_up_is_one_line_and_exit_130(tmp_path: Path,
     130 (README: 130 interrupted), never a traceback nor a run.json left ``running``."""
     for delay in (0.3, 0.8, 1.5, 2.5):
         out = tmp_path / f'{sig.name}-{delay}'
-        proc = subprocess.Popen([TBM_SIM, 'run', 'load-step', '--out', str(out), '--quiet'],
+        # long enough to be running still at 2.5 s however fast the start-up
+        proc = subprocess.Popen([TBM_SIM, 'run', 'load-step', '--out', str(out), '--quiet',
+                                 '--set', 'run.duration=600'],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(delay)
         proc.send_signal(sig)

@@ -20,10 +20,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     interrupts.install()  # SIGINT and SIGTERM: KeyboardInterrupt (SIGTERM's default is 143)
     try:
         from tbm_thrust_sim import cli
-        return cli.main(argv)
+        status = cli.main(argv)
     except KeyboardInterrupt:
         print('tbm-sim: interrupted', file=sys.stderr)
         return 130
+    # the command is done and its result written: a signal in the last milliseconds (the
+    # interpreter's shutdown resets the handlers to the default, which would kill it with
+    # -SIGINT/-SIGTERM) stops nothing, and the status stays the command's
+    interrupts.ignore()
+    return status
 
 
 if __name__ == '__main__':
