@@ -65,3 +65,39 @@ def test_steering_node_publishes_the_library_set_points() -> None:
 def test_unknown_steering_is_refused() -> None:
     with rosutil.ros_session() as ros, pytest.raises(Exception, match='unknown steering'):
         SteeringNode(context=ros.context, parameter_overrides=params(steering='wobble'))
+
+
+def test_steering_node_predicts_with_the_attitude_estimate() -> None:
+    """An attitude/estimate before the readings: the node's set points are the library's
+    with that estimate (the deviation predicted between readings), not those without it."""
+    from tbm_thrust_msgs.msg import ShieldAttitude
+    with rosutil.ros_session() as ros:
+        probe = ros.node('probe')
+        seen = rosutil.Collector(probe, {'/tbm/attitude/setpoint': AttitudeSetpoint})
+        pub = probe.create_publisher(ShieldGuidance, '/tbm/guidance', 10)
+        est_pub = probe.create_publisher(ShieldAttitude, '/tbm/attitude/estimate', 10)
+        node = ros.add(SteeringNode(context=ros.context, parameter_overrides=params(
+            steering='lookahead', initial_pitch=0.001, initial_yaw=0.002)))
+        ros.spin_until(lambda: seen.matched() and pub.get_subscription_count() > 0
+                       and est_pub.get_subscription_count() > 0, what='discovery')
+        est = ShieldAttitude()
+        est.pitch, est.yaw = 0.005, -0.003
+        est_pub.publish(est)
+        ros.spin_until(lambda: node.estimate is not None, what='estimate seen')
+        with_est = steering.make('lookahead', {})
+        with_est.reset(0.001, 0.002)
+        without = steering.make('lookahead', {})
+        without.reset(0.001, 0.002)
+        readings = [(k * 1_000_000_000, 10.0 + 0.5 * k, 0.02 - 0.002 * k, -0.01)
+                    for k in range(4)]
+        for k, (t, s, dh, dv) in enumerate(readings):
+            pub.publish(guidance(t, s, dh, dv))
+            ros.spin_until(lambda k=k: seen.count('/tbm/attitude/setpoint') > k,
+                           what=f'set point {k}')
+        got = seen.messages['/tbm/attitude/setpoint'][-1]
+        for _t, s, dh, dv in readings:
+            g = steering.GuidanceData(s, dh, dv, dh, dv, 0.0, 0.0, 0.001, 0.002)
+            want = with_est.update(g, False, (0.005, -0.003))
+            plain = without.update(g, False)
+        assert (got.pitch, got.yaw) == pytest.approx(want, abs=1e-15)
+        assert abs(got.pitch - plain[0]) > 1e-7  # the estimate made a difference
