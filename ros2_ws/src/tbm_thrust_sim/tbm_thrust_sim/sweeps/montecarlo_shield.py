@@ -270,9 +270,10 @@ def _check_out(out: Path, overwrite: bool) -> None:
         if kind != 'montecarlo':
             raise InputError(f'--out {out}: already holds another kind of result ({mark}); a '
                              'directory holds one result: choose another directory')
-        if not overwrite:
-            raise InputError(f'--out {out}: already holds a result ({mark}); choose '
-                             'another directory or pass --overwrite')
+    # an unfinished sweep (members.jsonl alone) is _done_members' to explain
+    if not overwrite and (out / 'montecarlo.json').exists():
+        raise InputError(f'--out {out}: already holds a result (montecarlo.json); choose '
+                         'another directory or pass --overwrite')
     parent = out
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
