@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tbm_thrust_control.base import ZoneCommandData, ZoneController
 from tbm_thrust_control.params import ZoneParams
 from tbm_thrust_control.spec import InputError
-from tbm_thrust_control.swap import SwitchingController
+from tbm_thrust_control.swap import SwitchingController, handover_report
 from tbm_thrust_sim import api
 from tbm_thrust_sim.running.zone_runner import RunParams, build_controller, simulate
 from tbm_thrust_sim.scenarios import catalog as scenarios
@@ -129,11 +130,13 @@ def test_bad_swaps_are_one_line_errors(tmp_path: Path, scn: str, swap: str,
     assert not (tmp_path / 'bad').exists()
 
 
-def _commands(scn: str, a: str, b: str, t: float, duration: float) -> np.ndarray:
-    """(steps, 2) valve commands of a run of ``a`` swapped to ``b`` at t."""
+def _commands(scn: str, a: str, b: str | None, t: float, duration: float) -> np.ndarray:
+    """(steps, 2) valve commands of a run of ``a`` swapped to ``b`` at t (None: unswapped)."""
     rp = RunParams(publish_rate=1000.0, duration=duration)
-    c = SwitchingController(build_controller(a, {}, ZoneParams(), rp), [
-        (round(t / H), lambda: build_controller(b, {}, ZoneParams(), rp))], H)
+    c: ZoneController = build_controller(a, {}, ZoneParams(), rp)
+    if b is not None:
+        c = SwitchingController(c, [
+            (round(t / H), lambda: build_controller(b, {}, ZoneParams(), rp))], H)
     u: list[tuple[float, float]] = []
 
     def sink(topic: str, _type: str, msg: dict, _stamp: int) -> None:
@@ -179,3 +182,46 @@ def test_an_attitude_swap_does_not_kick_the_moments(tmp_path: Path, scn: str,
     dm = np.abs(np.diff(m, axis=0))
     natural = np.maximum(dm[k - 11:k - 1].max(axis=0), dm[k:k + 10].max(axis=0))
     assert np.all(dm[k - 1] <= 2.0 * natural + 1.0), (dm[k - 1], natural)
+
+
+_outgoing: dict[tuple[str, str], np.ndarray] = {}
+
+
+@pytest.mark.parametrize(('scn', 'a', 't'), [
+    ('load-step', 'pid', 100.5),  # 0.5 s after the down-step: the chamber above the relief
+    ('load-step', 'pid', 100.2),
+    ('speed-regulation', 'pid', 50.5),
+])
+def test_a_hand_over_into_asmc_during_a_transient_continues_smoothly(scn: str, a: str,
+                                                                     t: float) -> None:
+    """Over the swap step and the 50 after it, the PFCV and PPRV commands change per step by
+    no more than 3x the largest change of the outgoing controller's unswapped run over the
+    same steps (the swap step: 1e-6), where the incoming ASMC's own law kicked the PFCV by
+    0.37 (100.5 s: it closes the valve the PID keeps feeding the open relief through)."""
+    n = 50
+    k = round(t / H)
+    if (scn, a) not in _outgoing:
+        _outgoing[(scn, a)] = _commands(scn, a, None, t, t + 0.06)
+    ua = _outgoing[(scn, a)]
+    u = _commands(scn, a, 'asmc', t, t + 0.06)
+    np.testing.assert_array_equal(u[:k], ua[:k])
+    for j in (0, 1):
+        du = np.abs(np.diff(u[k - 1:k + n + 1, j]))
+        natural = np.abs(np.diff(ua[k - 11:k + n + 1, j])).max()
+        assert du[0] < 1e-6, (j, du[0])
+        assert du.max() <= 3.0 * natural, (j, du.max(), natural)
+
+
+def test_the_hand_over_log_line_states_the_measured_change() -> None:
+    """The zone controller node's log line (item 6 of issue 26: it said "(bumpless)" when the
+    PFCV jumped 0.95 in one step): the measured change against the step before."""
+    before = ZoneCommandData(pfcv_input=0.373, pprv_input=0.2)
+    kicked = handover_report(0, 'asmc', 100.5, before,
+                             ZoneCommandData(pfcv_input=0.0, pprv_input=0.2), (0.0014, 0.0007))
+    assert 'PFCV 0.3730 -> 0.0000' in kicked
+    assert 'change 0.3730 / 0.0000; the step before 0.0014 / 0.0007' in kicked
+    assert kicked.endswith('JUMP at the hand-over step')
+    assert 'bumpless' not in kicked
+    smooth = handover_report(0, 'asmc', 100.5, before,
+                             ZoneCommandData(pfcv_input=0.3725, pprv_input=0.2), (0.0014, 0.0))
+    assert smooth.endswith('no jump at the hand-over step')

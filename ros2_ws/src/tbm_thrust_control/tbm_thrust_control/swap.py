@@ -6,7 +6,8 @@ A swap at T takes effect at the first step n_s with n_s h >= T: the outgoing con
 computed the command of step n_s - 1 (held over [T - h, T)); at step n_s the incoming one is
 built and initialised with that step's set point, readings and applied command
 (``initialize``, base.ZoneController), then computes step n_s's command. So each command is
-one controller's, and the incoming one continues from the applied command (bumpless).
+one controller's, and the incoming one continues from the applied command (bumpless; the
+ASMC fades from it into its own law over 0.5 s, laws.asmc.HANDOVER_TAU).
 """
 
 from __future__ import annotations
@@ -88,6 +89,24 @@ def check_schedule(swaps: Sequence[Swap], duration: float, dt: float) -> list[Sw
                              f'the same step (t = {s.step(dt) * dt:g} s)')
         seen.add(key)
     return out
+
+
+def handover_report(zone_id: int, name: str, t: float, before: ZoneCommandData,
+                    after: ZoneCommandData, natural: tuple[float, float] | None) -> str:
+    """The log line of a hand-over (the zone controller node's): the commands' measured
+    change at the hand-over step against the outgoing controller's change at the step before
+    (``natural``, None: unknown); "no jump" only when neither change exceeds 3x that (or
+    1e-3), else "JUMP" — a measurement, not a claim of bumplessness."""
+    jump = (abs(after.pfcv_input - before.pfcv_input), abs(after.pprv_input - before.pprv_input))
+    text = (f'zone {zone_id}: handed over to {name} at t = {t:g} s: PFCV {before.pfcv_input:.4f}'
+            f' -> {after.pfcv_input:.4f}, PPRV {before.pprv_input:.4f} -> {after.pprv_input:.4f}')
+    if natural is None:
+        return text
+    text += (f' (change {jump[0]:.4f} / {jump[1]:.4f}; the step before {natural[0]:.4f} / '
+             f'{natural[1]:.4f})')
+    bumpless = all(j <= max(3.0 * n, 1e-3) for j, n in zip(jump, natural, strict=True))
+    return text + (': no jump at the hand-over step' if bumpless
+                   else ': JUMP at the hand-over step')
 
 
 class SwitchingController:

@@ -274,6 +274,19 @@ def initial_state(cfg: np.ndarray) -> np.ndarray:
     return st
 
 
+HANDOVER_TAU = 0.5
+"""Time constant (s) of a hand-over's fade: the command is w u_applied + (1 - w) u_law, the
+weight w of the command applied at the hand-over decaying from 1 as exp(-t/HANDOVER_TAU)
+(the classic fader bumpless transfer; the attitude controllers keep a decaying output bias,
+estimators.attitude_observer.HANDOVER_TAU). During a transient no state of the law absorbs
+what separates its own answer from the outgoing controller's: after a down-step the chamber
+is above the relief setting, the load estimate is projected below it and the ASMC closes the
+PFCV where a PID keeps feeding the relief; and its flow chain (e3, e4), started from
+readings it did not shape, swings while its output is only partly applied. 0.5 s (measured
+against 0.1 and 0.2 s: the smallest per-step changes over the 300 steps after the hand-over)
+is slow against the 1 ms step and the ASMC's own swings, and a few times its settling
+(docs/CONTROL.md)."""
+
 _WARM = False
 """The kernel's entry points were compiled or loaded in this process."""
 
@@ -299,6 +312,10 @@ class AsmcController:
         self.ref_v = PrefilterState(self.st, ak.S_REF_V, p.omega_ref, dt)
         self.ref_p = PrefilterState(self.st, ak.S_REF_P, omega_p, dt)
         self.tau_nominal = tuple(float(x) for x in self.cfg[ak.C_TAU_NOM:ak.C_TAU_NOM + 8])
+        self.fade = (0.0, 0.0, 0.0)
+        """(weight w, PFCV, PPRV command applied at the hand-over): w decays over
+        HANDOVER_TAU (0: no hand-over fading)."""
+        self._decay = math.exp(-dt / HANDOVER_TAU)
         global _WARM
         if not _WARM:  # compile / load the kernel now, not in the first period
             ak.warm_up()
@@ -351,12 +368,26 @@ class AsmcController:
             u2, sat2 = self._pressure(target / MPA, y)
             self.chamber.commit(setpoint.pressure, y.pressure, target)
             self.st[ak.S_SATURATED] = 1.0 if sat2 else 0.0
-            return ZoneCommandData(pfcv_input=self.feed.command(setpoint.speed, y.pressure),
-                                   pprv_input=u2)
+            u1 = self.feed.command(setpoint.speed, y.pressure)
+            if self.fade[0] != 0.0:
+                return self._faded(u1, u2)
+            return ZoneCommandData(pfcv_input=u1, pprv_input=u2)
         u1, u2 = ak.asmc_step(self.cfg, self.st, setpoint.speed, setpoint.pressure,
                              y.pressure, y.speed, y.stroke, y.pfcv_flow, y.pprv_flow,
                              y.pprv_pressure, y.pfcv_flow_rate, y.pprv_pressure_rate)
+        if self.fade[0] != 0.0:  # a hand-over fading out
+            return self._faded(u1, u2)
         return ZoneCommandData(pfcv_input=u1, pprv_input=u2)
+
+    def _faded(self, u1: float, u2: float) -> ZoneCommandData:
+        """w u_applied + (1 - w) u_law for each valve (HANDOVER_TAU); w decays, ending below
+        1e-9."""
+        w, a1, a2 = self.fade
+        out = ZoneCommandData(pfcv_input=w * a1 + (1.0 - w) * u1,
+                              pprv_input=w * a2 + (1.0 - w) * u2)
+        w *= self._decay
+        self.fade = (w if w > 1e-9 else 0.0, a1, a2)
+        return out
 
     def initialize(self, t: float, setpoint: ZoneSetpointData, y: ZoneEstimate,
                    command: ZoneCommandData) -> None:
@@ -364,11 +395,16 @@ class AsmcController:
         seeds the reference filters at the measurement, the DSC filters at their inputs and
         the load estimate from the force balance; the load estimate d_hat is then set so that
         the speed law's output at y is the applied PFCV command (the law is affine in d_hat
-        while unsaturated: two probes give the slope), and in machine mode the chamber
-        loop's integrator is back-computed. The probes restore ``st`` in place."""
+        while unsaturated: two probes 1e-7 apart give the slope), kept inside the projection
+        the update applies (d_hat <= As (P1 - margin)); in machine mode the chamber loop's
+        integrator is back-computed. The probes restore ``st`` in place. Then the commands
+        fade from the applied ones into the law's over HANDOVER_TAU (``fade``): during a
+        transient the law's own answer can be far from the applied command and nothing
+        else in it can absorb the difference (docs/CONTROL.md, "The hand-over into asmc")."""
         if self.feed is not None and self.chamber is not None:
             self.update(t, setpoint, y)  # seeds the filters
             self.chamber.initialize(setpoint.pressure, y, command.pprv_input)
+            self.fade = (1.0, command.pfcv_input, command.pprv_input)
             return
         fresh = self.st.copy()
         n = self.nom
@@ -380,10 +416,15 @@ class AsmcController:
 
         d0 = n.As * y.pressure / MPA  # the force balance, as the first update starts
         u0 = speed_output(d0)
-        step = 1e-3 * max(abs(d0), 1.0)
+        step = 1e-7 * max(abs(d0), 1.0)  # the law is steep in d_hat: probe inside [0, 1]
         slope = (speed_output(d0 + step) - u0) / step
-        speed_output(d0 if slope == 0.0 else d0 + (command.pfcv_input - u0) / slope)
+        d = d0 if slope == 0.0 else d0 + (command.pfcv_input - u0) / slope
+        # the projection the update applies (d_hat <= As (P1 - margin)): seeded outside it,
+        # d_hat would be clipped at the first update, and alpha1 and its DSC filter kick
+        d = min(max(d, 0.0), n.As * max(y.pprv_pressure / MPA - self.params.relief_margin, 0.0))
+        speed_output(d)
         self._pressure(setpoint.pressure / MPA, y)
+        self.fade = (1.0, command.pfcv_input, command.pprv_input)
 
     def _speed(self, v_set: float, y: ZoneEstimate) -> tuple[float, bool]:
         """The speed law (kernel asmc_speed) at the set point v_set (mm/s)."""

@@ -36,7 +36,7 @@ from rclpy.parameter import Parameter
 from tbm_thrust_msgs.msg import ControllerState, ZoneCommand, ZoneSensors, ZoneSetpoint
 
 from tbm_thrust_control import messages as m
-from tbm_thrust_control import registry, wire
+from tbm_thrust_control import registry, swap, wire
 from tbm_thrust_control.attitude_loop import scenario_defaults
 from tbm_thrust_control.base import (
     ZoneCommandData,
@@ -136,6 +136,8 @@ class ZoneControllerNode(Node):
         """(t, set point, readings, command) of the last step: what a hand-over starts from."""
         self._pending: ZoneController | None = None
         """The incoming controller of a change while running: takes over at the next step."""
+        self._last_change: tuple[float, float] | None = None
+        """|change| of the (PFCV, PPRV) command at the last step (the hand-over's report)."""
         self.period_watch = c.PeriodWatch(self.h_ns, realtime=self.mode == 'realtime')
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -187,7 +189,7 @@ class ZoneControllerNode(Node):
         if rebuild and self.running() and self._last_step is not None:
             self._pending = self._build(self.controller_name, self.values)
             self.get_logger().info(f'zone {self.zone_id}: hands over to '
-                                   f'{self.controller_name} at the next step (bumpless)')
+                                   f'{self.controller_name} at the next step')
         elif rebuild:
             self._restart(f'controller {self.controller_name}')
 
@@ -199,6 +201,7 @@ class ZoneControllerNode(Node):
         self._last = None
         self._last_step = None
         self._pending = None
+        self._last_change = None
         self.period_watch = c.PeriodWatch(self.h_ns, realtime=self.mode == 'realtime')
         self.get_logger().info(f'zone {self.zone_id}: {why}; starts with the next state')
 
@@ -233,10 +236,18 @@ class ZoneControllerNode(Node):
         for text in self.period_watch.observe(stamp, self.steady.now().nanoseconds):
             self.get_logger().warn(f'zone {self.zone_id}: {text}')
         t = c.sim_time(stamp, self.h)
-        if self._pending is not None and self._last_step is not None:
-            self._pending.initialize(*self._last_step, previous=self.controller)
+        last = self._last_step
+        handed_over = self._pending is not None and last is not None
+        if self._pending is not None and last is not None:
+            self._pending.initialize(*last, previous=self.controller)
             self.controller, self._pending = self._pending, None
         cmd = self.controller.update(t, sp, y)
+        if last is not None:
+            if handed_over:  # what the hand-over did, measured
+                self.get_logger().info(swap.handover_report(
+                    self.zone_id, self.controller.name, t, last[3], cmd, self._last_change))
+            self._last_change = (abs(cmd.pfcv_input - last[3].pfcv_input),
+                                 abs(cmd.pprv_input - last[3].pprv_input))
         self._last_step = (t, sp, y, cmd)
         command = self._command(m.zone_command(stamp, self.zone_id, cmd))
         status = self._status(m.controller_state(
