@@ -270,7 +270,7 @@ def _check_out(out: Path, overwrite: bool) -> None:
         if kind != 'montecarlo':
             raise InputError(f'--out {out}: already holds another kind of result ({mark}); a '
                              'directory holds one result: choose another directory')
-        if not overwrite:
+        if not overwrite and mark != MEMBERS:  # unfinished: _done_members says so, and how
             raise InputError(f'--out {out}: already holds a result ({mark}); choose '
                              'another directory or pass --overwrite')
     parent = out
