@@ -22,6 +22,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from tbm_thrust_sim import cli
         status = cli.main(argv)
     except KeyboardInterrupt:
+        interrupts.ignore()  # one interrupt is enough: a second must not cut the line short
         print('tbm-sim: interrupted', file=sys.stderr)
         return 130
     # the command is done and its result written: a signal in the last milliseconds (the
