@@ -315,7 +315,7 @@ class HealthMonitor:
                   moments: tuple[float, float] | None, arrays: Arrays) -> None:
         hh = self.half.h
         if isinstance(before, ShieldState):  # the bore as the step left it (compiled: same)
-            self.half.body_vec[12:14] = self.model.machine.body_vec[12:14]
+            self.half.set_bore(*self.model.machine.bore)
             mid, _ = self.half.step(before.machine, u1, u2, grounds, t, moments)
             fine, _ = self.half.step(mid, u1, u2, grounds, t + hh, moments)
         else:
